@@ -1,0 +1,58 @@
+//! `duet`: real-time keypose editing for two densely interacting characters.
+
+mod commands;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(name = "duet", version, about = "Keypose editing and motion in-betweening for two interacting characters")]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Summarise a BVH file: joints, frames, frame rate, duration, height, root travel.
+    Inspect(commands::inspect::Args),
+    /// Convert a BVH file: resample, rescale, change the up axis.
+    Convert(commands::convert::Args),
+}
+
+/// Shared BVH loading flags.
+#[derive(Debug, clap::Args)]
+pub struct UnitArgs {
+    /// Length factor from file units to metres, or `auto` to guess from the skeleton's height.
+    #[arg(long, default_value = "1")]
+    scale: commands::ScaleArg,
+    /// The file's up axis.
+    #[arg(long, value_enum, default_value = "y")]
+    up: commands::UpArg,
+}
+
+/// A path argument that must exist.
+pub type InputPath = PathBuf;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        None => {
+            // The editor lands with the renderer and the network; until then, show what exists.
+            use clap::CommandFactory;
+            let _ = Cli::command().print_help();
+            Ok(())
+        }
+        Some(Command::Inspect(args)) => commands::inspect::run(&args),
+        Some(Command::Convert(args)) => commands::convert::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,26 @@
+//! The motion core of duet: everything about skeletons and poses that needs no GPU, UI or network.
+//!
+//! Conventions (see `docs/ARCHITECTURE.md`): right-handed, Y up, metres, seconds; characters face
+//! +Z in their own root space with their left side on +X.
+
+pub mod metrics;
+pub mod baselines;
+pub mod bvh;
+pub mod dct;
+pub mod features;
+pub mod mirror;
+pub mod pairwise_distance;
+pub mod pose;
+pub mod root;
+pub mod skeleton;
+pub mod transform;
+
+pub use pose::{Clip, Pose, SourceInfo, UpAxis};
+pub use skeleton::{Channel, Joint, Skeleton, SkeletonError};
+pub use transform::Transform;
+
+/// Distance between two rotations as unit quaternions, blind to the sign ambiguity `q == -q`.
+/// Unlike an angle from `acos`, it stays accurate for nearly equal rotations in f32.
+pub fn quat_distance(a: glam::Quat, b: glam::Quat) -> f32 {
+    (a - b).length().min((a + b).length())
+}

@@ -1,0 +1,73 @@
+//! Shared helpers of duet's end-to-end tests: where the real data lives, and what to do when it
+//! is not there (skip locally, fail under CI).
+
+use std::path::PathBuf;
+
+/// The repository root.
+pub fn repo_root() -> PathBuf {
+    let here = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    here.parent().map(PathBuf::from).unwrap_or(here)
+}
+
+/// The shared data folder: `$DUET_DATA_DIR`, else `../shared/data` beside the repository.
+pub fn data_root() -> PathBuf {
+    match std::env::var_os("DUET_DATA_DIR") {
+        Some(dir) => PathBuf::from(dir),
+        None => repo_root().join("..").join("shared").join("data"),
+    }
+}
+
+/// True when running under CI, where missing data is a failure rather than a skip.
+pub fn under_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| v == "true" || v == "1")
+}
+
+/// A data set folder under the data root, or `None` (with a message) when it is absent.
+///
+/// # Panics
+/// Under CI (`CI=true`), when the folder is absent: the tests that need it must not pass by
+/// skipping there.
+pub fn dataset(name: &str) -> Option<PathBuf> {
+    let dir = data_root().join(name);
+    if dir.is_dir() {
+        return Some(dir);
+    }
+    let message = format!(
+        "data set {} not found (set DUET_DATA_DIR to the folder holding '{name}')",
+        dir.display()
+    );
+    assert!(!under_ci(), "{message}: required under CI");
+    eprintln!("SKIPPED: {message}");
+    None
+}
+
+/// The 24 CMU salsa files, lead and follow of 12 takes, sorted by name.
+pub fn salsa_files() -> Option<Vec<PathBuf>> {
+    let dir = dataset("cmu-salsa")?;
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .ok()?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "bvh"))
+        .collect();
+    files.sort();
+    Some(files)
+}
+
+/// A small deterministic PRNG (SplitMix64) for property tests, so failures replay exactly.
+#[derive(Debug, Clone)]
+pub struct SplitMix(pub u64);
+
+impl SplitMix {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in `0..n` (n > 0).
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next_u64() % n.max(1) as u64) as usize
+    }
+}
