@@ -1,5 +1,7 @@
 //! BVH reading and writing, features and mirroring on the real two-person data (CMU salsa).
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
+
 use std::path::Path;
 use std::process::Command;
 
@@ -19,13 +21,17 @@ fn max_position_error(a: &Clip, b: &Clip) -> f32 {
     (0..a.frame_count())
         .flat_map(|f| {
             let (pa, pb) = (a.world_positions(f), b.world_positions(f));
-            pa.into_iter().zip(pb).map(|(x, y)| x.distance(y)).collect::<Vec<_>>()
+            pa.into_iter()
+                .zip(pb)
+                .map(|(x, y)| x.distance(y))
+                .collect::<Vec<_>>()
         })
         .fold(0.0, f32::max)
 }
 
 fn load(path: &Path) -> Clip {
-    bvh::read_file(path, &LoadOptions::default()).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+    bvh::read_file(path, &LoadOptions::default())
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 #[test]
@@ -36,20 +42,30 @@ fn every_salsa_file_survives_write_and_reread() {
     for path in &files {
         let clip = load(path);
         let text = bvh::write(&clip);
-        let again = bvh::from_str(&text, &LoadOptions::default()).unwrap_or_else(|e| panic!("re-reading {}: {e}", path.display()));
+        let again = bvh::from_str(&text, &LoadOptions::default())
+            .unwrap_or_else(|e| panic!("re-reading {}: {e}", path.display()));
         assert_eq!(again.skeleton, clip.skeleton, "{}", path.display());
         assert_eq!(again.fps, clip.fps);
         let err = max_position_error(&clip, &again);
-        assert!(err < SALSA_TOLERANCE, "{}: max joint error {err}", path.display());
+        assert!(
+            err < SALSA_TOLERANCE,
+            "{}: max joint error {err}",
+            path.display()
+        );
         worst = worst.max(err);
     }
-    println!("24 salsa files: worst world-position error after write + re-read = {worst:.2e} file units");
+    println!(
+        "24 salsa files: worst world-position error after write + re-read = {worst:.2e} file units"
+    );
 }
 
 #[test]
 fn features_rebuild_local_rotations_on_real_frames() {
     let Some(files) = salsa_files() else { return };
-    for path in files.iter().filter(|p| p.to_string_lossy().contains("_01_")) {
+    for path in files
+        .iter()
+        .filter(|p| p.to_string_lossy().contains("_01_"))
+    {
         let clip = load(path);
         let body = BodyJoints::find(&clip.skeleton).expect("CMU joints found by name");
         let mut worst = 0.0f32;
@@ -75,7 +91,10 @@ fn mirroring_twice_is_identity_and_swaps_hands() {
     let clip = load(&files[0]);
     let mirrored = mirror_clip(&clip);
     let twice = mirror_clip(&mirrored);
-    assert_eq!(twice, clip, "mirroring twice must give the clip back exactly");
+    assert_eq!(
+        twice, clip,
+        "mirroring twice must give the clip back exactly"
+    );
 
     let l = clip.skeleton.find("lHand").expect("lHand");
     let r = clip.skeleton.find("rHand").expect("rHand");
@@ -115,7 +134,11 @@ fn independent_reader_agrees_with_our_writer() {
         expected.insert(f.to_string(), joints.into());
     }
     let expected_path = dir.join("expected.json");
-    std::fs::write(&expected_path, serde_json::json!({ "frames": expected }).to_string()).unwrap();
+    std::fs::write(
+        &expected_path,
+        serde_json::json!({ "frames": expected }).to_string(),
+    )
+    .unwrap();
 
     let script = repo_root().join("tests/python/check_bvh_bvhio.py");
     let output = Command::new("python3")
@@ -141,5 +164,8 @@ fn independent_reader_agrees_with_our_writer() {
         return;
     }
     println!("{stdout}");
-    assert!(output.status.success(), "bvhio disagrees with our writer:\n{stdout}\n{stderr}");
+    assert!(
+        output.status.success(),
+        "bvhio disagrees with our writer:\n{stdout}\n{stderr}"
+    );
 }

@@ -8,7 +8,11 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 #[derive(Debug, Parser)]
-#[command(name = "duet", version, about = "Keypose editing and motion in-betweening for two interacting characters")]
+#[command(
+    name = "duet",
+    version,
+    about = "Keypose editing and motion in-betweening for two interacting characters"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,

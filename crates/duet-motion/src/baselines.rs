@@ -22,7 +22,11 @@ pub fn interpolate(last: &Pose, keypose: &Pose, frames: usize) -> Vec<Pose> {
 
 /// Interpolates joint features: positions linearly, orientations by slerp of the rotations they
 /// describe (so forward and up stay unit and orthogonal).
-pub fn interpolate_features(last: &[JointFeature], keypose: &[JointFeature], frames: usize) -> Vec<Vec<JointFeature>> {
+pub fn interpolate_features(
+    last: &[JointFeature],
+    keypose: &[JointFeature],
+    frames: usize,
+) -> Vec<Vec<JointFeature>> {
     (1..=frames)
         .map(|i| {
             let t = i as f32 / (frames + 1) as f32;
@@ -64,8 +68,16 @@ mod tests {
         let held = zero_velocity(&a, 2);
         assert_eq!(held, vec![a.clone(), a]);
 
-        let fa = [JointFeature { position: Vec3::ZERO, forward: Vec3::Z, up: Vec3::Y }];
-        let fb = [JointFeature { position: Vec3::X * 2.0, forward: Vec3::X, up: Vec3::Y }];
+        let fa = [JointFeature {
+            position: Vec3::ZERO,
+            forward: Vec3::Z,
+            up: Vec3::Y,
+        }];
+        let fb = [JointFeature {
+            position: Vec3::X * 2.0,
+            forward: Vec3::X,
+            up: Vec3::Y,
+        }];
         let f = interpolate_features(&fa, &fb, 1);
         assert!((f[0][0].position - Vec3::X).length() < 1e-6);
         let half = std::f32::consts::FRAC_1_SQRT_2;

@@ -17,7 +17,11 @@ impl DctMatrix {
         let nf = n as f64;
         let mut data = Vec::with_capacity(n * n);
         for k in 0..n {
-            let scale = if k == 0 { (1.0 / nf).sqrt() } else { (2.0 / nf).sqrt() };
+            let scale = if k == 0 {
+                (1.0 / nf).sqrt()
+            } else {
+                (2.0 / nf).sqrt()
+            };
             for i in 0..n {
                 let angle = std::f64::consts::PI * (i as f64 + 0.5) * k as f64 / nf;
                 data.push((scale * angle.cos()) as f32);
@@ -38,14 +42,20 @@ impl DctMatrix {
     /// Row-major inverse (the transpose).
     pub fn inverse(&self) -> Vec<f32> {
         let n = self.n;
-        (0..n * n).map(|idx| self.data[(idx % n) * n + idx / n]).collect()
+        (0..n * n)
+            .map(|idx| self.data[(idx % n) * n + idx / n])
+            .collect()
     }
 
     /// DCT of one signal of length `n`.
     pub fn transform(&self, signal: &[f32]) -> Vec<f32> {
         let n = self.n;
         (0..n)
-            .map(|k| (0..n.min(signal.len())).map(|i| self.data[k * n + i] * signal[i]).sum())
+            .map(|k| {
+                (0..n.min(signal.len()))
+                    .map(|i| self.data[k * n + i] * signal[i])
+                    .sum()
+            })
             .collect()
     }
 
@@ -53,7 +63,11 @@ impl DctMatrix {
     pub fn inverse_transform(&self, coefficients: &[f32]) -> Vec<f32> {
         let n = self.n;
         (0..n)
-            .map(|i| (0..n.min(coefficients.len())).map(|k| self.data[k * n + i] * coefficients[k]).sum())
+            .map(|i| {
+                (0..n.min(coefficients.len()))
+                    .map(|k| self.data[k * n + i] * coefficients[k])
+                    .sum()
+            })
             .collect()
     }
 }
@@ -69,7 +83,9 @@ mod tests {
             let inv = d.inverse();
             for r in 0..n {
                 for c in 0..n {
-                    let dot: f32 = (0..n).map(|k| d.forward()[r * n + k] * inv[k * n + c]).sum();
+                    let dot: f32 = (0..n)
+                        .map(|k| d.forward()[r * n + k] * inv[k * n + c])
+                        .sum();
                     let expected = if r == c { 1.0 } else { 0.0 };
                     assert!((dot - expected).abs() < 1e-5, "n={n} ({r},{c}) = {dot}");
                 }

@@ -48,7 +48,11 @@ impl JointFeature {
         let x = u.cross(f);
         let q = Quat::from_mat3(&Mat3::from_cols(x, u, f));
         let len = q.length();
-        if len > 0.0 && len.is_finite() { q / len } else { Quat::IDENTITY }
+        if len > 0.0 && len.is_finite() {
+            q / len
+        } else {
+            Quat::IDENTITY
+        }
     }
 
     pub fn to_transform(&self) -> Transform {
@@ -94,7 +98,11 @@ pub fn pose_features(skeleton: &Skeleton, pose: &Pose, frame: &Transform) -> Vec
 }
 
 /// Re-expresses features given in frame `from` in frame `to` (both transforms to world).
-pub fn change_frame(features: &[JointFeature], from: &Transform, to: &Transform) -> Vec<JointFeature> {
+pub fn change_frame(
+    features: &[JointFeature],
+    from: &Transform,
+    to: &Transform,
+) -> Vec<JointFeature> {
     let t = to.inverse() * *from;
     features.iter().map(|f| f.transformed(&t)).collect()
 }
@@ -104,10 +112,7 @@ pub fn change_frame(features: &[JointFeature], from: &Transform, to: &Transform)
 /// feature position, all others keep their rest offset so bone lengths stay those of the
 /// skeleton.
 pub fn features_to_pose(skeleton: &Skeleton, features: &[JointFeature], frame: &Transform) -> Pose {
-    let world: Vec<Transform> = features
-        .iter()
-        .map(|f| *frame * f.to_transform())
-        .collect();
+    let world: Vec<Transform> = features.iter().map(|f| *frame * f.to_transform()).collect();
     let mut pose = skeleton.rest_pose();
     for (j, joint) in skeleton.joints().iter().enumerate() {
         let Some(w) = world.get(j) else { break };
@@ -143,7 +148,10 @@ pub fn offsets_from_keypose(frame: &[JointFeature], keypose: &[JointFeature]) ->
 }
 
 /// Inverse of [`offsets_from_keypose`].
-pub fn add_keypose_offsets(offsets: &[JointFeature], keypose: &[JointFeature]) -> Vec<JointFeature> {
+pub fn add_keypose_offsets(
+    offsets: &[JointFeature],
+    keypose: &[JointFeature],
+) -> Vec<JointFeature> {
     offsets
         .iter()
         .zip(keypose)
@@ -162,7 +170,11 @@ trait NormalizeOrIdentity {
 impl NormalizeOrIdentity for Quat {
     fn normalize_or_identity(self) -> Self {
         let len = self.length();
-        if len > 0.0 && len.is_finite() { self / len } else { Quat::IDENTITY }
+        if len > 0.0 && len.is_finite() {
+            self / len
+        } else {
+            Quat::IDENTITY
+        }
     }
 }
 
@@ -181,9 +193,26 @@ mod tests {
         };
         use Channel::*;
         Skeleton::new(vec![
-            j("root", None, Vec3::ZERO, vec![Xposition, Yposition, Zposition, Zrotation, Xrotation, Yrotation]),
-            j("a", Some(0), Vec3::new(0.0, 0.5, 0.0), vec![Zrotation, Xrotation, Yrotation]),
-            j("b", Some(1), Vec3::new(0.3, 0.0, 0.1), vec![Zrotation, Xrotation, Yrotation]),
+            j(
+                "root",
+                None,
+                Vec3::ZERO,
+                vec![
+                    Xposition, Yposition, Zposition, Zrotation, Xrotation, Yrotation,
+                ],
+            ),
+            j(
+                "a",
+                Some(0),
+                Vec3::new(0.0, 0.5, 0.0),
+                vec![Zrotation, Xrotation, Yrotation],
+            ),
+            j(
+                "b",
+                Some(1),
+                Vec3::new(0.3, 0.0, 0.1),
+                vec![Zrotation, Xrotation, Yrotation],
+            ),
         ])
         .unwrap()
     }

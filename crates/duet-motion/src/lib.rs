@@ -3,11 +3,11 @@
 //! Conventions (see `docs/ARCHITECTURE.md`): right-handed, Y up, metres, seconds; characters face
 //! +Z in their own root space with their left side on +X.
 
-pub mod metrics;
 pub mod baselines;
 pub mod bvh;
 pub mod dct;
 pub mod features;
+pub mod metrics;
 pub mod mirror;
 pub mod pairwise_distance;
 pub mod pose;

@@ -23,7 +23,10 @@ fn reflect_rotation(q: Quat) -> Quat {
 pub fn mirror_pose(pose: &Pose, map: &[usize]) -> Pose {
     Pose {
         translations: map.iter().map(|&m| reflect(pose.translations[m])).collect(),
-        rotations: map.iter().map(|&m| reflect_rotation(pose.rotations[m])).collect(),
+        rotations: map
+            .iter()
+            .map(|&m| reflect_rotation(pose.rotations[m]))
+            .collect(),
     }
 }
 

@@ -6,7 +6,12 @@ use glam::Vec3;
 
 /// Squared distances between every joint of `a` in `a_joints` and every joint of `b` in
 /// `b_joints`, row-major (`a_joints.len() x b_joints.len()`).
-pub fn squared_distances(a: &[Vec3], b: &[Vec3], a_joints: &[usize], b_joints: &[usize]) -> Vec<f32> {
+pub fn squared_distances(
+    a: &[Vec3],
+    b: &[Vec3],
+    a_joints: &[usize],
+    b_joints: &[usize],
+) -> Vec<f32> {
     let mut out = Vec::with_capacity(a_joints.len() * b_joints.len());
     for &i in a_joints {
         for &j in b_joints {
@@ -19,7 +24,12 @@ pub fn squared_distances(a: &[Vec3], b: &[Vec3], a_joints: &[usize], b_joints: &
 /// PJD dynamics over a window: for frames `1..n` the change of every pair's squared distance
 /// since the previous frame (`n - 1` rows of `a_joints.len() * b_joints.len()` values).
 /// `a` and `b` are frames x joints world positions of the two characters.
-pub fn pjd_deltas(a: &[Vec<Vec3>], b: &[Vec<Vec3>], a_joints: &[usize], b_joints: &[usize]) -> Vec<Vec<f32>> {
+pub fn pjd_deltas(
+    a: &[Vec<Vec3>],
+    b: &[Vec<Vec3>],
+    a_joints: &[usize],
+    b_joints: &[usize],
+) -> Vec<Vec<f32>> {
     let frames: Vec<Vec<f32>> = a
         .iter()
         .zip(b)
@@ -27,7 +37,12 @@ pub fn pjd_deltas(a: &[Vec<Vec3>], b: &[Vec<Vec3>], a_joints: &[usize], b_joints
         .collect();
     frames
         .windows(2)
-        .map(|w| w[1].iter().zip(&w[0]).map(|(now, before)| now - before).collect())
+        .map(|w| {
+            w[1].iter()
+                .zip(&w[0])
+                .map(|(now, before)| now - before)
+                .collect()
+        })
         .collect()
 }
 

@@ -19,7 +19,8 @@ impl Pose {
     }
 
     pub fn is_finite(&self) -> bool {
-        self.translations.iter().all(|t| t.is_finite()) && self.rotations.iter().all(|q| q.is_finite())
+        self.translations.iter().all(|t| t.is_finite())
+            && self.rotations.iter().all(|q| q.is_finite())
     }
 
     /// Blends towards `other`: translations linearly, rotations along the shortest arc (slerp).
@@ -181,7 +182,12 @@ mod tests {
                 name: "root".into(),
                 parent: None,
                 offset: Vec3::ZERO,
-                channels: vec![Channel::Xposition, Channel::Yposition, Channel::Zposition, Channel::Yrotation],
+                channels: vec![
+                    Channel::Xposition,
+                    Channel::Yposition,
+                    Channel::Zposition,
+                    Channel::Yrotation,
+                ],
                 end_site: None,
             },
             Joint {
@@ -203,7 +209,11 @@ mod tests {
             skeleton,
             fps,
             poses,
-            source: SourceInfo { fps, up: UpAxis::Y, unit_scale: 1.0 },
+            source: SourceInfo {
+                fps,
+                up: UpAxis::Y,
+                unit_scale: 1.0,
+            },
         }
     }
 
@@ -217,7 +227,9 @@ mod tests {
         // Halfway between source frames: translation and angle both halfway.
         let half = clip.resampled(240.0);
         assert!((half.poses[1].translations[0].x - 0.5).abs() < 1e-6);
-        assert!(crate::quat_distance(half.poses[1].rotations[0], Quat::from_rotation_y(0.05)) < 1e-5);
+        assert!(
+            crate::quat_distance(half.poses[1].rotations[0], Quat::from_rotation_y(0.05)) < 1e-5
+        );
     }
 
     #[test]

@@ -22,10 +22,38 @@ pub struct BodyJoints {
 pub struct MissingJoint(pub &'static str, pub String);
 
 const HIPS: &[&str] = &["Hips", "hip", "Hip", "hips", "pelvis", "Pelvis"];
-const LEFT_HIP: &[&str] = &["LeftUpLeg", "lThigh", "LeftThigh", "LeftHip", "l_hip", "left_hip"];
-const RIGHT_HIP: &[&str] = &["RightUpLeg", "rThigh", "RightThigh", "RightHip", "r_hip", "right_hip"];
-const LEFT_SHOULDER: &[&str] = &["LeftArm", "lShldr", "LeftUpArm", "LeftShoulder", "l_shoulder", "left_shoulder"];
-const RIGHT_SHOULDER: &[&str] = &["RightArm", "rShldr", "RightUpArm", "RightShoulder", "r_shoulder", "right_shoulder"];
+const LEFT_HIP: &[&str] = &[
+    "LeftUpLeg",
+    "lThigh",
+    "LeftThigh",
+    "LeftHip",
+    "l_hip",
+    "left_hip",
+];
+const RIGHT_HIP: &[&str] = &[
+    "RightUpLeg",
+    "rThigh",
+    "RightThigh",
+    "RightHip",
+    "r_hip",
+    "right_hip",
+];
+const LEFT_SHOULDER: &[&str] = &[
+    "LeftArm",
+    "lShldr",
+    "LeftUpArm",
+    "LeftShoulder",
+    "l_shoulder",
+    "left_shoulder",
+];
+const RIGHT_SHOULDER: &[&str] = &[
+    "RightArm",
+    "rShldr",
+    "RightUpArm",
+    "RightShoulder",
+    "r_shoulder",
+    "right_shoulder",
+];
 
 impl BodyJoints {
     /// Finds the root-defining joints by the names of the common rigs (Mixamo, CMU, SMPL-like).
@@ -50,7 +78,8 @@ impl BodyJoints {
 /// ground (y = 0), +Z along the facing direction, +Y up. Our characters have their left side on
 /// +X when facing +Z, so facing = across x up, with across = left - right.
 pub fn character_root(world: &[Vec3], body: &BodyJoints) -> Transform {
-    let across = (world[body.left_hip] - world[body.right_hip]) + (world[body.left_shoulder] - world[body.right_shoulder]);
+    let across = (world[body.left_hip] - world[body.right_hip])
+        + (world[body.left_shoulder] - world[body.right_shoulder]);
     let forward = Vec3::new(across.x, 0.0, across.z).cross(Vec3::Y);
     // A character lying exactly along the vertical has no facing; keep +Z rather than a NaN.
     let yaw = if forward.length_squared() > 1e-12 {
@@ -79,12 +108,24 @@ mod tests {
     #[test]
     fn root_faces_away_from_the_left_right_axis() {
         // Left on +X: facing +Z.
-        let w = [Vec3::new(1.0, 0.9, 2.0), Vec3::new(1.1, 0.9, 2.0), Vec3::new(0.9, 0.9, 2.0), Vec3::new(1.2, 1.4, 2.0), Vec3::new(0.8, 1.4, 2.0)];
+        let w = [
+            Vec3::new(1.0, 0.9, 2.0),
+            Vec3::new(1.1, 0.9, 2.0),
+            Vec3::new(0.9, 0.9, 2.0),
+            Vec3::new(1.2, 1.4, 2.0),
+            Vec3::new(0.8, 1.4, 2.0),
+        ];
         let root = character_root(&w, &body());
         assert!((root.translation - Vec3::new(1.0, 0.0, 2.0)).length() < 1e-6);
         assert!((root.transform_vector(Vec3::Z) - Vec3::Z).length() < 1e-6);
         // Turned to face +X: left is then -Z.
-        let w = [Vec3::ZERO, -Vec3::Z * 0.1, Vec3::Z * 0.1, -Vec3::Z * 0.2, Vec3::Z * 0.2];
+        let w = [
+            Vec3::ZERO,
+            -Vec3::Z * 0.1,
+            Vec3::Z * 0.1,
+            -Vec3::Z * 0.2,
+            Vec3::Z * 0.2,
+        ];
         let root = character_root(&w, &body());
         assert!((root.transform_vector(Vec3::Z) - Vec3::X).length() < 1e-6);
     }

@@ -335,7 +335,10 @@ mod tests {
     #[test]
     fn mirrored_names_follow_rig_patterns() {
         assert_eq!(mirrored_name("LeftArm").as_deref(), Some("RightArm"));
-        assert_eq!(mirrored_name("mixamorig:RightHandIndex1").as_deref(), Some("mixamorig:LeftHandIndex1"));
+        assert_eq!(
+            mirrored_name("mixamorig:RightHandIndex1").as_deref(),
+            Some("mixamorig:LeftHandIndex1")
+        );
         assert_eq!(mirrored_name("lShldr").as_deref(), Some("rShldr"));
         assert_eq!(mirrored_name("rButtock").as_deref(), Some("lButtock"));
         assert_eq!(mirrored_name("leftEye").as_deref(), Some("rightEye"));
@@ -349,12 +352,25 @@ mod tests {
     #[test]
     fn rejects_bad_trees() {
         assert_eq!(Skeleton::new(vec![]), Err(SkeletonError::Empty));
-        let bad = vec![joint("a", None, Vec3::ZERO), joint("b", Some(2), Vec3::X), joint("c", Some(0), Vec3::X)];
-        assert!(matches!(Skeleton::new(bad), Err(SkeletonError::BadParent { index: 1, .. })));
+        let bad = vec![
+            joint("a", None, Vec3::ZERO),
+            joint("b", Some(2), Vec3::X),
+            joint("c", Some(0), Vec3::X),
+        ];
+        assert!(matches!(
+            Skeleton::new(bad),
+            Err(SkeletonError::BadParent { index: 1, .. })
+        ));
         let dup = vec![joint("a", None, Vec3::ZERO), joint("a", Some(0), Vec3::X)];
-        assert!(matches!(Skeleton::new(dup), Err(SkeletonError::DuplicateName(_))));
+        assert!(matches!(
+            Skeleton::new(dup),
+            Err(SkeletonError::DuplicateName(_))
+        ));
         let nan = vec![joint("a", None, Vec3::ZERO), joint("b", Some(0), Vec3::NAN)];
-        assert!(matches!(Skeleton::new(nan), Err(SkeletonError::NonFiniteOffset(_))));
+        assert!(matches!(
+            Skeleton::new(nan),
+            Err(SkeletonError::NonFiniteOffset(_))
+        ));
     }
 
     #[test]

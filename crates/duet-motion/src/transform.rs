@@ -73,7 +73,10 @@ mod tests {
 
     #[test]
     fn inverse_undoes_transform() {
-        let t = Transform::new(Quat::from_rotation_y(0.7) * Quat::from_rotation_x(-0.3), Vec3::new(1.0, 2.0, -3.0));
+        let t = Transform::new(
+            Quat::from_rotation_y(0.7) * Quat::from_rotation_x(-0.3),
+            Vec3::new(1.0, 2.0, -3.0),
+        );
         let p = Vec3::new(0.3, -0.2, 5.0);
         let back = t.inverse().transform_point(t.transform_point(p));
         assert!((back - p).length() < 1e-5);

@@ -21,12 +21,20 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> Result<()> {
-    if args.output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() != Some("bvh") {
+    if args
+        .output
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+        != Some("bvh")
+    {
         bail!("the output {} must end in .bvh", args.output.display());
     }
     let clip = bvh::read_file(&args.input, &args.units.load_options(args.fps))
         .with_context(|| format!("cannot load {}", args.input.display()))?;
-    bvh::write_file(&args.output, &clip).with_context(|| format!("cannot write {}", args.output.display()))?;
+    bvh::write_file(&args.output, &clip)
+        .with_context(|| format!("cannot write {}", args.output.display()))?;
     println!(
         "wrote {}: {} joints, {} frames at {} fps",
         args.output.display(),

@@ -34,16 +34,23 @@ struct Report {
 }
 
 pub fn run(args: &Args) -> Result<()> {
-    let text = std::fs::read(&args.file).with_context(|| format!("cannot read {}", args.file.display()))?;
+    let text = std::fs::read(&args.file)
+        .with_context(|| format!("cannot read {}", args.file.display()))?;
     let text = String::from_utf8_lossy(&text);
-    let file = bvh::parse(&text).with_context(|| format!("{} is not a valid BVH file", args.file.display()))?;
+    let file = bvh::parse(&text)
+        .with_context(|| format!("{} is not a valid BVH file", args.file.display()))?;
     let clip = bvh::from_str(&text, &args.units.load_options(None))
         .with_context(|| format!("cannot convert {}", args.file.display()))?;
     let (root_path_m, root_net_m) = clip.root_travel();
     let report = Report {
         file: args.file.display().to_string(),
         joints: clip.skeleton.len(),
-        joint_names: clip.skeleton.joints().iter().map(|j| j.name.clone()).collect(),
+        joint_names: clip
+            .skeleton
+            .joints()
+            .iter()
+            .map(|j| j.name.clone())
+            .collect(),
         channels: clip.skeleton.channel_count(),
         frames: clip.frame_count(),
         fps: clip.fps,
@@ -58,12 +65,24 @@ pub fn run(args: &Args) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         println!("file:        {}", report.file);
-        println!("joints:      {} ({} channels)", report.joints, report.channels);
+        println!(
+            "joints:      {} ({} channels)",
+            report.joints, report.channels
+        );
         println!("frames:      {}", report.frames);
-        println!("fps:         {} (frame time {} s)", report.fps, report.frame_time_s);
+        println!(
+            "fps:         {} (frame time {} s)",
+            report.fps, report.frame_time_s
+        );
         println!("duration:    {:.2} s", report.duration_s);
-        println!("height:      {:.3} m (rest pose, unit scale {})", report.height_m, report.unit_scale);
-        println!("root travel: {:.2} m along the ground, {:.2} m start to end", report.root_path_m, report.root_net_m);
+        println!(
+            "height:      {:.3} m (rest pose, unit scale {})",
+            report.height_m, report.unit_scale
+        );
+        println!(
+            "root travel: {:.2} m along the ground, {:.2} m start to end",
+            report.root_path_m, report.root_net_m
+        );
     }
     Ok(())
 }

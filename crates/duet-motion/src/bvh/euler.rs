@@ -50,11 +50,22 @@ mod tests {
 
     #[test]
     fn every_order_round_trips() {
-        let orders = [[X, Y, Z], [X, Z, Y], [Y, X, Z], [Y, Z, X], [Z, X, Y], [Z, Y, X]];
+        let orders = [
+            [X, Y, Z],
+            [X, Z, Y],
+            [Y, X, Z],
+            [Y, Z, X],
+            [Z, X, Y],
+            [Z, Y, X],
+        ];
         for channels in orders {
             let order = euler_order(&channels).unwrap();
             // Include an angle close to gimbal lock.
-            for angles in [[10.0, -35.0, 170.0], [-103.167999, 86.470299, -95.482903], [0.0, 89.9, 45.0]] {
+            for angles in [
+                [10.0, -35.0, 170.0],
+                [-103.167999, 86.470299, -95.482903],
+                [0.0, 89.9, 45.0],
+            ] {
                 let listed: Vec<(Channel, f64)> = channels.iter().copied().zip(angles).collect();
                 let q = compose(&listed);
                 let back = decompose(q, order);

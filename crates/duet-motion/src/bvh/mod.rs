@@ -40,7 +40,10 @@ pub enum SyntaxError {
     #[error("the file is empty")]
     Empty,
     #[error("expected {expected}, found '{found}'")]
-    Expected { expected: &'static str, found: String },
+    Expected {
+        expected: &'static str,
+        found: String,
+    },
     #[error("the file ends inside {0}")]
     UnexpectedEnd(&'static str),
     #[error("unknown channel '{0}'")]
@@ -63,7 +66,7 @@ pub enum SyntaxError {
     NoFrames,
     #[error("the file declares {declared} frames but holds {found}")]
     FrameCount { declared: usize, found: usize },
-    #[error("frame time {0} must be positive")]
+    #[error("frame time {0} s is outside 0.00001..10 s")]
     BadFrameTime(f64),
     #[error("a joint has two End Sites")]
     TwoEndSites,
@@ -151,7 +154,9 @@ pub fn from_str(text: &str, options: &LoadOptions) -> Result<Clip, BvhError> {
     let mut clip = file.to_clip();
     let factor = match options.scale {
         UnitScale::Factor(f) if f.is_finite() && f > 0.0 => f,
-        UnitScale::Factor(f) => return Err(BvhError::Option(format!("scale {f} must be positive"))),
+        UnitScale::Factor(f) => {
+            return Err(BvhError::Option(format!("scale {f} must be positive")));
+        }
         UnitScale::Auto => guess_unit_scale(clip.skeleton.rest_height()),
     };
     if factor != 1.0 {
@@ -163,7 +168,9 @@ pub fn from_str(text: &str, options: &LoadOptions) -> Result<Clip, BvhError> {
     }
     if let Some(fps) = options.fps {
         if !(fps.is_finite() && fps > 0.0 && fps <= 1000.0) {
-            return Err(BvhError::Option(format!("frame rate {fps} must be in (0, 1000]")));
+            return Err(BvhError::Option(format!(
+                "frame rate {fps} must be in (0, 1000]"
+            )));
         }
         clip = clip.resampled(fps);
     }

@@ -37,14 +37,20 @@ impl BvhFile {
             .map(|f| {
                 // The parser guarantees `frames * channels` values; a hand-built file that breaks
                 // that gets rest-pose frames rather than a panic.
-                let row = self.values.get(f * channels..(f + 1) * channels).unwrap_or(&[]);
+                let row = self
+                    .values
+                    .get(f * channels..(f + 1) * channels)
+                    .unwrap_or(&[]);
                 let mut cursor = 0;
                 let mut pose = self.skeleton.rest_pose();
                 for (j, joint) in self.skeleton.joints().iter().enumerate() {
                     let listed: Vec<(Channel, f64)> = joint
                         .channels
                         .iter()
-                        .zip(row.get(cursor..cursor + joint.channels.len()).unwrap_or(&[]))
+                        .zip(
+                            row.get(cursor..cursor + joint.channels.len())
+                                .unwrap_or(&[]),
+                        )
                         .map(|(c, v)| (*c, *v as f64))
                         .collect();
                     cursor += joint.channels.len();
@@ -86,11 +92,10 @@ struct Cursor<'a> {
 
 impl<'a> Cursor<'a> {
     fn next(&mut self, inside: &'static str) -> Result<Token<'a>, BvhError> {
-        let token = self
-            .tokens
-            .get(self.at)
-            .copied()
-            .ok_or_else(|| BvhError::syntax(self.last_line, SyntaxError::UnexpectedEnd(inside)))?;
+        let token =
+            self.tokens.get(self.at).copied().ok_or_else(|| {
+                BvhError::syntax(self.last_line, SyntaxError::UnexpectedEnd(inside))
+            })?;
         self.at += 1;
         Ok(token)
     }
@@ -114,7 +119,11 @@ impl<'a> Cursor<'a> {
     }
 
     fn vec3(&mut self, inside: &'static str) -> Result<Vec3, BvhError> {
-        Ok(Vec3::new(self.number(inside)?, self.number(inside)?, self.number(inside)?))
+        Ok(Vec3::new(
+            self.number(inside)?,
+            self.number(inside)?,
+            self.number(inside)?,
+        ))
     }
 
     /// The rest of the current token's line, joined by single spaces (joint names may hold spaces).
@@ -129,7 +138,13 @@ impl<'a> Cursor<'a> {
         }
         if words.is_empty() {
             let found = self.peek().map_or("end of file", |t| t.text).to_owned();
-            return Err(BvhError::syntax(after.line, SyntaxError::Expected { expected: "a joint name", found }));
+            return Err(BvhError::syntax(
+                after.line,
+                SyntaxError::Expected {
+                    expected: "a joint name",
+                    found,
+                },
+            ));
         }
         Ok(words.join(" "))
     }
@@ -146,7 +161,9 @@ fn expected(token: Token<'_>, expected: &'static str) -> BvhError {
 }
 
 fn parse_number(text: &str) -> Result<f32, SyntaxError> {
-    let value: f32 = text.parse().map_err(|_| SyntaxError::NotANumber(text.to_owned()))?;
+    let value: f32 = text
+        .parse()
+        .map_err(|_| SyntaxError::NotANumber(text.to_owned()))?;
     if value.is_finite() {
         Ok(value)
     } else {
@@ -170,7 +187,10 @@ pub fn parse(text: &str) -> Result<BvhFile, BvhError> {
                 motion_line = Some(i);
                 break 'lines;
             }
-            tokens.push(Token { line: i + 1, text: word });
+            tokens.push(Token {
+                line: i + 1,
+                text: word,
+            });
         }
     }
     let last_line = motion_line.map_or(lines.len(), |m| m + 1);
@@ -189,7 +209,12 @@ pub fn parse(text: &str) -> Result<BvhFile, BvhError> {
         }
         return Err(expected(extra, "MOTION"));
     }
-    let motion_line = motion_line.ok_or_else(|| BvhError::syntax(last_line, SyntaxError::UnexpectedEnd("the file: no MOTION section")))?;
+    let motion_line = motion_line.ok_or_else(|| {
+        BvhError::syntax(
+            last_line,
+            SyntaxError::UnexpectedEnd("the file: no MOTION section"),
+        )
+    })?;
     let skeleton = Skeleton::new(joints)?;
     parse_motion(&lines, motion_line, skeleton)
 }
@@ -212,7 +237,10 @@ fn parse_joint<'a>(
         channels: Vec::new(),
         end_site: None,
     });
-    if cursor.peek().is_some_and(|t| t.text.eq_ignore_ascii_case("CHANNELS")) {
+    if cursor
+        .peek()
+        .is_some_and(|t| t.text.eq_ignore_ascii_case("CHANNELS"))
+    {
         let token = cursor.next("a joint")?;
         joints[index].channels = parse_channels(cursor, token)?;
     }
@@ -220,7 +248,9 @@ fn parse_joint<'a>(
         let token = cursor.next("a joint")?;
         match token.text {
             "}" => return Ok(()),
-            t if t.eq_ignore_ascii_case("JOINT") => parse_joint(cursor, token, Some(index), joints)?,
+            t if t.eq_ignore_ascii_case("JOINT") => {
+                parse_joint(cursor, token, Some(index), joints)?
+            }
             t if t.eq_ignore_ascii_case("End") => {
                 cursor.expect("Site", "an End Site")?;
                 cursor.expect("{", "an End Site")?;
@@ -236,7 +266,10 @@ fn parse_joint<'a>(
     }
 }
 
-fn parse_channels<'a>(cursor: &mut Cursor<'a>, keyword: Token<'a>) -> Result<Vec<Channel>, BvhError> {
+fn parse_channels<'a>(
+    cursor: &mut Cursor<'a>,
+    keyword: Token<'a>,
+) -> Result<Vec<Channel>, BvhError> {
     let count_token = cursor.next("CHANNELS")?;
     let declared: usize = count_token
         .text
@@ -251,13 +284,19 @@ fn parse_channels<'a>(cursor: &mut Cursor<'a>, keyword: Token<'a>) -> Result<Vec
         match channel {
             Some(c) => {
                 if channels.contains(&c) {
-                    return Err(BvhError::syntax(token.line, SyntaxError::RepeatedChannel(token.text.to_owned())));
+                    return Err(BvhError::syntax(
+                        token.line,
+                        SyntaxError::RepeatedChannel(token.text.to_owned()),
+                    ));
                 }
                 channels.push(c);
                 cursor.at += 1;
             }
             None if token.line == keyword.line => {
-                return Err(BvhError::syntax(token.line, SyntaxError::UnknownChannel(token.text.to_owned())));
+                return Err(BvhError::syntax(
+                    token.line,
+                    SyntaxError::UnknownChannel(token.text.to_owned()),
+                ));
             }
             None => break,
         }
@@ -267,7 +306,10 @@ fn parse_channels<'a>(cursor: &mut Cursor<'a>, keyword: Token<'a>) -> Result<Vec
     while cursor.peek().is_some_and(|t| t.line == keyword.line) {
         let token = cursor.next("CHANNELS")?;
         if Channel::parse(token.text).is_none() {
-            return Err(BvhError::syntax(token.line, SyntaxError::UnknownChannel(token.text.to_owned())));
+            return Err(BvhError::syntax(
+                token.line,
+                SyntaxError::UnknownChannel(token.text.to_owned()),
+            ));
         }
         extra += 1;
     }
@@ -283,7 +325,11 @@ fn parse_channels<'a>(cursor: &mut Cursor<'a>, keyword: Token<'a>) -> Result<Vec
     Ok(channels)
 }
 
-fn parse_motion(lines: &[&str], motion_line: usize, skeleton: Skeleton) -> Result<BvhFile, BvhError> {
+fn parse_motion(
+    lines: &[&str],
+    motion_line: usize,
+    skeleton: Skeleton,
+) -> Result<BvhFile, BvhError> {
     let mut rest = lines
         .iter()
         .enumerate()
@@ -291,9 +337,9 @@ fn parse_motion(lines: &[&str], motion_line: usize, skeleton: Skeleton) -> Resul
         .filter(|(_, l)| !l.trim().is_empty());
     let last = lines.len();
 
-    let (i, line) = rest
-        .next()
-        .ok_or_else(|| BvhError::syntax(last, SyntaxError::UnexpectedEnd("MOTION: no Frames line")))?;
+    let (i, line) = rest.next().ok_or_else(|| {
+        BvhError::syntax(last, SyntaxError::UnexpectedEnd("MOTION: no Frames line"))
+    })?;
     let declared = header_value(line, "Frames:")
         .and_then(|v| v.parse::<usize>().ok())
         .ok_or_else(|| {
@@ -309,9 +355,12 @@ fn parse_motion(lines: &[&str], motion_line: usize, skeleton: Skeleton) -> Resul
         return Err(BvhError::syntax(i + 1, SyntaxError::NoFrames));
     }
 
-    let (i, line) = rest
-        .next()
-        .ok_or_else(|| BvhError::syntax(last, SyntaxError::UnexpectedEnd("MOTION: no Frame Time line")))?;
+    let (i, line) = rest.next().ok_or_else(|| {
+        BvhError::syntax(
+            last,
+            SyntaxError::UnexpectedEnd("MOTION: no Frame Time line"),
+        )
+    })?;
     let frame_time = header_value(line, "Frame Time:").ok_or_else(|| {
         BvhError::syntax(
             i + 1,
@@ -324,8 +373,13 @@ fn parse_motion(lines: &[&str], motion_line: usize, skeleton: Skeleton) -> Resul
     let frame_time: f64 = frame_time
         .parse()
         .map_err(|_| BvhError::syntax(i + 1, SyntaxError::NotANumber(frame_time.to_owned())))?;
-    if !(frame_time.is_finite() && frame_time > 0.0) {
-        return Err(BvhError::syntax(i + 1, SyntaxError::BadFrameTime(frame_time)));
+    // Between 100 kHz and one frame per 10 s: anything else is a broken header, and resampling
+    // it would allocate without bound.
+    if !(frame_time.is_finite() && (1e-5..=10.0).contains(&frame_time)) {
+        return Err(BvhError::syntax(
+            i + 1,
+            SyntaxError::BadFrameTime(frame_time),
+        ));
     }
 
     let channels = skeleton.channel_count();
@@ -336,7 +390,13 @@ fn parse_motion(lines: &[&str], motion_line: usize, skeleton: Skeleton) -> Resul
     for (i, line) in rest {
         found += 1;
         if found > declared {
-            return Err(BvhError::syntax(i + 1, SyntaxError::FrameCount { declared, found: found_total(lines, i, found) }));
+            return Err(BvhError::syntax(
+                i + 1,
+                SyntaxError::FrameCount {
+                    declared,
+                    found: found_total(lines, i, found),
+                },
+            ));
         }
         let before = values.len();
         for word in line.split_whitespace() {
@@ -355,7 +415,10 @@ fn parse_motion(lines: &[&str], motion_line: usize, skeleton: Skeleton) -> Resul
         }
     }
     if found < declared {
-        return Err(BvhError::syntax(last.max(1), SyntaxError::FrameCount { declared, found }));
+        return Err(BvhError::syntax(
+            last.max(1),
+            SyntaxError::FrameCount { declared, found },
+        ));
     }
     Ok(BvhFile {
         skeleton,
@@ -367,7 +430,11 @@ fn parse_motion(lines: &[&str], motion_line: usize, skeleton: Skeleton) -> Resul
 
 /// Counts every non-empty line from `from` on, for the message about surplus frames.
 fn found_total(lines: &[&str], from: usize, found_so_far: usize) -> usize {
-    found_so_far - 1 + lines[from..].iter().filter(|l| !l.trim().is_empty()).count()
+    found_so_far - 1
+        + lines[from..]
+            .iter()
+            .filter(|l| !l.trim().is_empty())
+            .count()
 }
 
 /// `Frames: 12` → `"12"`, matching the label without regard to case or spacing.

@@ -6,19 +6,29 @@ use std::path::Path;
 
 use glam::Vec3;
 
-use super::euler::{decompose, euler_order};
 use super::BvhError;
+use super::euler::{decompose, euler_order};
 use crate::pose::Clip;
 use crate::skeleton::{Channel, Joint, Skeleton};
 
 /// The channels a joint is written with: its own when its rotation channels are a full X/Y/Z
 /// permutation, else its position channels followed by `Zrotation Xrotation Yrotation`.
 fn written_channels(joint: &Joint) -> Vec<Channel> {
-    let rotations: Vec<Channel> = joint.channels.iter().copied().filter(|c| c.is_rotation()).collect();
+    let rotations: Vec<Channel> = joint
+        .channels
+        .iter()
+        .copied()
+        .filter(|c| c.is_rotation())
+        .collect();
     if euler_order(&rotations).is_some() {
         return joint.channels.clone();
     }
-    let mut channels: Vec<Channel> = joint.channels.iter().copied().filter(|c| !c.is_rotation()).collect();
+    let mut channels: Vec<Channel> = joint
+        .channels
+        .iter()
+        .copied()
+        .filter(|c| !c.is_rotation())
+        .collect();
     channels.extend([Channel::Zrotation, Channel::Xrotation, Channel::Yrotation]);
     channels
 }
@@ -69,13 +79,22 @@ pub fn write(clip: &Clip) -> String {
             let _ = writeln!(out, "{}}}", "\t".repeat(open.len()));
         }
         let indent = "\t".repeat(depth(j));
-        let keyword = if joint.parent.is_none() { "ROOT" } else { "JOINT" };
+        let keyword = if joint.parent.is_none() {
+            "ROOT"
+        } else {
+            "JOINT"
+        };
         let _ = writeln!(out, "{indent}{keyword} {}\n{indent}{{", joint.name);
         let _ = write!(out, "{indent}\tOFFSET ");
         write_vec3(&mut out, joint.offset);
         out.push('\n');
         let names: Vec<&str> = layout[j].iter().map(|c| c.name()).collect();
-        let _ = writeln!(out, "{indent}\tCHANNELS {} {}", names.len(), names.join(" "));
+        let _ = writeln!(
+            out,
+            "{indent}\tCHANNELS {} {}",
+            names.len(),
+            names.join(" ")
+        );
         if let Some(end) = joint.end_site {
             let _ = write!(out, "{indent}\tEnd Site\n{indent}\t{{\n{indent}\t\tOFFSET ");
             write_vec3(&mut out, end);
@@ -87,12 +106,21 @@ pub fn write(clip: &Clip) -> String {
         let _ = writeln!(out, "{}}}", "\t".repeat(open.len()));
     }
 
-    let _ = writeln!(out, "MOTION\nFrames: {}\nFrame Time: {:.8}", clip.poses.len(), 1.0 / clip.fps as f64);
+    let _ = writeln!(
+        out,
+        "MOTION\nFrames: {}\nFrame Time: {:.8}",
+        clip.poses.len(),
+        1.0 / clip.fps as f64
+    );
     for pose in &clip.poses {
         let mut first = true;
         for &j in &order {
             let channels = &layout[j];
-            let rotations: Vec<Channel> = channels.iter().copied().filter(|c| c.is_rotation()).collect();
+            let rotations: Vec<Channel> = channels
+                .iter()
+                .copied()
+                .filter(|c| c.is_rotation())
+                .collect();
             let mut angles = euler_order(&rotations)
                 .map(|order| decompose(pose.rotations[j], order))
                 .unwrap_or_default()

@@ -27,7 +27,12 @@ pub fn symmetric_eigen(matrix: &[f64], n: usize) -> Result<SymmetricEigen, Metri
     if n == 0 {
         return Err(MetricError::Empty { what: "matrix" });
     }
-    same_len("matrix entries", n * n, matrix.len())?;
+    // `n * n` could overflow for a bogus `n`; no slice can be that long anyway.
+    let entries = n.checked_mul(n).ok_or(MetricError::InvalidParameter {
+        what: "matrix dimension",
+        value: n as f64,
+    })?;
+    same_len("matrix entries", entries, matrix.len())?;
     if !matrix.iter().all(|v| v.is_finite()) {
         return Err(MetricError::NonFinite { what: "matrix" });
     }
@@ -54,9 +59,10 @@ pub fn symmetric_eigen(matrix: &[f64], n: usize) -> Result<SymmetricEigen, Metri
     }
     let scale = a.iter().map(|x| x * x).sum::<f64>().sqrt();
     for sweep in 0..=MAX_SWEEPS {
-        let (off, off_abs) = (0..n)
-            .flat_map(|p| (p + 1..n).map(move |q| a[p * n + q]))
-            .fold((0.0f64, 0.0f64), |(sq, ab), x| (sq + x * x, ab + x.abs()));
+        let off: f64 = (0..n)
+            .flat_map(|p| (p + 1..n).map(move |q| (p, q)))
+            .map(|(p, q)| a[p * n + q] * a[p * n + q])
+            .sum();
         // Relative stopping rule: the off-diagonal mass is at round-off level of the matrix.
         if off.sqrt() <= f64::EPSILON * scale {
             return Ok(sorted(&a, &vt, n));
@@ -64,18 +70,9 @@ pub fn symmetric_eigen(matrix: &[f64], n: usize) -> Result<SymmetricEigen, Metri
         if sweep == MAX_SWEEPS {
             break;
         }
-        // Threshold Jacobi (Numerical Recipes): in the first sweeps, skip elements well below
-        // the average off-diagonal size; rotating them is wasted work that later sweeps redo.
-        let threshold = if sweep < 3 {
-            0.2 * off_abs / (n * n) as f64
-        } else {
-            0.0
-        };
         for p in 0..n {
             for q in p + 1..n {
-                if a[p * n + q].abs() > threshold {
-                    rotate(&mut a, &mut vt, n, p, q, sweep);
-                }
+                rotate(&mut a, &mut vt, n, p, q, sweep);
             }
         }
     }
@@ -237,28 +234,6 @@ mod tests {
             Err(MetricError::NotSymmetric)
         );
         assert!(symmetric_eigen(&[f64::NAN], 1).is_err());
-    }
-
-    #[test]
-    fn tmp_timing_256() {
-        let n = 256;
-        let mut state = 12345u64;
-        let mut rand = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        let mut m = vec![0.0; n * n];
-        for i in 0..n {
-            for j in i..n {
-                let x = rand();
-                m[i * n + j] = x;
-                m[j * n + i] = x;
-            }
-        }
-        let t = std::time::Instant::now();
-        let _e = symmetric_eigen(&m, n).unwrap();
-        eprintln!("TIMING {:?}", t.elapsed());
+        assert!(symmetric_eigen(&[1.0], usize::MAX).is_err());
     }
 }
