@@ -24,6 +24,16 @@ enum Command {
     Inspect(commands::inspect::Args),
     /// Convert a BVH file: resample, rescale, change the up axis.
     Convert(commands::convert::Args),
+    /// Two-person datasets: `duet data stats DIR` summarises a dataset folder.
+    Data(commands::data::Args),
+    /// Generate the embedded two-person sparring data set as BVH pairs.
+    Synth(commands::synth::Args),
+    /// Train the in-betweening networks on a data set; writes a .safetensors checkpoint.
+    Train(commands::train::Args),
+    /// In-between a take of a data set from its context to its keyposes, as BVH.
+    Inbetween(commands::inbetween::Args),
+    /// Time the network: milliseconds per 10-frame chunk of both characters.
+    Bench(commands::bench::Args),
 }
 
 /// Shared BVH loading flags.
@@ -51,6 +61,11 @@ fn main() -> ExitCode {
         }
         Some(Command::Inspect(args)) => commands::inspect::run(&args),
         Some(Command::Convert(args)) => commands::convert::run(&args),
+        Some(Command::Data(args)) => commands::data::run(&args),
+        Some(Command::Synth(args)) => commands::synth::run(&args),
+        Some(Command::Train(args)) => commands::train::run(&args),
+        Some(Command::Inbetween(args)) => commands::inbetween::run(&args),
+        Some(Command::Bench(args)) => commands::bench::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,7 +1,12 @@
 //! One module per subcommand.
 
+pub mod bench;
 pub mod convert;
+pub mod data;
+pub mod inbetween;
 pub mod inspect;
+pub mod synth;
+pub mod train;
 
 use std::str::FromStr;
 

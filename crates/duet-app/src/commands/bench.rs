@@ -1,0 +1,132 @@
+//! `duet bench --checkpoint F [--chunks 200] [--json]`: milliseconds per 10-frame chunk of both
+//! characters, on one thread and on all, against the real-time budget and the paper's figure.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use duet_motion::Transform;
+use duet_motion::features::pose_features;
+use duet_nn::infer::{Frame, Inbetweener};
+use glam::{Quat, Vec3};
+use serde::Serialize;
+
+/// 10 frames at 30 fps.
+const REAL_TIME_MS: f64 = 1000.0 / 3.0;
+/// The paper's reported time per 10 frames (Sec. 5.1).
+const PAPER_MS: f64 = 125.0;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Chunks timed per thread setting (the median is reported).
+    #[arg(long, default_value_t = 200)]
+    chunks: usize,
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Serialize)]
+struct Report {
+    checkpoint: String,
+    joints: usize,
+    parameters: usize,
+    chunks: usize,
+    threads_all: usize,
+    ms_per_chunk_single_thread: f64,
+    ms_per_chunk_all_threads: f64,
+    real_time_budget_ms: f64,
+    ratio_to_real_time_single_thread: f64,
+    paper_ms: f64,
+    ratio_to_paper_single_thread: f64,
+}
+
+/// A plausible input: the checkpoint's own skeleton at rest, the two characters facing each
+/// other a metre apart, each keypose a step ahead and turned. Timing does not depend on values.
+fn inputs(model: &Inbetweener) -> ([Vec<Frame>; 2], [Frame; 2]) {
+    let meta = model.meta();
+    let skeleton = &meta.skeleton;
+    let pick = |features: Vec<duet_motion::features::JointFeature>| -> Frame {
+        meta.joint_map
+            .indices
+            .iter()
+            .map(|&i| features[i])
+            .collect()
+    };
+    let place = |x: f32, yaw: f32| {
+        let mut pose = skeleton.rest_pose();
+        pose.translations[0] += Vec3::new(x, 0.0, 0.0);
+        pose.rotations[0] = Quat::from_rotation_y(yaw);
+        pick(pose_features(skeleton, &pose, &Transform::IDENTITY))
+    };
+    let history = [vec![place(-0.5, 1.57); 30], vec![place(0.5, -1.57); 30]];
+    let keys = [place(-0.2, 1.2), place(0.8, -1.9)];
+    (history, keys)
+}
+
+fn time(
+    model: &Inbetweener,
+    chunks: usize,
+    history: &[Vec<Frame>; 2],
+    keys: &[Frame; 2],
+) -> Result<f64> {
+    let mut times = Vec::with_capacity(chunks);
+    for _ in 0..chunks.max(1) {
+        let t = Instant::now();
+        model.step([&history[0], &history[1]], [&keys[0], &keys[1]], None)?;
+        times.push(t.elapsed().as_secs_f64() * 1000.0);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(times[times.len() / 2])
+}
+
+pub fn run(args: &Args) -> Result<()> {
+    let model = Inbetweener::load(&args.checkpoint)
+        .with_context(|| format!("cannot load {}", args.checkpoint.display()))?;
+    let (history, keys) = inputs(&model);
+    // Warm up allocations and caches before timing.
+    time(&model, 5, &history, &keys)?;
+    let single = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .thread_name(|i| format!("bench-{i}"))
+        .build()
+        .context("cannot start a one-thread pool")?;
+    let one = single.install(|| time(&model, args.chunks, &history, &keys))?;
+    let all = time(&model, args.chunks, &history, &keys)?;
+    let report = Report {
+        checkpoint: args.checkpoint.display().to_string(),
+        joints: model.joint_map().len(),
+        parameters: model.model().inference_parameters(),
+        chunks: args.chunks,
+        threads_all: rayon::current_num_threads(),
+        ms_per_chunk_single_thread: one,
+        ms_per_chunk_all_threads: all,
+        real_time_budget_ms: REAL_TIME_MS,
+        ratio_to_real_time_single_thread: one / REAL_TIME_MS,
+        paper_ms: PAPER_MS,
+        ratio_to_paper_single_thread: one / PAPER_MS,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!(
+            "checkpoint: {} ({} joints, {} parameters at inference)",
+            report.checkpoint, report.joints, report.parameters
+        );
+        println!(
+            "median over {} chunks of 10 frames, both characters:",
+            report.chunks
+        );
+        println!(
+            "  1 thread:   {:.2} ms ({:.3}x the {:.0} ms real-time budget, {:.3}x the paper's {:.0} ms)",
+            one,
+            report.ratio_to_real_time_single_thread,
+            REAL_TIME_MS,
+            report.ratio_to_paper_single_thread,
+            PAPER_MS
+        );
+        println!("  {} threads: {:.2} ms", report.threads_all, all);
+    }
+    Ok(())
+}

@@ -1,0 +1,218 @@
+//! `duet train --data DIR --out FILE.safetensors [--config FILE] [--ablation ...] [--resume]`.
+
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use duet_data::PairDataset;
+use duet_data::split::{Part, Split};
+use duet_data::windows::{self, WindowConfig};
+use duet_nn::checkpoint::{self, CheckpointMeta, TrainState};
+use duet_nn::normalise::NormalisationStats;
+use duet_nn::train::{StepReport, TrainRun, train};
+use duet_nn::{Ablation, Model, ModelConfig, TrainConfig};
+use serde::Deserialize;
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum AblationArg {
+    None,
+    NoInteraction,
+    NoGan,
+    NoRefiner,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// A data set folder (CMU salsa, a manifest of BVH pairs, InterHuman, ReMoCap).
+    #[arg(long)]
+    data: PathBuf,
+    /// Where to write the checkpoint (also every `checkpoint_every` steps).
+    #[arg(long)]
+    out: PathBuf,
+    /// JSON with optional "model" (ModelConfig) and "train" (TrainConfig) sections.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    #[arg(long, value_enum, default_value = "none")]
+    ablation: AblationArg,
+    /// Overrides the config's step count.
+    #[arg(long)]
+    steps: Option<usize>,
+    /// Continue from the checkpoint at --out (its weights and step count).
+    #[arg(long)]
+    resume: bool,
+    /// Losses per step as CSV (default: next to the checkpoint).
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// The train/validation/test split by take (default: next to the checkpoint); created if
+    /// absent, reused if present, so evaluation always sees the same test takes.
+    #[arg(long)]
+    split: Option<PathBuf>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(default)]
+struct ConfigFile {
+    model: Option<serde_json::Value>,
+    train: Option<TrainConfig>,
+    windows: Option<WindowConfig>,
+}
+
+pub fn run(args: &Args) -> Result<()> {
+    let dataset = PairDataset::open(&args.data)
+        .with_context(|| format!("cannot open the data set {}", args.data.display()))?;
+    let file: ConfigFile = match &args.config {
+        Some(path) => serde_json::from_str(
+            &std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?,
+        )
+        .with_context(|| format!("{} is not a valid training config", path.display()))?,
+        None => ConfigFile::default(),
+    };
+    let mut model_config = ModelConfig::for_joint_map(&dataset.joint_map);
+    if let Some(overrides) = file.model {
+        // Sizes from the file; joints and graph always from the data.
+        let mut merged = serde_json::to_value(&model_config)?;
+        if let (Some(base), Some(extra)) = (merged.as_object_mut(), overrides.as_object()) {
+            for (k, v) in extra {
+                if k != "joints" && k != "parents" {
+                    base.insert(k.clone(), v.clone());
+                }
+            }
+        }
+        model_config =
+            serde_json::from_value(merged).context("the model section does not fit ModelConfig")?;
+    }
+    model_config.ablation = match args.ablation {
+        AblationArg::None => Ablation::None,
+        AblationArg::NoInteraction => Ablation::NoInteraction,
+        AblationArg::NoGan => Ablation::NoGan,
+        AblationArg::NoRefiner => Ablation::NoRefiner,
+    };
+    let mut train_config = file.train.unwrap_or_default();
+    if let Some(steps) = args.steps {
+        train_config.steps = steps;
+    }
+    let window_config = WindowConfig {
+        seed: train_config.seed,
+        ..file.windows.unwrap_or_default()
+    };
+
+    let split_path = args
+        .split
+        .clone()
+        .unwrap_or_else(|| args.out.with_extension("split.json"));
+    let split = Split::load_or_create(&split_path, &dataset.take_ids(), train_config.seed)
+        .context("cannot set up the split")?;
+    let train_windows = windows::sample(&dataset, split.part(Part::Train), &window_config)
+        .context("cannot sample training windows")?;
+    let mut validation_windows = windows::sample(
+        &dataset,
+        split.part(Part::Validation),
+        &WindowConfig {
+            mirror: false,
+            ..window_config.clone()
+        },
+    )
+    .context("cannot sample validation windows")?;
+    if validation_windows.is_empty() {
+        validation_windows = train_windows.clone();
+    }
+    if train_windows.is_empty() {
+        bail!(
+            "the training takes are too short for a {}-frame window",
+            window_config.frames()
+        );
+    }
+
+    let (model, meta, start) = if args.resume && args.out.exists() {
+        let (model, meta) = checkpoint::load(&args.out)
+            .with_context(|| format!("cannot resume from {}", args.out.display()))?;
+        checkpoint::check_skeleton(&args.out, &meta, &dataset.joint_map.names)?;
+        let step = meta.state.step;
+        (model, meta, step)
+    } else {
+        let stats = NormalisationStats::from_windows(&train_windows, &model_config.key_joints);
+        let meta = CheckpointMeta {
+            config: model_config.clone(),
+            joint_map: dataset.joint_map.clone(),
+            skeleton: dataset.takes[0].a.skeleton.clone(),
+            stats,
+            state: TrainState {
+                dataset: dataset.name.clone(),
+                ..TrainState::default()
+            },
+        };
+        (
+            Model::new(&model_config, &candle_core::Device::Cpu)?,
+            meta,
+            0,
+        )
+    };
+    eprintln!(
+        "training on {} ({} training windows from {} takes, {} validation windows); {} parameters ({} at inference); {} steps from step {start}",
+        dataset.name,
+        train_windows.len(),
+        split.part(Part::Train).len(),
+        validation_windows.len(),
+        model.parameters(),
+        model.inference_parameters(),
+        train_config.steps
+    );
+    let csv = args
+        .csv
+        .clone()
+        .unwrap_or_else(|| args.out.with_extension("csv"));
+    let mut run = TrainRun {
+        train: &train_windows,
+        validation: &validation_windows,
+        config: &train_config,
+        meta,
+        out: &args.out,
+        csv: Some(&csv),
+    };
+    let terminal = std::io::stderr().is_terminal();
+    let started = std::time::Instant::now();
+    let mut report = |r: &StepReport| {
+        let done = r.step - start;
+        let rate = done as f32 / started.elapsed().as_secs_f32().max(1e-3);
+        let eta = (r.total_steps - r.step) as f32 / rate.max(1e-6);
+        let line = format!(
+            "step {}/{} loss {:.4} (mse {:.4} coarse {:.4} kl {:.3} adv {:.3} disc {:.3} refiner {:.4}) {:.0} samples/s ETA {:.0} s{}",
+            r.step,
+            r.total_steps,
+            r.loss,
+            r.mse,
+            r.coarse,
+            r.kl,
+            r.adversarial,
+            r.discriminator,
+            r.refiner,
+            r.samples_per_second,
+            eta,
+            r.validation
+                .map_or(String::new(), |v| format!(" | validation {v:.4}"))
+        );
+        if terminal {
+            eprint!("\r\x1b[2K{line}");
+            if r.validation.is_some() {
+                eprintln!();
+            }
+            let _ = std::io::stderr().flush();
+        } else if r.step % 25 == 0 || r.validation.is_some() {
+            eprintln!("{line}");
+        }
+    };
+    let state = train(&model, &mut run, start, &mut report)?;
+    eprintln!();
+    println!(
+        "wrote {} at step {} after {:.0} s; validation chunk MSE {}; losses in {}",
+        args.out.display(),
+        state.step,
+        state.wall_seconds,
+        state
+            .validation_loss
+            .map_or("n/a".to_owned(), |v| format!("{v:.4}")),
+        csv.display()
+    );
+    Ok(())
+}

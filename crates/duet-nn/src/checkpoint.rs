@@ -1,0 +1,253 @@
+//! Checkpoints: one `.safetensors` file is one model. The tensors of all four parts, and in the
+//! metadata (JSON strings): the model config, the joint map, the full skeleton (for export), the
+//! normalisation statistics and the training state. A file that does not fit the model it claims
+//! to be (missing or extra tensor, wrong shape, another skeleton) is refused with a message naming
+//! what differs.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use candle_core::{Device, Tensor};
+use duet_data::JointMap;
+use duet_motion::Skeleton;
+use serde::{Deserialize, Serialize};
+
+use crate::config::{ModelConfig, TrainConfig};
+use crate::model::{Model, PARTS};
+use crate::normalise::NormalisationStats;
+
+const FORMAT: &str = "duet-checkpoint/1";
+
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("cannot read {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path} is not a safetensors file: {message}")]
+    Format { path: PathBuf, message: String },
+    #[error("{path} is not a duet checkpoint: {message}")]
+    NotDuet { path: PathBuf, message: String },
+    #[error("{path} does not fit the model it describes: {message}")]
+    Mismatch { path: PathBuf, message: String },
+    #[error("{path} was trained for another skeleton: {message}")]
+    Skeleton { path: PathBuf, message: String },
+    #[error("model error: {0}")]
+    Candle(#[from] candle_core::Error),
+}
+
+/// What training knew when it wrote the checkpoint.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct TrainState {
+    pub step: usize,
+    pub dataset: String,
+    pub train: TrainConfig,
+    pub validation_loss: Option<f32>,
+    pub wall_seconds: f32,
+}
+
+/// Everything in a checkpoint besides the tensors.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CheckpointMeta {
+    pub config: ModelConfig,
+    pub joint_map: JointMap,
+    pub skeleton: Skeleton,
+    pub stats: NormalisationStats,
+    pub state: TrainState,
+}
+
+/// Writes the model and its metadata, through a temporary file and a rename, so that a reader
+/// (the editor watching a training run) never sees half a file.
+pub fn save(path: &Path, model: &Model, meta: &CheckpointMeta) -> Result<(), CheckpointError> {
+    let io = |source| CheckpointError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let mut tensors: Vec<(String, Tensor)> = Vec::new();
+    for vars in &model.vars {
+        let data = vars.data().lock().map_err(|_| CheckpointError::Mismatch {
+            path: path.to_owned(),
+            message: "a variable map is poisoned".into(),
+        })?;
+        for (name, var) in data.iter() {
+            tensors.push((name.clone(), var.as_tensor().clone()));
+        }
+    }
+    tensors.sort_by(|a, b| a.0.cmp(&b.0));
+    let json = |v: &dyn erased::Json| v.json();
+    let metadata: HashMap<String, String> = [
+        ("format", FORMAT.to_owned()),
+        ("config", json(&meta.config)),
+        ("joint_map", json(&meta.joint_map)),
+        ("skeleton", json(&meta.skeleton)),
+        ("stats", json(&meta.stats)),
+        ("train", json(&meta.state)),
+    ]
+    .into_iter()
+    .map(|(k, v)| (format!("duet.{k}"), v))
+    .collect();
+    let tmp = path.with_extension("safetensors.tmp");
+    safetensors::tensor::serialize_to_file(
+        tensors.iter().map(|(n, t)| (n.as_str(), t)),
+        Some(metadata),
+        &tmp,
+    )
+    .map_err(|e| CheckpointError::Format {
+        path: path.to_owned(),
+        message: e.to_string(),
+    })?;
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+/// Reads the metadata and tensors of a checkpoint without building a model.
+pub fn read(path: &Path) -> Result<(CheckpointMeta, HashMap<String, Tensor>), CheckpointError> {
+    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    let format = |message: String| CheckpointError::Format {
+        path: path.to_owned(),
+        message,
+    };
+    let (_, header) =
+        safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| format(e.to_string()))?;
+    let info = header.metadata().clone().unwrap_or_default();
+    let not_duet = |message: String| CheckpointError::NotDuet {
+        path: path.to_owned(),
+        message,
+    };
+    match info.get("duet.format") {
+        Some(f) if f == FORMAT => {}
+        Some(f) => return Err(not_duet(format!("format '{f}', expected '{FORMAT}'"))),
+        None => return Err(not_duet("no duet metadata".into())),
+    }
+    fn field<T: for<'de> Deserialize<'de>>(
+        info: &HashMap<String, String>,
+        key: &str,
+    ) -> Result<T, String> {
+        let text = info
+            .get(&format!("duet.{key}"))
+            .ok_or_else(|| format!("no '{key}' entry"))?;
+        serde_json::from_str(text).map_err(|e| format!("'{key}' entry: {e}"))
+    }
+    let meta = (|| -> Result<CheckpointMeta, String> {
+        Ok(CheckpointMeta {
+            config: field(&info, "config")?,
+            joint_map: field(&info, "joint_map")?,
+            skeleton: field(&info, "skeleton")?,
+            stats: field(&info, "stats")?,
+            state: field(&info, "train").unwrap_or_default(),
+        })
+    })()
+    .map_err(not_duet)?;
+    let tensors = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu)?;
+    Ok((meta, tensors))
+}
+
+/// Loads a checkpoint into a fresh model built from its own config, checking every tensor.
+pub fn load(path: &Path) -> Result<(Model, CheckpointMeta), CheckpointError> {
+    let (meta, mut tensors) = read(path)?;
+    let mismatch = |message: String| CheckpointError::Mismatch {
+        path: path.to_owned(),
+        message,
+    };
+    if meta.config.joints != meta.joint_map.len() || meta.config.parents != meta.joint_map.parents {
+        return Err(mismatch(format!(
+            "its config has {} joints, its joint map {}",
+            meta.config.joints,
+            meta.joint_map.len()
+        )));
+    }
+    let joints = meta.config.joints * crate::encoder::C;
+    for (name, v) in [
+        ("offset", &meta.stats.offset_mean),
+        ("keypose", &meta.stats.keypose_mean),
+        ("relative", &meta.stats.relative_mean),
+    ] {
+        if v.len() != joints {
+            return Err(mismatch(format!(
+                "{name} statistics have {} values, the model needs {joints}",
+                v.len()
+            )));
+        }
+    }
+    let model = Model::new(&meta.config, &Device::Cpu)?;
+    for vars in &model.vars {
+        let data = vars
+            .data()
+            .lock()
+            .map_err(|_| mismatch("a variable map is poisoned".into()))?;
+        for (name, var) in data.iter() {
+            let tensor = tensors
+                .remove(name)
+                .ok_or_else(|| mismatch(format!("tensor '{name}' is missing")))?;
+            if tensor.dims() != var.dims() {
+                return Err(mismatch(format!(
+                    "tensor '{name}' has shape {:?}, the model needs {:?}",
+                    tensor.dims(),
+                    var.dims()
+                )));
+            }
+            var.set(&tensor)?;
+        }
+    }
+    if let Some(extra) = tensors.keys().min() {
+        return Err(mismatch(format!(
+            "tensor '{extra}' is not part of the model ({} extra in all)",
+            tensors.len()
+        )));
+    }
+    debug_assert!(PARTS.len() == model.vars.len());
+    Ok((model, meta))
+}
+
+/// Refuses a checkpoint whose joints are not these.
+pub fn check_skeleton(
+    path: &Path,
+    meta: &CheckpointMeta,
+    names: &[String],
+) -> Result<(), CheckpointError> {
+    if meta.joint_map.names == names {
+        return Ok(());
+    }
+    let first_difference = meta
+        .joint_map
+        .names
+        .iter()
+        .zip(names)
+        .position(|(a, b)| a != b)
+        .map_or_else(
+            || {
+                format!(
+                    "it has {} joints, the scene {}",
+                    meta.joint_map.len(),
+                    names.len()
+                )
+            },
+            |i| {
+                format!(
+                    "joint {i} is '{}' in the checkpoint and '{}' in the scene",
+                    meta.joint_map.names[i], names[i]
+                )
+            },
+        );
+    Err(CheckpointError::Skeleton {
+        path: path.to_owned(),
+        message: first_difference,
+    })
+}
+
+mod erased {
+    /// Serialises any metadata entry to JSON; these types always serialise.
+    pub trait Json {
+        fn json(&self) -> String;
+    }
+
+    impl<T: serde::Serialize> Json for T {
+        fn json(&self) -> String {
+            serde_json::to_string(self).unwrap_or_default()
+        }
+    }
+}

@@ -1,0 +1,256 @@
+//! Inference for the editor and the command line: from both characters' recent frames and their
+//! keyposes to the next 10-frame chunk of both, and on until the keyposes are reached.
+
+use std::path::Path;
+
+use candle_core::{Device, Tensor};
+use duet_data::JointMap;
+use duet_motion::Transform;
+use duet_motion::features::{JointFeature, change_frame};
+use duet_motion::root::character_root;
+
+use crate::checkpoint::{self, CheckpointError, CheckpointMeta};
+use crate::config::Ablation;
+use crate::encoder::C;
+use crate::inbetween::StepInput;
+use crate::model::Model;
+use crate::normalise::Normaliser;
+use crate::space::{Rigid, rigid_rows};
+
+#[derive(Debug, thiserror::Error)]
+pub enum InferenceError {
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    #[error(transparent)]
+    Candle(#[from] candle_core::Error),
+    #[error("character {character} needs {needed} frames of history, got {got}")]
+    ShortHistory {
+        character: usize,
+        needed: usize,
+        got: usize,
+    },
+    #[error("a pose has {got} joints, the model has {expected}")]
+    JointCount { expected: usize, got: usize },
+    #[error("the input holds a non-finite value (character {0})")]
+    NonFiniteInput(usize),
+    #[error("the network produced a non-finite value; the chunk is discarded")]
+    NonFiniteOutput,
+}
+
+/// A frame of one character: world-space features of the network's joints.
+pub type Frame = Vec<JointFeature>;
+
+/// A loaded model ready to in-between.
+#[derive(Debug)]
+pub struct Inbetweener {
+    model: Model,
+    meta: CheckpointMeta,
+    norm: Normaliser,
+    device: Device,
+    /// Pass every chunk through the motion refiner (off in the no-refiner ablation).
+    pub use_refiner: bool,
+}
+
+/// How far to go towards each keypose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReachOptions {
+    /// A keypose is reached when each character's mean joint distance to it is below this (m).
+    pub threshold_m: f32,
+    /// At most this many chunks per keypose.
+    pub max_chunks: usize,
+}
+
+impl Default for ReachOptions {
+    fn default() -> Self {
+        Self {
+            threshold_m: 0.08,
+            max_chunks: 12,
+        }
+    }
+}
+
+/// Generated motion of both characters, and where each keypose was reached.
+#[derive(Clone, Debug, Default)]
+pub struct Generated {
+    pub frames: [Vec<Frame>; 2],
+    /// For each keypose: the generated frame (count) at which it was reached or given up, and the
+    /// mean joint distance of both characters to it there.
+    pub reached: Vec<(usize, [f32; 2])>,
+}
+
+fn mean_distance(a: &[JointFeature], b: &[JointFeature]) -> f32 {
+    let n = a.len().min(b.len()).max(1);
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| x.position.distance(y.position))
+        .sum::<f32>()
+        / n as f32
+}
+
+impl Inbetweener {
+    pub fn load(path: &Path) -> Result<Self, CheckpointError> {
+        let (model, meta) = checkpoint::load(path)?;
+        Self::new(model, meta)
+    }
+
+    pub fn new(model: Model, meta: CheckpointMeta) -> Result<Self, CheckpointError> {
+        let device = Device::Cpu;
+        let norm = Normaliser::new(&meta.stats, model.config.joints, &device)?;
+        let use_refiner = model.config.ablation != Ablation::NoRefiner;
+        Ok(Self {
+            model,
+            meta,
+            norm,
+            device,
+            use_refiner,
+        })
+    }
+
+    pub fn meta(&self) -> &CheckpointMeta {
+        &self.meta
+    }
+
+    pub fn joint_map(&self) -> &JointMap {
+        &self.meta.joint_map
+    }
+
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    fn keypose_root(&self, keypose: &[JointFeature]) -> Transform {
+        let positions: Vec<glam::Vec3> = keypose.iter().map(|f| f.position).collect();
+        character_root(&positions, &self.meta.joint_map.body)
+    }
+
+    /// The next chunk of both characters. `history[c]` holds at least `context` frames (the last
+    /// ones are used); `keypose[c]` is the target pose in world space. `noise` (2, latent)
+    /// samples the interaction latent for diversity; `None` uses its mean.
+    pub fn step(
+        &self,
+        history: [&[Frame]; 2],
+        keypose: [&[JointFeature]; 2],
+        noise: Option<&Tensor>,
+    ) -> Result<[Vec<Frame>; 2], InferenceError> {
+        let config = &self.model.config;
+        let j = config.joints;
+        let roots = [self.keypose_root(keypose[0]), self.keypose_root(keypose[1])];
+        let (mut ctx, mut keys) = (
+            Vec::with_capacity(2 * config.context * j * C),
+            Vec::with_capacity(2 * j * C),
+        );
+        let (mut rot, mut trans) = (Vec::new(), Vec::new());
+        for c in 0..2 {
+            if history[c].len() < config.context {
+                return Err(InferenceError::ShortHistory {
+                    character: c,
+                    needed: config.context,
+                    got: history[c].len(),
+                });
+            }
+            if keypose[c].len() != j {
+                return Err(InferenceError::JointCount {
+                    expected: j,
+                    got: keypose[c].len(),
+                });
+            }
+            let own_key = change_frame(keypose[c], &Transform::IDENTITY, &roots[c]);
+            for frame in &history[c][history[c].len() - config.context..] {
+                if frame.len() != j {
+                    return Err(InferenceError::JointCount {
+                        expected: j,
+                        got: frame.len(),
+                    });
+                }
+                let own = change_frame(frame, &Transform::IDENTITY, &roots[c]);
+                for (f, k) in own.iter().zip(&own_key) {
+                    let (f, k) = (f.to_array(), k.to_array());
+                    ctx.extend(f.iter().zip(k).map(|(a, b)| a - b));
+                }
+            }
+            keys.extend(own_key.iter().flat_map(|k| k.to_array()));
+            let (r, t) = rigid_rows(&(roots[1 - c].inverse() * roots[c]));
+            rot.extend(r);
+            trans.extend(t);
+            if ctx.iter().chain(&keys).any(|v| !v.is_finite()) {
+                return Err(InferenceError::NonFiniteInput(c));
+            }
+        }
+        let keypose_raw = Tensor::from_vec(keys, (2, j, C), &self.device)?;
+        let input = StepInput {
+            context: self.norm.normalise_offsets(&Tensor::from_vec(
+                ctx,
+                (2, config.context, j, C),
+                &self.device,
+            )?)?,
+            keypose: self.norm.normalise_keypose(&keypose_raw)?,
+            keypose_raw: keypose_raw.clone(),
+            to_partner: Rigid::new(rot, trans, &self.device)?,
+        };
+        let out = self
+            .model
+            .generator
+            .step(&input, &self.norm, noise, false)?;
+        let chunk = if self.use_refiner {
+            self.model.refiner.forward(&out.chunk, false)?
+        } else {
+            out.chunk
+        };
+        let absolute = self.norm.offsets_to_absolute(&chunk, &keypose_raw)?;
+        let values: Vec<f32> = absolute.flatten_all()?.to_vec1()?;
+        if values.iter().any(|v| !v.is_finite()) {
+            return Err(InferenceError::NonFiniteOutput);
+        }
+        let per_character = config.chunk * j * C;
+        let frames = [0, 1].map(|c| {
+            values[c * per_character..(c + 1) * per_character]
+                .chunks_exact(j * C)
+                .map(|frame| {
+                    let own: Vec<JointFeature> = frame
+                        .chunks_exact(C)
+                        .map(|f| {
+                            let mut a = [0f32; C];
+                            a.copy_from_slice(f);
+                            JointFeature::from_slice(&a)
+                        })
+                        .collect();
+                    change_frame(&own, &roots[c], &Transform::IDENTITY)
+                })
+                .collect::<Vec<Frame>>()
+        });
+        Ok(frames)
+    }
+
+    /// In-betweens towards each keypose in turn: chunk after chunk until both characters are
+    /// within the threshold of the keypose or the chunk budget is spent, then on to the next.
+    pub fn inbetween(
+        &self,
+        history: [Vec<Frame>; 2],
+        keyposes: &[[Frame; 2]],
+        options: &ReachOptions,
+    ) -> Result<Generated, InferenceError> {
+        let mut all = history;
+        let start = [all[0].len(), all[1].len()];
+        let mut reached = Vec::with_capacity(keyposes.len());
+        for key in keyposes {
+            let mut distances = [f32::INFINITY; 2];
+            for _ in 0..options.max_chunks.max(1) {
+                let chunk = self.step([&all[0], &all[1]], [&key[0], &key[1]], None)?;
+                for (c, frames) in chunk.into_iter().enumerate() {
+                    all[c].extend(frames);
+                }
+                distances = [0, 1].map(|c| {
+                    all[c]
+                        .last()
+                        .map_or(f32::INFINITY, |f| mean_distance(f, &key[c]))
+                });
+                if distances.iter().all(|d| *d < options.threshold_m) {
+                    break;
+                }
+            }
+            reached.push((all[0].len() - start[0], distances));
+        }
+        let frames = [all[0].split_off(start[0]), all[1].split_off(start[1])];
+        Ok(Generated { frames, reached })
+    }
+}

@@ -1,0 +1,70 @@
+//! The Motion Refiner (paper Sec. 4.2.2): an autoencoder with graph convolutions over one
+//! character's 10-frame chunk that pulls drifted predictions back towards the motion manifold.
+//! Trained with its own optimiser on the generator's detached chunks against ground truth.
+
+use candle_core::{Module, Result, Tensor};
+use candle_nn::{Linear, VarBuilder, linear};
+
+use crate::config::ModelConfig;
+use crate::encoder::C;
+use crate::layers::GraphBlock;
+
+#[derive(Debug, Clone)]
+pub struct MotionRefiner {
+    encode: Linear,
+    joint_embedding: Tensor,
+    blocks: Vec<GraphBlock>,
+    decode: Linear,
+    chunk: usize,
+}
+
+impl MotionRefiner {
+    pub fn new(vb: VarBuilder, config: &ModelConfig) -> Result<Self> {
+        let width = config.chunk * C;
+        let h = config.refiner_hidden;
+        let decode = crate::encoder::small_linear(vb.pp("decode"), h, width)?;
+        Ok(Self {
+            encode: linear(width, h, vb.pp("encode"))?,
+            joint_embedding: vb.get_with_hints(
+                (config.joints, h),
+                "joint_embedding",
+                candle_nn::Init::Randn {
+                    mean: 0.0,
+                    stdev: 0.02,
+                },
+            )?,
+            blocks: (0..2)
+                .map(|i| {
+                    GraphBlock::new(
+                        vb.pp(format!("gcn.{i}")),
+                        &config.parents,
+                        h,
+                        config.dropout,
+                    )
+                })
+                .collect::<Result<Vec<_>>>()?,
+            decode,
+            chunk: config.chunk,
+        })
+    }
+
+    /// Chunk (N, chunk, J, C) -> refined chunk, a residual correction.
+    pub fn forward(&self, chunk: &Tensor, train: bool) -> Result<Tensor> {
+        let (n, t, j, c) = chunk.dims4()?;
+        let per_joint = chunk.permute((0, 2, 1, 3))?.reshape((n, j, t * c))?;
+        let mut h = self
+            .encode
+            .forward(&per_joint)?
+            .gelu()?
+            .broadcast_add(&self.joint_embedding.unsqueeze(0)?)?;
+        for block in &self.blocks {
+            h = block.forward(&h, train)?;
+        }
+        let correction = self
+            .decode
+            .forward(&h)?
+            .reshape((n, j, self.chunk, c))?
+            .permute((0, 2, 1, 3))?;
+        chunk + correction
+    }
+}
