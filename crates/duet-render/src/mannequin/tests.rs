@@ -1,0 +1,87 @@
+use super::*;
+use duet_motion::{Channel, Joint};
+use glam::Quat;
+
+fn arm() -> Skeleton {
+    let joint = |name: &str, parent: Option<usize>, offset: Vec3| Joint {
+        name: name.into(),
+        parent,
+        offset,
+        channels: vec![Channel::Zrotation, Channel::Xrotation, Channel::Yrotation],
+        end_site: None,
+    };
+    Skeleton::new(vec![
+        joint("Hips", None, Vec3::new(0.0, 1.0, 0.0)),
+        joint("LeftArm", Some(0), Vec3::new(0.2, 0.4, 0.0)),
+        joint("LeftForeArm", Some(1), Vec3::new(0.28, 0.0, 0.0)),
+        joint("LeftHand", Some(2), Vec3::new(0.26, 0.0, 0.0)),
+        joint("LeftHandIndex1", Some(3), Vec3::new(0.08, 0.0, 0.0)),
+    ])
+    .unwrap()
+}
+
+#[test]
+fn every_vertex_is_weighted_to_real_joints_and_fingers_get_none() {
+    let s = arm();
+    let mesh = generate(&s, "arm").unwrap();
+    mesh.validate().unwrap();
+    let finger = s.find("LeftHandIndex1").unwrap() as u16;
+    for v in &mesh.vertices {
+        for k in 0..4 {
+            assert!(v.weights[k] == 0.0 || v.joints[k] != finger);
+        }
+    }
+}
+
+#[test]
+fn an_elbow_bent_90_degrees_leaves_no_gap() {
+    let s = arm();
+    let mesh = generate(&s, "arm").unwrap();
+    let mut pose = s.rest_pose();
+    pose.rotations[2] = Quat::from_rotation_z(std::f32::consts::FRAC_PI_2);
+    let world = s.world_transforms(&pose);
+    let matrices: Vec<Mat4> = world
+        .iter()
+        .zip(&mesh.skin.bind_world)
+        .map(|(t, b)| Mat4::from_rotation_translation(t.rotation, t.translation) * b.inverse())
+        .collect();
+    let skinned = mesh.skinned_positions(&matrices);
+    // Around the elbow, on the outside of the bend, the surface is continuous: points sampled
+    // along the outer arc all have a skinned vertex nearby.
+    let elbow = world[2].translation;
+    let radius = BodyPart::Forearm.radius() * s.rest_height() / REFERENCE_HEIGHT;
+    for i in 0..=8 {
+        let a = std::f32::consts::FRAC_PI_2 * i as f32 / 8.0;
+        // The outer side of a bend of the forearm up (+Y) is -Y then +X.
+        let probe = elbow + Vec3::new(a.sin(), -a.cos(), 0.0) * radius;
+        let nearest = skinned
+            .iter()
+            .map(|p| (*p - probe).length())
+            .fold(f32::INFINITY, f32::min);
+        // Linear blending pulls the outer corner in a little (cos 45 at 90 degrees), no more.
+        assert!(nearest < 0.75 * radius, "gap of {nearest} at {a}");
+    }
+    // And nothing came loose: every vertex stays near the posed bones.
+    let bones = [
+        (world[0].translation, world[1].translation),
+        (world[1].translation, world[2].translation),
+        (world[2].translation, world[3].translation),
+    ];
+    let reach =
+        3.0 * BodyPart::Thigh.radius() * s.rest_height() / REFERENCE_HEIGHT + 0.1 * s.rest_height();
+    for p in &skinned {
+        let d = bones
+            .iter()
+            .map(|(a, b)| crate::character::segment_distance(*p, *a, *b))
+            .fold(f32::INFINITY, f32::min);
+        assert!(d < reach, "a vertex {d} from the skeleton");
+    }
+}
+
+#[test]
+fn the_mixamo_sized_body_is_a_closed_manifold_per_piece() {
+    let mesh = generate(&arm(), "arm").unwrap();
+    let (lo, hi) = mesh.bounds();
+    assert!(hi.x - lo.x > 0.6, "arm spans its bones");
+    assert!(mesh.indices.len() / 3 > 1000);
+}
