@@ -22,8 +22,15 @@ struct Cli {
 enum Command {
     /// Summarise a BVH file: joints, frames, frame rate, duration, height, root travel.
     Inspect(commands::inspect::Args),
-    /// Convert a BVH file: resample, rescale, change the up axis.
+    /// Convert a BVH file (resample, rescale, change the up axis), or a pair of BVH files into
+    /// one glTF with both characters skinned and animated.
     Convert(commands::convert::Args),
+    /// Write the skinned mannequin of a skeleton as a .glb.
+    Mannequin(commands::mannequin::Args),
+    /// Render two characters' motion headless to a GIF, an MP4 or PNG frames.
+    Render(commands::render::Args),
+    /// Measure performance (offscreen rendering frames per second).
+    Bench(commands::bench::Args),
 }
 
 /// Shared BVH loading flags.
@@ -51,6 +58,9 @@ fn main() -> ExitCode {
         }
         Some(Command::Inspect(args)) => commands::inspect::run(&args),
         Some(Command::Convert(args)) => commands::convert::run(&args),
+        Some(Command::Mannequin(args)) => commands::mannequin::run(&args),
+        Some(Command::Render(args)) => commands::render::run(&args),
+        Some(Command::Bench(args)) => commands::bench::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,7 +1,11 @@
 //! One module per subcommand.
 
+pub mod bench;
+pub mod characters;
 pub mod convert;
 pub mod inspect;
+pub mod mannequin;
+pub mod render;
 
 use std::str::FromStr;
 

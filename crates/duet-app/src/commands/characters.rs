@@ -1,0 +1,50 @@
+//! Characters for the commands that draw or export motion: a user's `.glb`, or a mannequin built
+//! for the motion's skeleton.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use duet_motion::Skeleton;
+use duet_render::gltf_io::{self, ExportCharacter};
+use duet_render::{Character, SkinnedMesh, colors};
+
+/// The skeleton a mannequin is built on: the CMU salsa skeleton loses its finger and eye joints
+/// (they carry no motion), any other skeleton is used as it is.
+pub fn mannequin_skeleton(skeleton: &Skeleton) -> Result<Skeleton> {
+    if duet_data::cmu::is_salsa(skeleton) {
+        Ok(duet_data::cmu::live_skeleton(skeleton)?)
+    } else {
+        Ok(skeleton.clone())
+    }
+}
+
+/// The mannequin of a skeleton as GLB bytes (what `duet mannequin` writes).
+pub fn mannequin_glb(skeleton: &Skeleton, name: &str, color: [f32; 4]) -> Result<Vec<u8>> {
+    let mesh = duet_render::mannequin::generate(skeleton, name)?;
+    let character = ExportCharacter {
+        name,
+        prefix: "",
+        skeleton,
+        mesh: &mesh,
+        color,
+        poses: None,
+    };
+    Ok(gltf_io::to_glb(&[character], 30.0)?)
+}
+
+/// A character for motion on `skeleton`: the user's file, or a mannequin. The mannequin goes
+/// through the GLB writer and reader, the path every user character takes.
+pub fn load(skeleton: &Skeleton, user: Option<&Path>, index: usize) -> Result<Character> {
+    let mesh: SkinnedMesh = match user {
+        Some(path) => gltf_io::load_character(path)
+            .with_context(|| format!("cannot load the character {}", path.display()))?,
+        None => {
+            let body = mannequin_skeleton(skeleton)?;
+            let bytes = mannequin_glb(&body, "mannequin", colors::character(index, true))?;
+            gltf_io::from_slice(&bytes, "mannequin", None)?
+        }
+    };
+    let name = mesh.name.clone();
+    Character::new(mesh, skeleton)
+        .with_context(|| format!("the character '{name}' does not fit the motion"))
+}
