@@ -71,3 +71,26 @@ impl SplitMix {
         (self.next_u64() % n.max(1) as u64) as usize
     }
 }
+
+/// A GPU device shared by every rendering test of one test binary, on the backend CI uses
+/// (`WGPU_BACKEND=vulkan`, lavapipe on machines without a GPU). `None` (with a message) when no
+/// adapter exists.
+///
+/// # Panics
+/// Under CI, when no adapter can be opened: rendering tests must not pass by skipping there.
+pub fn gpu() -> Option<duet_render::offscreen::Gpu> {
+    static GPU: std::sync::OnceLock<Option<duet_render::offscreen::Gpu>> =
+        std::sync::OnceLock::new();
+    GPU.get_or_init(|| {
+        // Pinned to Vulkan: reference images differ by a pixel between Vulkan and GL.
+        match duet_render::offscreen::Gpu::with_backends(duet_render::wgpu::Backends::VULKAN) {
+            Ok(gpu) => Some(gpu),
+            Err(e) => {
+                assert!(!under_ci(), "no GPU adapter under CI: {e}");
+                eprintln!("SKIPPED: {e}");
+                None
+            }
+        }
+    })
+    .clone()
+}

@@ -30,8 +30,7 @@ impl Character {
     /// Binds a mesh to a skeleton by joint name.
     pub fn new(mesh: SkinnedMesh, skeleton: &Skeleton) -> Result<Self, RenderError> {
         mesh.validate()?;
-        let (lo, hi) = mesh.bounds();
-        let rig = Rig::new(skeleton, &mesh.skin, hi.y - lo.y)?;
+        let rig = Rig::new(skeleton, &mesh.skin)?;
         let radii = measure_radii(&mesh);
         Ok(Self { mesh, rig, radii })
     }

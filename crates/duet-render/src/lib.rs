@@ -26,6 +26,9 @@ pub mod rig;
 pub mod scene;
 pub mod shaders;
 
+/// The wgpu this crate draws with, for callers that hand it devices and passes.
+pub use wgpu;
+
 pub use camera::OrbitCamera;
 pub use character::Character;
 pub use mesh::{Skin, SkinnedMesh, SkinnedVertex};

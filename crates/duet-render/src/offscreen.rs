@@ -21,8 +21,18 @@ pub struct Gpu {
 impl Gpu {
     /// Opens the default adapter, honouring `WGPU_BACKEND` (e.g. `vulkan` for lavapipe).
     pub fn new() -> Result<Self, RenderError> {
-        let instance =
-            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        Self::from_descriptor(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+    }
+
+    /// Opens an adapter of the given backends only (tests pin Vulkan so images are comparable).
+    pub fn with_backends(backends: wgpu::Backends) -> Result<Self, RenderError> {
+        let mut descriptor = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+        descriptor.backends = backends;
+        Self::from_descriptor(descriptor)
+    }
+
+    fn from_descriptor(descriptor: wgpu::InstanceDescriptor) -> Result<Self, RenderError> {
+        let instance = wgpu::Instance::new(descriptor);
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
             force_fallback_adapter: false,

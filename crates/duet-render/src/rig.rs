@@ -23,7 +23,7 @@ pub struct Rig {
     bind_world: Vec<Mat4>,
     bind_inverse: Vec<Mat4>,
     bind_position: Vec<Vec3>,
-    /// Mesh units per skeleton unit, for the root's travel.
+    /// Character units per skeleton unit, for the root's travel.
     scale: f32,
     matched: usize,
 }
@@ -34,8 +34,7 @@ fn bare(name: &str) -> String {
 
 impl Rig {
     /// Binds `skin` to `skeleton` by joint name (case and a `mixamorig:`-style prefix ignored).
-    /// `mesh_height` is the character's height in its own units, for scaling root motion.
-    pub fn new(skeleton: &Skeleton, skin: &Skin, mesh_height: f32) -> Result<Self, RenderError> {
+    pub fn new(skeleton: &Skeleton, skin: &Skin) -> Result<Self, RenderError> {
         let ours: std::collections::HashMap<String, usize> = skeleton
             .joints()
             .iter()
@@ -73,9 +72,28 @@ impl Rig {
             });
         }
         let rest = skeleton.world_transforms(&skeleton.rest_pose());
-        let height = skeleton.rest_height();
-        let scale = if height > 1e-6 && mesh_height.is_finite() && mesh_height > 1e-6 {
-            mesh_height / height
+        let bind_position: Vec<Vec3> = skin
+            .bind_world
+            .iter()
+            .map(|m| m.w_axis.truncate())
+            .collect();
+        // Root travel is scaled by the ratio of the two skeletons' sizes, measured over the
+        // joints they share (a mesh's own extent would count its skin and hair too).
+        let extent = |ys: &mut dyn Iterator<Item = f32>| {
+            let (lo, hi) = ys.fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), y| {
+                (lo.min(y), hi.max(y))
+            });
+            hi - lo
+        };
+        let pairs: Vec<(usize, usize)> = driver
+            .iter()
+            .enumerate()
+            .filter_map(|(j, k)| k.map(|k| (j, k)))
+            .collect();
+        let theirs = extent(&mut pairs.iter().map(|&(j, _)| bind_position[j].y));
+        let ours = extent(&mut pairs.iter().map(|&(_, k)| rest[k].translation.y));
+        let scale = if ours.is_finite() && theirs.is_finite() && ours > 1e-6 && theirs > 1e-6 {
+            theirs / ours
         } else {
             1.0
         };
@@ -199,7 +217,7 @@ mod tests {
                 .map(|t| Mat4::from_rotation_translation(t.rotation, t.translation))
                 .collect(),
         };
-        let rig = Rig::new(&s, &skin, s.rest_height()).unwrap();
+        let rig = Rig::new(&s, &skin).unwrap();
         let mut pose = s.rest_pose();
         pose.rotations[1] = Quat::from_rotation_z(0.7);
         pose.rotations[2] = Quat::from_rotation_y(-0.4);
@@ -226,7 +244,7 @@ mod tests {
             parents: vec![None, Some(0)],
             bind_world: vec![Mat4::IDENTITY; 2],
         };
-        let err = Rig::new(&s, &skin, 1.0).unwrap_err();
+        let err = Rig::new(&s, &skin).unwrap_err();
         assert!(err.to_string().contains("0 of"), "{err}");
     }
 
