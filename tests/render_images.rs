@@ -286,3 +286,32 @@ fn the_frame_matches_the_committed_reference() {
         difference(&broken, &reference)
     );
 }
+
+#[test]
+fn picking_finds_the_character_and_joint_under_the_cursor() {
+    // CPU only: a ray through the projected head of the red character picks its head; a ray
+    // at the sky picks nothing.
+    let f = fixture();
+    let camera = front_camera();
+    let size = Vec2::new(W as f32, H as f32);
+    let palettes: Vec<Vec<glam::Mat4>> = f
+        .poses
+        .iter()
+        .map(|p| f.character.joint_matrices(&f.skeleton, p).unwrap())
+        .collect();
+    let characters: Vec<(&Character, &[glam::Mat4])> = palettes
+        .iter()
+        .map(|m| (&f.character, m.as_slice()))
+        .collect();
+    let head = camera
+        .project(joint(&f, 1, "Head") + Vec3::Y * 0.09, size)
+        .unwrap();
+    let hit = duet_render::picking::pick(&camera, head, size, &characters).unwrap();
+    assert_eq!((hit.character, hit.joint_name.as_str()), (1, "Head"));
+    let knee = camera
+        .project(joint(&f, 0, "LeftLeg") - Vec3::Y * 0.1, size)
+        .unwrap();
+    let hit = duet_render::picking::pick(&camera, knee, size, &characters).unwrap();
+    assert_eq!((hit.character, hit.joint_name.as_str()), (0, "LeftLeg"));
+    assert!(duet_render::picking::pick(&camera, Vec2::new(5.0, 5.0), size, &characters).is_none());
+}

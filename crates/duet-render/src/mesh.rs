@@ -62,7 +62,7 @@ impl SkinnedMesh {
                 return Err(bad(format!("skin joint {j} comes before its parent")));
             }
         }
-        if self.indices.is_empty() || self.indices.len() % 3 != 0 {
+        if self.indices.is_empty() || !self.indices.len().is_multiple_of(3) {
             return Err(bad(format!(
                 "{} indices is not a whole number of triangles",
                 self.indices.len()

@@ -28,21 +28,21 @@ pub fn pick(
     let mut best: Option<Pick> = None;
     for (index, (character, matrices)) in characters.iter().enumerate() {
         for capsule in character.bone_capsules(matrices) {
-            if let Some(t) = ray_capsule(origin, dir, &capsule) {
-                if best.as_ref().is_none_or(|b| t < b.distance) {
-                    best = Some(Pick {
-                        character: index,
-                        joint: capsule.joint,
-                        joint_name: character
-                            .mesh
-                            .skin
-                            .names
-                            .get(capsule.joint)
-                            .cloned()
-                            .unwrap_or_default(),
-                        distance: t,
-                    });
-                }
+            if let Some(t) = ray_capsule(origin, dir, &capsule)
+                && best.as_ref().is_none_or(|b| t < b.distance)
+            {
+                best = Some(Pick {
+                    character: index,
+                    joint: capsule.joint,
+                    joint_name: character
+                        .mesh
+                        .skin
+                        .names
+                        .get(capsule.joint)
+                        .cloned()
+                        .unwrap_or_default(),
+                    distance: t,
+                });
             }
         }
     }

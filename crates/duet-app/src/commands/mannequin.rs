@@ -20,6 +20,9 @@ pub struct Args {
     /// Where to write the `.glb`.
     #[arg(long)]
     out: PathBuf,
+    /// Also render a still of the mannequin in its rest pose to this PNG.
+    #[arg(long)]
+    still: Option<PathBuf>,
     #[command(flatten)]
     units: UnitArgs,
 }
@@ -55,6 +58,10 @@ pub fn run(args: &Args) -> Result<()> {
     // Read it back the way any character is loaded, so a file that would not load is never left
     // behind silently.
     let mesh = duet_render::gltf_io::load_character(&args.out)?;
+    if let Some(still) = &args.still {
+        render_still(&skeleton, mesh.clone(), still)?;
+        println!("wrote {}", still.display());
+    }
     println!(
         "wrote {}: {} joints, {} vertices, {} triangles, {} bytes",
         args.out.display(),
@@ -63,5 +70,42 @@ pub fn run(args: &Args) -> Result<()> {
         mesh.indices.len() / 3,
         bytes.len()
     );
+    Ok(())
+}
+
+/// The mannequin standing in its rest pose, seen from the front three-quarter.
+fn render_still(
+    skeleton: &duet_motion::Skeleton,
+    mesh: duet_render::SkinnedMesh,
+    path: &std::path::Path,
+) -> Result<()> {
+    use duet_render::offscreen::{OffscreenOptions, OffscreenRenderer};
+    use duet_render::{Character, DrawCharacter, OrbitCamera, Scene};
+    let character = Character::new(mesh, skeleton)?;
+    let mut renderer = OffscreenRenderer::new(OffscreenOptions::new(480, 480))?;
+    let id = renderer.add_character(&character.mesh);
+    // Stand it on the floor: a skeleton whose root sits at the origin (as CMU's does) would
+    // otherwise stand in it.
+    let (lo, hi) = character.mesh.bounds();
+    let lift = glam::Vec3::Y * -lo.y;
+    let mut camera = OrbitCamera {
+        yaw: 0.5,
+        pitch: 0.2,
+        ..Default::default()
+    };
+    camera.fit(lo + lift, hi + lift, 1.0);
+    let mut scene = Scene::new(camera);
+    let mut pose = skeleton.rest_pose();
+    pose.translations[0] += lift;
+    let joint_matrices = character.joint_matrices(skeleton, &pose)?;
+    scene.characters.push(DrawCharacter {
+        character: id,
+        joint_matrices,
+        color: colors::KEY_A,
+    });
+    renderer
+        .render(&scene)?
+        .save(path)
+        .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
 }

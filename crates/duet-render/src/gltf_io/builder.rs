@@ -19,9 +19,11 @@ pub enum Component {
 
 impl GlbBuilder {
     pub fn new(generator: &str) -> Self {
-        let mut root = json::Root::default();
-        root.asset = json::Asset {
-            generator: Some(generator.to_owned()),
+        let mut root = json::Root {
+            asset: json::Asset {
+                generator: Some(generator.to_owned()),
+                ..Default::default()
+            },
             ..Default::default()
         };
         root.buffers.push(json::Buffer {
@@ -49,7 +51,7 @@ impl GlbBuilder {
         target: Option<json::buffer::Target>,
         bounds: Option<(Vec<f32>, Vec<f32>)>,
     ) -> json::Index<json::Accessor> {
-        while self.bin.len() % 4 != 0 {
+        while !self.bin.len().is_multiple_of(4) {
             self.bin.push(0);
         }
         let offset = self.bin.len();
@@ -123,13 +125,13 @@ impl GlbBuilder {
     /// The GLB bytes. The JSON is padded with spaces and the binary chunk with zeros to four
     /// bytes, as the GLB specification asks.
     pub fn finish(mut self) -> Result<Vec<u8>, crate::RenderError> {
-        while self.bin.len() % 4 != 0 {
+        while !self.bin.len().is_multiple_of(4) {
             self.bin.push(0);
         }
         self.root.buffers[0].byte_length = USize64::from(self.bin.len());
         let mut json_bytes = json::serialize::to_vec(&self.root)
             .map_err(|e| crate::RenderError::Gltf(e.to_string()))?;
-        while json_bytes.len() % 4 != 0 {
+        while !json_bytes.len().is_multiple_of(4) {
             json_bytes.push(b' ');
         }
         let length = 12 + 8 + json_bytes.len() + 8 + self.bin.len();

@@ -119,17 +119,17 @@ fn check(c: &ExportCharacter<'_>) -> Result<(), RenderError> {
             c.skeleton.len()
         )));
     }
-    if let Some(poses) = c.poses {
-        if let Some((i, _)) = poses
-            .iter()
-            .enumerate()
-            .find(|(_, p)| p.joint_count() != c.skeleton.len() || !p.is_finite())
-        {
-            return Err(RenderError::Gltf(format!(
-                "'{}': frame {i} is not a finite pose of its skeleton",
-                c.name
-            )));
-        }
+    if let Some((i, _)) = c
+        .poses
+        .unwrap_or(&[])
+        .iter()
+        .enumerate()
+        .find(|(_, p)| p.joint_count() != c.skeleton.len() || !p.is_finite())
+    {
+        return Err(RenderError::Gltf(format!(
+            "'{}': frame {i} is not a finite pose of its skeleton",
+            c.name
+        )));
     }
     Ok(())
 }
