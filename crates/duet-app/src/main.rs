@@ -22,7 +22,8 @@ struct Cli {
 enum Command {
     /// Summarise a BVH file: joints, frames, frame rate, duration, height, root travel.
     Inspect(commands::inspect::Args),
-    /// Convert a BVH file: resample, rescale, change the up axis.
+    /// Convert a BVH file (resample, rescale, change the up axis), or a pair of BVH files into
+    /// one glTF with both characters skinned and animated.
     Convert(commands::convert::Args),
     /// Two-person datasets: `duet data stats DIR` summarises a dataset folder.
     Data(commands::data::Args),
@@ -32,7 +33,11 @@ enum Command {
     Train(commands::train::Args),
     /// In-between a take of a data set from its context to its keyposes, as BVH.
     Inbetween(commands::inbetween::Args),
-    /// Time the network: milliseconds per 10-frame chunk of both characters.
+    /// Write the skinned mannequin of a skeleton as a .glb.
+    Mannequin(commands::mannequin::Args),
+    /// Render two characters' motion headless to a GIF, an MP4 or PNG frames.
+    Render(commands::render::Args),
+    /// Measure performance: the network (ms per 10-frame chunk) or offscreen rendering (fps).
     Bench(commands::bench::Args),
 }
 
@@ -65,6 +70,8 @@ fn main() -> ExitCode {
         Some(Command::Synth(args)) => commands::synth::run(&args),
         Some(Command::Train(args)) => commands::train::run(&args),
         Some(Command::Inbetween(args)) => commands::inbetween::run(&args),
+        Some(Command::Mannequin(args)) => commands::mannequin::run(&args),
+        Some(Command::Render(args)) => commands::render::run(&args),
         Some(Command::Bench(args)) => commands::bench::run(&args),
     };
     match result {

@@ -7,6 +7,7 @@ pub mod error;
 pub mod interhuman;
 pub mod joint_map;
 pub mod manifest;
+pub mod cmu;
 pub mod mixamo;
 pub mod normalisation;
 pub mod npy;

@@ -1,10 +1,15 @@
 //! One module per subcommand.
 
 pub mod bench;
+pub mod bench_network;
+pub mod bench_render;
+pub mod characters;
 pub mod convert;
 pub mod data;
 pub mod inbetween;
 pub mod inspect;
+pub mod mannequin;
+pub mod render;
 pub mod synth;
 pub mod train;
 

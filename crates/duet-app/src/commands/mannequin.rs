@@ -1,0 +1,111 @@
+//! `duet mannequin --skeleton mixamo|FILE.bvh --out FILE.glb`: writes the skinned mannequin of a
+//! skeleton. The shipped ones are regenerated with
+//! `duet mannequin --skeleton mixamo --out assets/mannequin_mixamo.glb` and
+//! `duet mannequin --skeleton ../shared/data/cmu-salsa/60_01_scaled.bvh --out assets/mannequin_cmu_salsa.glb`.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use duet_motion::bvh;
+use duet_render::colors;
+
+use crate::UnitArgs;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// `mixamo` for the paper's 52-joint skeleton, or a BVH file whose skeleton to use (a CMU
+    /// salsa skeleton is reduced to its 21 live joints).
+    #[arg(long)]
+    skeleton: String,
+    /// Where to write the `.glb`.
+    #[arg(long)]
+    out: PathBuf,
+    /// Also render a still of the mannequin in its rest pose to this PNG.
+    #[arg(long)]
+    still: Option<PathBuf>,
+    #[command(flatten)]
+    units: UnitArgs,
+}
+
+pub fn run(args: &Args) -> Result<()> {
+    if args
+        .out
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+        != Some("glb")
+    {
+        bail!("the output {} must end in .glb", args.out.display());
+    }
+    let (skeleton, name) = if args.skeleton.eq_ignore_ascii_case("mixamo") {
+        (duet_data::mixamo::skeleton(), "mannequin_mixamo".to_owned())
+    } else {
+        let path = PathBuf::from(&args.skeleton);
+        let clip = bvh::read_file(&path, &args.units.load_options(None))
+            .with_context(|| format!("cannot load {}", path.display()))?;
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "mannequin".into());
+        (
+            super::characters::mannequin_skeleton(&clip.skeleton)?,
+            format!("mannequin_{stem}"),
+        )
+    };
+    let bytes = super::characters::mannequin_glb(&skeleton, &name, colors::KEY_A)?;
+    duet_render::gltf_io::write_file(&args.out, &bytes)?;
+    // Read it back the way any character is loaded, so a file that would not load is never left
+    // behind silently.
+    let mesh = duet_render::gltf_io::load_character(&args.out)?;
+    if let Some(still) = &args.still {
+        render_still(&skeleton, mesh.clone(), still)?;
+        println!("wrote {}", still.display());
+    }
+    println!(
+        "wrote {}: {} joints, {} vertices, {} triangles, {} bytes",
+        args.out.display(),
+        mesh.skin.names.len(),
+        mesh.vertices.len(),
+        mesh.indices.len() / 3,
+        bytes.len()
+    );
+    Ok(())
+}
+
+/// The mannequin standing in its rest pose, seen from the front three-quarter.
+fn render_still(
+    skeleton: &duet_motion::Skeleton,
+    mesh: duet_render::SkinnedMesh,
+    path: &std::path::Path,
+) -> Result<()> {
+    use duet_render::offscreen::{OffscreenOptions, OffscreenRenderer};
+    use duet_render::{Character, DrawCharacter, OrbitCamera, Scene};
+    let character = Character::new(mesh, skeleton)?;
+    let mut renderer = OffscreenRenderer::new(OffscreenOptions::new(480, 480))?;
+    let id = renderer.add_character(&character.mesh);
+    // Stand it on the floor: a skeleton whose root sits at the origin (as CMU's does) would
+    // otherwise stand in it.
+    let (lo, hi) = character.mesh.bounds();
+    let lift = glam::Vec3::Y * -lo.y;
+    let mut camera = OrbitCamera {
+        yaw: 0.5,
+        pitch: 0.2,
+        ..Default::default()
+    };
+    camera.fit(lo + lift, hi + lift, 1.0);
+    let mut scene = Scene::new(camera);
+    let mut pose = skeleton.rest_pose();
+    pose.translations[0] += lift;
+    let joint_matrices = character.joint_matrices(skeleton, &pose)?;
+    scene.characters.push(DrawCharacter {
+        character: id,
+        joint_matrices,
+        color: colors::KEY_A,
+    });
+    renderer
+        .render(&scene)?
+        .save(path)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
