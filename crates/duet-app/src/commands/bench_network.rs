@@ -82,9 +82,8 @@ fn time(
     Ok(times[times.len() / 2])
 }
 
-pub fn run(args: &Args) -> Result<()> {
-    let model = Inbetweener::load(&args.checkpoint)
-        .with_context(|| format!("cannot load {}", args.checkpoint.display()))?;
+pub fn run(args: &Args, checkpoint: &std::path::Path) -> Result<()> {
+    let model = Inbetweener::load(checkpoint).with_context(|| format!("cannot load {}", checkpoint.display()))?;
     let (history, keys) = inputs(&model);
     // Warm up allocations and caches before timing.
     time(&model, 5, &history, &keys)?;

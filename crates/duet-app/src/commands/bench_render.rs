@@ -14,7 +14,7 @@ use glam::{Quat, Vec3};
 pub struct Args {
     /// Measure offscreen rendering.
     #[arg(long)]
-    render: bool,
+    pub render: bool,
     #[arg(long, default_value_t = 1280)]
     width: u32,
     #[arg(long, default_value_t = 720)]
