@@ -33,6 +33,8 @@ enum Command {
     Train(commands::train::Args),
     /// In-between a take of a data set from its context to its keyposes, as BVH.
     Inbetween(commands::inbetween::Args),
+    /// Score 30-frame in-betweens on the test takes against the baselines.
+    Eval(commands::eval::Args),
     /// Write the skinned mannequin of a skeleton as a .glb.
     Mannequin(commands::mannequin::Args),
     /// Render two characters' motion headless to a GIF, an MP4 or PNG frames.
@@ -70,6 +72,7 @@ fn main() -> ExitCode {
         Some(Command::Synth(args)) => commands::synth::run(&args),
         Some(Command::Train(args)) => commands::train::run(&args),
         Some(Command::Inbetween(args)) => commands::inbetween::run(&args),
+        Some(Command::Eval(args)) => commands::eval::run(&args),
         Some(Command::Mannequin(args)) => commands::mannequin::run(&args),
         Some(Command::Render(args)) => commands::render::run(&args),
         Some(Command::Bench(args)) => commands::bench::run(&args),

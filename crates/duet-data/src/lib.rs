@@ -2,12 +2,12 @@
 //! and the embedded procedural sparring generator.
 
 pub mod bvh_pairs;
+pub mod cmu;
 pub mod dataset;
 pub mod error;
 pub mod interhuman;
 pub mod joint_map;
 pub mod manifest;
-pub mod cmu;
 pub mod mixamo;
 pub mod normalisation;
 pub mod npy;

@@ -23,7 +23,21 @@ pub struct Batch {
     pub keypose_raw: Tensor,
     pub to_partner: Rigid,
     pub to_world: Rigid,
+    /// Per row: frames from the first target frame to the keyframe.
+    pub frames_to_key: Vec<f32>,
     pub size: usize,
+}
+
+impl Batch {
+    /// The time-to-keypose input for rollout step `step` (each step advances one chunk).
+    pub fn time_to_key(&self, step: usize, chunk: usize, device: &Device) -> Result<Tensor> {
+        let values: Vec<f32> = self
+            .frames_to_key
+            .iter()
+            .map(|f| crate::inbetween::time_input(f - (step * chunk) as f32))
+            .collect();
+        Tensor::from_vec(values, (self.frames_to_key.len(), 1), device)
+    }
 }
 
 fn root(values: &[f32]) -> Transform {
@@ -159,6 +173,7 @@ pub fn make_batch(
     let mut ctx = Vec::with_capacity(2 * b * context * j * C);
     let mut tgt = Vec::with_capacity(2 * b * target * j * C);
     let mut key = Vec::with_capacity(2 * b * j * C);
+    let mut frames_to_key = Vec::with_capacity(2 * b);
     let (mut partner_r, mut partner_t, mut world_r, mut world_t) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for c in 0..2 {
@@ -169,6 +184,8 @@ pub fn make_batch(
                 dest.extend(windows.frame(n, t, c).iter().zip(k).map(|(a, b)| a - b));
             }
             key.extend_from_slice(k);
+            let spec = &windows.specs[n];
+            frames_to_key.push(spec.keyframe as f32 - (spec.start + context) as f32);
             let (r, t) = rigid_rows(&root_at(&windows.partner_root, n, c).inverse());
             partner_r.extend(r);
             partner_t.extend(t);
@@ -185,6 +202,7 @@ pub fn make_batch(
         keypose_raw,
         to_partner: Rigid::new(partner_r, partner_t, device)?,
         to_world: Rigid::new(world_r, world_t, device)?,
+        frames_to_key,
         size: b,
     })
 }

@@ -2,16 +2,17 @@
 //! convolutions over each joint's DCT coefficients, then residual graph convolutions over the
 //! joints.
 
-use candle_core::{Module, Result, Tensor};
-use candle_nn::{Conv1d, Conv1dConfig, Linear, VarBuilder, conv1d, linear};
+use candle_core::{Result, Tensor};
+use candle_nn::{Linear, VarBuilder, linear};
 
 use crate::config::ModelConfig;
-use crate::layers::{Dct, GraphBlock};
+use crate::layers::{Conv1d, Dct, GraphBlock};
 
 /// Channels per joint of a pose feature (position, forward, up).
 pub const C: usize = duet_motion::features::CHANNELS;
 
-/// Enc: (B, T, J, C) motion and (B, J, C) keypose -> (B, J, F) joint features, plus the motion's
+/// Enc: (B, T, J, C) motion and (B, J, C + 1) keypose with the time left to reach it -> (B, J, F)
+/// joint features, plus the motion's
 /// DCT coefficients (B, J, C, T) that heads add their residuals to.
 #[derive(Debug, Clone)]
 pub struct MotionEncoder {
@@ -28,15 +29,6 @@ impl MotionEncoder {
     pub fn new(vb: VarBuilder, config: &ModelConfig, motion_channels: usize) -> Result<Self> {
         let window = config.window();
         let ch = config.conv_channels;
-        let pad = Conv1dConfig {
-            padding: 1,
-            ..Default::default()
-        };
-        let strided = Conv1dConfig {
-            padding: 1,
-            stride: 2,
-            ..Default::default()
-        };
         let after_stride = window.div_ceil(2);
         let blocks = (0..config.gcn_blocks)
             .map(|i| {
@@ -50,8 +42,8 @@ impl MotionEncoder {
             .collect::<Result<Vec<_>>>()?;
         Ok(Self {
             // The keypose's own features ride along every coefficient as extra channels.
-            conv1: conv1d(motion_channels + C, ch, 3, pad, vb.pp("conv1"))?,
-            conv2: conv1d(ch, ch, 3, strided, vb.pp("conv2"))?,
+            conv1: Conv1d::new(vb.pp("conv1"), motion_channels + C + 1, ch, 3, 1, 1)?,
+            conv2: Conv1d::new(vb.pp("conv2"), ch, ch, 3, 1, 2)?,
             project: linear(ch * after_stride, config.hidden, vb.pp("project"))?,
             joint_embedding: vb.get_with_hints(
                 (config.joints, config.hidden),
@@ -76,14 +68,17 @@ impl MotionEncoder {
     ) -> Result<(Tensor, Tensor)> {
         let (b, t, j, c) = motion.dims4()?;
         let coefficients = dct.forward(&motion.permute((0, 2, 3, 1))?.contiguous()?)?; // (B, J, c, T)
-        let key = keypose.reshape((b, j, C, 1))?.broadcast_as((b, j, C, t))?;
-        let x = Tensor::cat(&[&coefficients, &key], 2)?.reshape((b * j, c + C, t))?;
+        // Channels last for the convolutions: (B*J, T, c + C), the keypose riding along every
+        // coefficient.
+        let kc = keypose.dim(2)?;
+        let key = keypose
+            .reshape((b, j, 1, kc))?
+            .broadcast_as((b, j, t, kc))?;
+        let x =
+            Tensor::cat(&[&coefficients.transpose(2, 3)?, &key], 3)?.reshape((b * j, t, c + kc))?;
         let x = self.conv1.forward(&x)?.gelu()?;
-        let x = self.conv2.forward(&x)?.gelu()?; // (B*J, ch, T/2)
-        let x = self
-            .project
-            .forward(&x.flatten_from(1)?)?
-            .reshape((b, j, ()))?; // (B, J, F)
+        let x = self.conv2.forward(&x)?.gelu()?; // (B*J, T/2, ch)
+        let x = crate::layers::dense(&self.project, &x.flatten_from(1)?)?.reshape((b, j, ()))?; // (B, J, F)
         let mut h = x.broadcast_add(&self.joint_embedding.unsqueeze(0)?)?;
         for block in &self.blocks {
             h = block.forward(&h, train)?;
@@ -110,7 +105,7 @@ impl CoefficientHead {
 
     pub fn forward(&self, h: &Tensor) -> Result<Tensor> {
         let (b, j, _) = h.dims3()?;
-        self.out.forward(h)?.reshape((b, j, C, self.window))
+        crate::layers::dense(&self.out, h)?.reshape((b, j, C, self.window))
     }
 }
 

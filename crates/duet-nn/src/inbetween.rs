@@ -3,7 +3,7 @@
 //! latent and FiLM. One set of weights serves both characters: they ride in one batch, rows
 //! `0..B` character a and `B..2B` character b, so the partner of row `i` is row `(i + B) % 2B`.
 
-use candle_core::{D, Module, Result, Tensor};
+use candle_core::{D, Result, Tensor};
 use candle_nn::{Linear, VarBuilder, linear};
 
 use crate::config::{Ablation, ModelConfig};
@@ -24,6 +24,16 @@ pub struct StepInput {
     pub keypose_raw: Tensor,
     /// Own keypose space -> partner's keypose space, per row.
     pub to_partner: Rigid,
+    /// (2B, 1): frames from the first predicted frame to the keypose, over [`TIME_SCALE`].
+    pub time_to_key: Tensor,
+}
+
+/// Frames of time-to-keypose that map to 1.0 at the network's input.
+pub const TIME_SCALE: f32 = 60.0;
+
+/// The time-to-keypose input for `frames` frames left.
+pub fn time_input(frames: f32) -> f32 {
+    (frames / TIME_SCALE).clamp(0.0, 2.0)
 }
 
 /// What one step gives back.
@@ -97,12 +107,19 @@ impl CrossSpaceInbetweener {
         train: bool,
     ) -> Result<StepOutput> {
         let x = self.pad(&input.context)?;
-        let (h, coefficients) = self.encoder.forward(&x, &input.keypose, &self.dct, train)?;
+        // The keypose and how long is left to reach it ride along every coefficient.
+        let (rows, j, _) = input.keypose.dims3()?;
+        let time = input
+            .time_to_key
+            .reshape((rows, 1, 1))?
+            .broadcast_as((rows, j, 1))?;
+        let keypose = Tensor::cat(&[&input.keypose, &time], 2)?;
+        let (h, coefficients) = self.encoder.forward(&x, &keypose, &self.dct, train)?;
         let coarse = to_motion(&(coefficients + self.coarse_head.forward(&h)?)?, &self.dct)?;
 
-        let (modulated_features, coarse_coefficients) =
-            self.modulated_encoder
-                .forward(&coarse, &input.keypose, &self.dct, train)?;
+        let (modulated_features, coarse_coefficients) = self
+            .modulated_encoder
+            .forward(&coarse, &keypose, &self.dct, train)?;
         let rows = coarse.dim(0)?;
         let half = rows / 2;
         let partner = |t: &Tensor| -> Result<Tensor> {
@@ -120,25 +137,26 @@ impl CrossSpaceInbetweener {
             let partner_motion = partner(&coarse)?;
             (
                 Tensor::cat(&[&in_partner_space, &partner_motion], 3)?,
-                partner(&input.keypose)?,
+                partner(&keypose)?,
             )
         } else {
             // The ablation sees only the character itself: no counterpart, no cross-space.
-            (Tensor::cat(&[&coarse, &coarse], 3)?, input.keypose.clone())
+            (Tensor::cat(&[&coarse, &coarse], 3)?, keypose.clone())
         };
         let (hr, _) = self
             .relative_encoder
             .forward(&relative, &relative_key, &self.dct, train)?;
         let pooled = hr.mean(1)?; // (2B, F)
-        let mu = self.mu.forward(&pooled)?;
-        let logvar = self.logvar.forward(&pooled)?.clamp(-8.0, 8.0)?;
+        let mu = crate::layers::dense(&self.mu, &pooled)?;
+        let logvar = crate::layers::dense(&self.logvar, &pooled)?.clamp(-8.0, 8.0)?;
         let z = match noise {
             Some(eps) => (&mu + eps.broadcast_mul(&(&logvar * 0.5)?.exp()?)?)?,
             None => mu.clone(),
         };
-        let film = self
-            .film_out
-            .forward(&self.film_hidden.forward(&z)?.gelu()?)?; // (2B, 2F)
+        let film = crate::layers::dense(
+            &self.film_out,
+            &crate::layers::dense(&self.film_hidden, &z)?.gelu()?,
+        )?; // (2B, 2F)
         let f = self.config.hidden;
         let gamma = film.narrow(D::Minus1, 0, f)?.unsqueeze(1)?;
         let beta = film.narrow(D::Minus1, f, f)?.unsqueeze(1)?;

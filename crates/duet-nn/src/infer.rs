@@ -56,7 +56,7 @@ pub struct Inbetweener {
 pub struct ReachOptions {
     /// A keypose is reached when each character's mean joint distance to it is below this (m).
     pub threshold_m: f32,
-    /// At most this many chunks per keypose.
+    /// At most this many chunks past a keypose's frame while it is not reached.
     pub max_chunks: usize,
 }
 
@@ -64,7 +64,7 @@ impl Default for ReachOptions {
     fn default() -> Self {
         Self {
             threshold_m: 0.08,
-            max_chunks: 12,
+            max_chunks: 3,
         }
     }
 }
@@ -124,12 +124,14 @@ impl Inbetweener {
     }
 
     /// The next chunk of both characters. `history[c]` holds at least `context` frames (the last
-    /// ones are used); `keypose[c]` is the target pose in world space. `noise` (2, latent)
+    /// ones are used); `keypose[c]` is the target pose in world space, to be reached
+    /// `frames_to_key` frames after the last history frame. `noise` (2, latent)
     /// samples the interaction latent for diversity; `None` uses its mean.
     pub fn step(
         &self,
         history: [&[Frame]; 2],
         keypose: [&[JointFeature]; 2],
+        frames_to_key: usize,
         noise: Option<&Tensor>,
     ) -> Result<[Vec<Frame>; 2], InferenceError> {
         let config = &self.model.config;
@@ -186,6 +188,11 @@ impl Inbetweener {
             keypose: self.norm.normalise_keypose(&keypose_raw)?,
             keypose_raw: keypose_raw.clone(),
             to_partner: Rigid::new(rot, trans, &self.device)?,
+            time_to_key: Tensor::from_vec(
+                vec![crate::inbetween::time_input(frames_to_key as f32); 2],
+                (2, 1),
+                &self.device,
+            )?,
         };
         let out = self
             .model
@@ -221,34 +228,54 @@ impl Inbetweener {
         Ok(frames)
     }
 
-    /// In-betweens towards each keypose in turn: chunk after chunk until both characters are
-    /// within the threshold of the keypose or the chunk budget is spent, then on to the next.
+    /// In-betweens towards each keypose in turn. Each keypose comes with the number of frames
+    /// after the previous one (or after the history) at which it should be reached: chunks are
+    /// generated up to that frame, then, while either character is still further than the
+    /// threshold from it, up to `max_chunks` more with no time left, before moving on.
     pub fn inbetween(
         &self,
         history: [Vec<Frame>; 2],
-        keyposes: &[[Frame; 2]],
+        keyposes: &[([Frame; 2], usize)],
         options: &ReachOptions,
     ) -> Result<Generated, InferenceError> {
+        let chunk = self.model.config.chunk.max(1);
         let mut all = history;
         let start = [all[0].len(), all[1].len()];
         let mut reached = Vec::with_capacity(keyposes.len());
-        for key in keyposes {
-            let mut distances = [f32::INFINITY; 2];
-            for _ in 0..options.max_chunks.max(1) {
-                let chunk = self.step([&all[0], &all[1]], [&key[0], &key[1]], None)?;
-                for (c, frames) in chunk.into_iter().enumerate() {
-                    all[c].extend(frames);
+        let mut due = start[0];
+        for (key, frames) in keyposes {
+            due += frames;
+            let mut extra = 0;
+            let distances = loop {
+                let now = all[0].len();
+                let left = due.saturating_sub(now);
+                let chunk_frames = self.step(
+                    [&all[0], &all[1]],
+                    [&key[0], &key[1]],
+                    left.saturating_sub(1),
+                    None,
+                )?;
+                for (c, frames) in chunk_frames.into_iter().enumerate() {
+                    // Stop at the keypose's frame when it falls inside this chunk.
+                    let keep = if left > 0 { left.min(chunk) } else { chunk };
+                    all[c].extend(frames.into_iter().take(keep));
                 }
-                distances = [0, 1].map(|c| {
+                let distances = [0, 1].map(|c| {
                     all[c]
                         .last()
                         .map_or(f32::INFINITY, |f| mean_distance(f, &key[c]))
                 });
-                if distances.iter().all(|d| *d < options.threshold_m) {
-                    break;
+                if all[0].len() >= due {
+                    if distances.iter().all(|d| *d < options.threshold_m)
+                        || extra >= options.max_chunks
+                    {
+                        break distances;
+                    }
+                    extra += 1;
                 }
-            }
+            };
             reached.push((all[0].len() - start[0], distances));
+            due = due.max(all[0].len());
         }
         let frames = [all[0].split_off(start[0]), all[1].split_off(start[1])];
         Ok(Generated { frames, reached })

@@ -1,7 +1,7 @@
 //! Building blocks: residual graph convolution over joints with a learnable adjacency
 //! (Kipf and Welling 2017, as the paper's GCN), and the DCT as fixed matrices.
 
-use candle_core::{DType, Device, Module, Result, Tensor};
+use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::{Dropout, Linear, VarBuilder, linear};
 use duet_motion::dct::DctMatrix;
 
@@ -66,8 +66,15 @@ impl GraphBlock {
     pub fn forward(&self, h: &Tensor, train: bool) -> Result<Tensor> {
         // Summed on every call: the optimiser updates `delta` in place.
         let adjacency = (&self.skeleton + &self.delta)?;
-        let mixed = adjacency.unsqueeze(0)?.broadcast_matmul(h)?; // (B, J, F)
-        let out = self.norm.forward(&self.weight.forward(&mixed)?)?.gelu()?;
+        // One (J x J) @ (J x B*F) product instead of B small ones.
+        let (b, j, f) = h.dims3()?;
+        let by_joint = h.transpose(0, 1)?.contiguous()?.reshape((j, b * f))?;
+        let mixed = adjacency
+            .matmul(&by_joint)?
+            .reshape((j, b, f))?
+            .transpose(0, 1)?
+            .contiguous()?; // (B, J, F)
+        let out = self.norm.forward(&dense(&self.weight, &mixed)?)?.gelu()?;
         h + self.dropout.forward(&out, train)?
     }
 }
@@ -95,12 +102,12 @@ impl Dct {
 
     /// DCT along the last axis (length n).
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        x.broadcast_matmul(&self.forward_t)
+        matmul_last(x, &self.forward_t)
     }
 
     /// Inverse DCT along the last axis.
     pub fn inverse(&self, c: &Tensor) -> Result<Tensor> {
-        c.broadcast_matmul(&self.inverse_t)
+        matmul_last(c, &self.inverse_t)
     }
 
     pub fn len(&self) -> usize {
@@ -148,5 +155,114 @@ impl Norm {
         normed
             .broadcast_mul(&self.weight)?
             .broadcast_add(&self.bias)
+    }
+}
+
+/// A 1D convolution over channels-last sequences, computed as one matrix product followed by
+/// shifted sums: `y[t] = b + sum_k W_k x[t + k - padding]`. candle's CPU kernel for the
+/// transposed convolution that a convolution's backward pass needs is a direct loop, and
+/// unfolding the input (im2col) moves k times the data; one product and k additions of the
+/// (smaller) output are cheap both ways.
+#[derive(Debug, Clone)]
+pub struct Conv1d {
+    /// (in, kernel * out): the kernel's taps side by side.
+    weight: Tensor,
+    bias: Tensor,
+    kernel: usize,
+    padding: usize,
+    stride: usize,
+    outputs: usize,
+}
+
+impl Conv1d {
+    pub fn new(
+        vb: VarBuilder,
+        inputs: usize,
+        outputs: usize,
+        kernel: usize,
+        padding: usize,
+        stride: usize,
+    ) -> Result<Self> {
+        let bound = 1.0 / ((inputs * kernel) as f64).sqrt();
+        Ok(Self {
+            weight: vb.get_with_hints(
+                (inputs, kernel * outputs),
+                "weight",
+                candle_nn::Init::Uniform {
+                    lo: -bound,
+                    up: bound,
+                },
+            )?,
+            bias: vb.get_with_hints(
+                outputs,
+                "bias",
+                candle_nn::Init::Uniform {
+                    lo: -bound,
+                    up: bound,
+                },
+            )?,
+            kernel,
+            padding,
+            stride: stride.max(1),
+            outputs,
+        })
+    }
+
+    /// (N, T, in) -> (N, T_out, out).
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let (n, t, _) = x.dims3()?;
+        let taps = matmul_last(x, &self.weight)?.reshape((n, t, self.kernel, self.outputs))?;
+        let full = t + 2 * self.padding + 1 - self.kernel;
+        let mut sum: Option<Tensor> = None;
+        for k in 0..self.kernel {
+            let tap =
+                taps.narrow(2, k, 1)?
+                    .squeeze(2)?
+                    .pad_with_zeros(1, self.padding, self.padding)?;
+            let shifted = tap.narrow(1, k, full)?;
+            sum = Some(match sum {
+                Some(s) => (s + shifted)?,
+                None => shifted,
+            });
+        }
+        let mut y = match sum {
+            Some(s) => s,
+            None => Tensor::zeros((n, full, self.outputs), DType::F32, x.device())?,
+        };
+        if self.stride > 1 {
+            let keep: Vec<u32> = (0..full).step_by(self.stride).map(|i| i as u32).collect();
+            let keep = Tensor::from_vec(keep.clone(), keep.len(), x.device())?;
+            y = y.contiguous()?.index_select(&keep, 1)?;
+        }
+        y.broadcast_add(&self.bias)
+    }
+
+    /// The same on channels-first input: (N, in, T) -> (N, out, T_out).
+    pub fn forward_channels_first(&self, x: &Tensor) -> Result<Tensor> {
+        self.forward(&x.transpose(1, 2)?.contiguous()?)?
+            .transpose(1, 2)?
+            .contiguous()
+    }
+}
+
+/// `x @ w` over the last axis of `x` of any rank, as one 2D product: candle runs a batched
+/// product as many small ones, each paying the thread pool's overhead.
+pub fn matmul_last(x: &Tensor, w: &Tensor) -> Result<Tensor> {
+    let dims = x.dims().to_vec();
+    let k = dims.last().copied().unwrap_or(1);
+    let rows = x.contiguous()?.reshape(((), k))?.matmul(w)?;
+    let mut out = dims;
+    if let Some(last) = out.last_mut() {
+        *last = w.dim(1)?;
+    }
+    rows.reshape(out)
+}
+
+/// A linear layer applied to the last axis of any rank, through [`matmul_last`].
+pub fn dense(layer: &Linear, x: &Tensor) -> Result<Tensor> {
+    let y = matmul_last(x, &layer.weight().t()?)?;
+    match layer.bias() {
+        Some(b) => y.broadcast_add(b),
+        None => Ok(y),
     }
 }

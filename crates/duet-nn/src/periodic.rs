@@ -2,10 +2,11 @@
 //! characters, a Periodic Autoencoder (DeepPhase, Starke et al. 2022) that encodes them as
 //! sinusoids, and the discriminator that judges interaction on the PAE's latent signal.
 
-use candle_core::{D, Device, Module, Result, Tensor};
-use candle_nn::{Conv1d, Conv1dConfig, Linear, VarBuilder, conv1d, linear};
+use candle_core::{D, Device, Result, Tensor};
+use candle_nn::{Linear, VarBuilder, linear};
 
 use crate::config::ModelConfig;
+use crate::layers::Conv1d;
 
 /// Per-frame deltas of squared distances between key joints of a and b (paper's d^t).
 /// `a`, `b`: world positions (N, T, K, 3). Returns (N, K*K, T-1).
@@ -49,10 +50,6 @@ impl PeriodicAutoencoder {
         let d = config.key_joints.len().pow(2).max(1);
         let phi = config.phase_channels;
         let hidden = (d / 2).max(phi + 1);
-        let same = Conv1dConfig {
-            padding: 2,
-            ..Default::default()
-        };
         let device = vb.device().clone();
         let (cos, sin, frequencies) = fourier(frames, &device)?;
         // Centred time, in frames: the window's middle is t = 0, so an even window has no
@@ -60,11 +57,11 @@ impl PeriodicAutoencoder {
         let centre = (frames as f32 - 1.0) / 2.0;
         let time: Vec<f32> = (0..frames).map(|i| i as f32 - centre).collect();
         Ok(Self {
-            enc1: conv1d(d, hidden, 5, same, vb.pp("enc1"))?,
-            enc2: conv1d(hidden, phi, 5, same, vb.pp("enc2"))?,
+            enc1: Conv1d::new(vb.pp("enc1"), d, hidden, 5, 2, 1)?,
+            enc2: Conv1d::new(vb.pp("enc2"), hidden, phi, 5, 2, 1)?,
             phase: linear(frames, 2, vb.pp("phase"))?,
-            dec1: conv1d(phi, hidden, 5, same, vb.pp("dec1"))?,
-            dec2: conv1d(hidden, d, 5, same, vb.pp("dec2"))?,
+            dec1: Conv1d::new(vb.pp("dec1"), phi, hidden, 5, 2, 1)?,
+            dec2: Conv1d::new(vb.pp("dec2"), hidden, d, 5, 2, 1)?,
             cos,
             sin,
             frequencies,
@@ -79,7 +76,9 @@ impl PeriodicAutoencoder {
 
     /// `pjd`: (N, D, frames), normalised.
     pub fn encode(&self, pjd: &Tensor) -> Result<PhaseCode> {
-        let curves = self.enc2.forward(&self.enc1.forward(pjd)?.gelu()?)?; // (N, phi, T)
+        let curves = self
+            .enc2
+            .forward_channels_first(&self.enc1.forward_channels_first(pjd)?.gelu()?)?; // (N, phi, T)
         let re = curves.broadcast_matmul(&self.cos)?; // (N, phi, K)
         let im = curves.broadcast_matmul(&self.sin)?;
         let power = (re.sqr()? + im.sqr()?)?;
@@ -91,7 +90,7 @@ impl PeriodicAutoencoder {
             .broadcast_div(&total)?;
         let amplitude = (total.sqrt()? * (2.0 / self.frames as f64))?;
         let offset = curves.mean_keepdim(D::Minus1)?;
-        let phase = self.phase.forward(&curves)?; // (N, phi, 2)
+        let phase = crate::layers::dense(&self.phase, &curves)?; // (N, phi, 2)
         let norm = (phase.sqr()?.sum_keepdim(D::Minus1)? + 1e-8)?.sqrt()?;
         let phase = phase.broadcast_div(&norm)?;
         let (cos_phi, sin_phi) = (
@@ -107,7 +106,8 @@ impl PeriodicAutoencoder {
     }
 
     pub fn decode(&self, signal: &Tensor) -> Result<Tensor> {
-        self.dec2.forward(&self.dec1.forward(signal)?.gelu()?)
+        self.dec2
+            .forward_channels_first(&self.dec1.forward_channels_first(signal)?.gelu()?)
     }
 
     /// Reconstruction through the sinusoidal bottleneck.
@@ -148,26 +148,17 @@ pub struct InteractionDiscriminator {
 impl InteractionDiscriminator {
     pub fn new(vb: VarBuilder, config: &ModelConfig) -> Result<Self> {
         let h = config.discriminator_hidden;
-        let same = Conv1dConfig {
-            padding: 1,
-            ..Default::default()
-        };
-        let strided = Conv1dConfig {
-            padding: 1,
-            stride: 2,
-            ..Default::default()
-        };
         Ok(Self {
-            conv1: conv1d(config.phase_channels, h, 3, same, vb.pp("conv1"))?,
-            conv2: conv1d(h, h, 3, strided, vb.pp("conv2"))?,
+            conv1: Conv1d::new(vb.pp("conv1"), config.phase_channels, h, 3, 1, 1)?,
+            conv2: Conv1d::new(vb.pp("conv2"), h, h, 3, 1, 2)?,
             out: linear(h, 1, vb.pp("out"))?,
         })
     }
 
     /// Logits (N, 1) for signals (N, C_phi, T).
     pub fn forward(&self, signal: &Tensor) -> Result<Tensor> {
-        let x = self.conv1.forward(signal)?.gelu()?;
-        let x = self.conv2.forward(&x)?.gelu()?;
-        self.out.forward(&x.mean(D::Minus1)?)
+        let x = self.conv1.forward_channels_first(signal)?.gelu()?;
+        let x = self.conv2.forward_channels_first(&x)?.gelu()?;
+        crate::layers::dense(&self.out, &x.mean(D::Minus1)?)
     }
 }

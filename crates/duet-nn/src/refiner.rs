@@ -2,7 +2,7 @@
 //! character's 10-frame chunk that pulls drifted predictions back towards the motion manifold.
 //! Trained with its own optimiser on the generator's detached chunks against ground truth.
 
-use candle_core::{Module, Result, Tensor};
+use candle_core::{Result, Tensor};
 use candle_nn::{Linear, VarBuilder, linear};
 
 use crate::config::ModelConfig;
@@ -52,17 +52,13 @@ impl MotionRefiner {
     pub fn forward(&self, chunk: &Tensor, train: bool) -> Result<Tensor> {
         let (n, t, j, c) = chunk.dims4()?;
         let per_joint = chunk.permute((0, 2, 1, 3))?.reshape((n, j, t * c))?;
-        let mut h = self
-            .encode
-            .forward(&per_joint)?
+        let mut h = crate::layers::dense(&self.encode, &per_joint)?
             .gelu()?
             .broadcast_add(&self.joint_embedding.unsqueeze(0)?)?;
         for block in &self.blocks {
             h = block.forward(&h, train)?;
         }
-        let correction = self
-            .decode
-            .forward(&h)?
+        let correction = crate::layers::dense(&self.decode, &h)?
             .reshape((n, j, self.chunk, c))?
             .permute((0, 2, 1, 3))?;
         chunk + correction

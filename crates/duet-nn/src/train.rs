@@ -134,6 +134,7 @@ pub fn rollout(
             keypose: batch.keypose.clone(),
             keypose_raw: batch.keypose_raw.clone(),
             to_partner: batch.to_partner.clone(),
+            time_to_key: batch.time_to_key(p, model.config.chunk, batch.context.device())?,
         };
         let noise = if train {
             Some(Tensor::randn(
@@ -209,8 +210,14 @@ pub fn train_pae(
         let (a, b) = crate::losses::key_positions(model, &batch, &frames, norm)?;
         let pjd = (crate::periodic::pjd_dynamics(&a, &b)? / f64::from(norm.pjd_std))?;
         let loss = mse(&model.pae.forward(&pjd)?, &pjd)?;
-        opt.backward_step(&loss)?;
         last = scalar(&loss)?;
+        if !last.is_finite() {
+            return Err(TrainError::Data(format!(
+                "the periodic autoencoder diverged (PJD scale {})",
+                norm.pjd_std
+            )));
+        }
+        opt.backward_step(&loss)?;
     }
     Ok(last)
 }

@@ -106,10 +106,10 @@ fn shapes_gradients_and_checkpoints() {
     let (wa, wb) = (world_history(&dataset, 0), world_history(&dataset, 1));
     let key = [wa[60].clone(), wb[60].clone()];
     let out_a = a
-        .step([&wa[..20], &wb[..20]], [&key[0], &key[1]], None)
+        .step([&wa[..20], &wb[..20]], [&key[0], &key[1]], 40, None)
         .unwrap();
     let out_b = b
-        .step([&wa[..20], &wb[..20]], [&key[0], &key[1]], None)
+        .step([&wa[..20], &wb[..20]], [&key[0], &key[1]], 40, None)
         .unwrap();
     assert_eq!(out_a, out_b);
     assert_eq!(out_a[0].len(), 10);

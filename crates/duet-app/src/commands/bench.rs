@@ -18,6 +18,8 @@ pub fn run(args: &Args) -> Result<()> {
         (Some(checkpoint), false) => bench_network::run(&args.network, checkpoint),
         (None, true) => bench_render::run(&args.render),
         (Some(_), true) => bail!("measure one thing at a time: --checkpoint F or --render"),
-        (None, false) => bail!("say what to measure: --checkpoint F (the network) or --render (the renderer)"),
+        (None, false) => {
+            bail!("say what to measure: --checkpoint F (the network) or --render (the renderer)")
+        }
     }
 }

@@ -75,7 +75,7 @@ fn time(
     let mut times = Vec::with_capacity(chunks);
     for _ in 0..chunks.max(1) {
         let t = Instant::now();
-        model.step([&history[0], &history[1]], [&keys[0], &keys[1]], None)?;
+        model.step([&history[0], &history[1]], [&keys[0], &keys[1]], 30, None)?;
         times.push(t.elapsed().as_secs_f64() * 1000.0);
     }
     times.sort_by(f64::total_cmp);
@@ -83,7 +83,8 @@ fn time(
 }
 
 pub fn run(args: &Args, checkpoint: &std::path::Path) -> Result<()> {
-    let model = Inbetweener::load(checkpoint).with_context(|| format!("cannot load {}", checkpoint.display()))?;
+    let model = Inbetweener::load(checkpoint)
+        .with_context(|| format!("cannot load {}", checkpoint.display()))?;
     let (history, keys) = inputs(&model);
     // Warm up allocations and caches before timing.
     time(&model, 5, &history, &keys)?;

@@ -92,10 +92,16 @@ pub fn run(args: &Args) -> Result<()> {
     let map = &dataset.joint_map;
     let features = take.clips().map(|c| clip_features(c, map));
     let history = [0, 1].map(|c| features[c][args.start - context..args.start].to_vec());
-    let keys: Vec<[Frame; 2]> = args
+    // Each keypose is due at its own frame: the network is told how many frames are left.
+    let mut previous = args.start - 1;
+    let keys: Vec<([Frame; 2], usize)> = args
         .keys
         .iter()
-        .map(|&k| [features[0][k].clone(), features[1][k].clone()])
+        .map(|&k| {
+            let frames = k - previous;
+            previous = k;
+            ([features[0][k].clone(), features[1][k].clone()], frames)
+        })
         .collect();
     let options = ReachOptions {
         threshold_m: args.threshold,

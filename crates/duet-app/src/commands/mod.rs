@@ -6,6 +6,7 @@ pub mod bench_render;
 pub mod characters;
 pub mod convert;
 pub mod data;
+pub mod eval;
 pub mod inbetween;
 pub mod inspect;
 pub mod mannequin;
