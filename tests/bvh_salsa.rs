@@ -3,14 +3,13 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
 
 use std::path::Path;
-use std::process::Command;
 
 use duet_motion::bvh::{self, LoadOptions};
 use duet_motion::features::{features_to_pose, pose_features};
 use duet_motion::mirror::mirror_clip;
 use duet_motion::root::{BodyJoints, character_root};
 use duet_motion::{Clip, Transform};
-use duet_tests::{repo_root, salsa_files, under_ci};
+use duet_tests::salsa_files;
 use glam::Vec3;
 
 /// The salsa files are in units of about 0.66 m (their README): 1e-4 m is this many file units.
@@ -140,32 +139,21 @@ fn independent_reader_agrees_with_our_writer() {
     )
     .unwrap();
 
-    let script = repo_root().join("tests/python/check_bvh_bvhio.py");
-    let output = Command::new("python3")
-        .arg(&script)
-        .arg(&out)
-        .arg(&expected_path)
-        .arg(SALSA_TOLERANCE.to_string())
-        .output();
+    let tolerance = SALSA_TOLERANCE.to_string();
+    let check = duet_tests::run_python_check(
+        "check_bvh_bvhio.py",
+        &[
+            out.as_os_str(),
+            expected_path.as_os_str(),
+            tolerance.as_ref(),
+        ],
+    );
     let _ = std::fs::remove_dir_all(&dir);
-    let output = match output {
-        Ok(o) => o,
-        Err(e) => {
-            assert!(!under_ci(), "python3 is required under CI: {e}");
-            eprintln!("SKIPPED: python3 not found ({e})");
-            return;
-        }
-    };
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    if output.status.code() == Some(2) {
-        assert!(!under_ci(), "bvhio is required under CI: {stderr}");
-        eprintln!("SKIPPED: {stderr}");
-        return;
-    }
-    println!("{stdout}");
+    let Some(check) = check else { return };
+    println!("{}", check.stdout);
     assert!(
-        output.status.success(),
-        "bvhio disagrees with our writer:\n{stdout}\n{stderr}"
+        check.passed,
+        "bvhio disagrees with our writer:\n{}\n{}",
+        check.stdout, check.stderr
     );
 }

@@ -206,3 +206,36 @@ fn elbows_and_knees_bend_only_the_way_they_can() {
         }
     }
 }
+
+/// The yardstick, through the same `duet data stats` code a user runs: 60 s of
+/// sparring has hands reaching the partner several times per 10 s, and feet that slide less than
+/// the real salsa capture's.
+#[test]
+fn stats_of_a_minute_compare_with_the_salsa_capture() {
+    let dir = std::env::temp_dir().join(format!("duet-sparring-stats-{}", std::process::id()));
+    let bouts = sparring::generate(&SparringConfig {
+        seconds: 60.0,
+        seed: 7,
+        bout_seconds: 30.0,
+    })
+    .unwrap();
+    sparring::write_bouts(&dir, &bouts).unwrap();
+    let spar =
+        duet_data::stats::dataset_stats(&duet_data::PairDataset::open(&dir).unwrap()).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    let reaches = spar.hand_reaches_per_10s.unwrap();
+    let sliding = spar.foot_sliding_m_per_s.unwrap();
+    println!("sparring: {reaches:.1} reaches per 10 s, foot sliding {sliding:.4} m/s");
+    assert!(reaches >= 3.0, "{reaches}");
+    let Some(salsa_dir) = duet_tests::dataset("cmu-salsa") else {
+        return;
+    };
+    let salsa = duet_data::stats::dataset_stats(&duet_data::PairDataset::open(&salsa_dir).unwrap())
+        .unwrap();
+    let salsa_sliding = salsa.foot_sliding_m_per_s.unwrap();
+    println!("salsa: foot sliding {salsa_sliding:.4} m/s");
+    assert!(
+        sliding < salsa_sliding / 10.0,
+        "{sliding} vs {salsa_sliding}"
+    );
+}

@@ -94,3 +94,48 @@ pub fn gpu() -> Option<duet_render::offscreen::Gpu> {
     })
     .clone()
 }
+
+/// What an independent checker script said.
+#[derive(Debug)]
+pub struct PythonCheck {
+    pub passed: bool,
+    pub stdout: String,
+    pub stderr: String,
+}
+
+/// Runs a checker script from `tests/python/` with Python. The scripts exit 2 when their reader
+/// library is missing: that, or a missing `python3`, is a skip (`None`, with a message)
+/// locally and a failure under CI.
+///
+/// # Panics
+/// Under CI, when Python or the script's library is missing.
+pub fn run_python_check(script: &str, args: &[&std::ffi::OsStr]) -> Option<PythonCheck> {
+    let path = repo_root().join("tests/python").join(script);
+    let output = match std::process::Command::new("python3")
+        .arg(&path)
+        .args(args)
+        .output()
+    {
+        Ok(o) => o,
+        Err(e) => {
+            assert!(!under_ci(), "python3 is required under CI: {e}");
+            eprintln!("SKIPPED: python3 not found ({e})");
+            return None;
+        }
+    };
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    if output.status.code() == Some(2) {
+        assert!(
+            !under_ci(),
+            "{script} needs a library that is missing under CI: {stderr}"
+        );
+        eprintln!("SKIPPED: {stderr}");
+        return None;
+    }
+    Some(PythonCheck {
+        passed: output.status.success(),
+        stdout,
+        stderr,
+    })
+}

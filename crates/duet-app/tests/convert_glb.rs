@@ -6,7 +6,7 @@
 use std::process::Command;
 
 use duet_motion::bvh;
-use duet_tests::{repo_root, salsa_files, under_ci};
+use duet_tests::{repo_root, salsa_files};
 
 #[test]
 fn a_salsa_couple_becomes_one_gltf_with_two_skins_and_one_animation() {
@@ -65,32 +65,18 @@ fn a_salsa_couple_becomes_one_gltf_with_two_skins_and_one_animation() {
         assert_eq!(skin.joints().count(), 43, "every BVH joint is a skin joint");
     }
 
-    let script = repo_root().join("tests/python/check_glb_pygltflib.py");
-    let output = Command::new("python3")
-        .arg(&script)
-        .arg(&out)
-        .arg(expected.to_string())
-        .output();
+    let expected_text = expected.to_string();
+    let check = duet_tests::run_python_check(
+        "check_glb_pygltflib.py",
+        &[out.as_os_str(), expected_text.as_ref()],
+    );
     let _ = std::fs::remove_dir_all(&dir);
-    let output = match output {
-        Ok(o) => o,
-        Err(e) => {
-            assert!(!under_ci(), "python3 is required under CI: {e}");
-            eprintln!("SKIPPED: python3 not found ({e})");
-            return;
-        }
-    };
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    if output.status.code() == Some(2) {
-        assert!(!under_ci(), "pygltflib is required under CI: {stderr}");
-        eprintln!("SKIPPED: {stderr}");
-        return;
-    }
-    println!("{stdout}");
+    let Some(check) = check else { return };
+    println!("{}", check.stdout);
     assert!(
-        output.status.success(),
-        "pygltflib disagrees:\n{stdout}\n{stderr}"
+        check.passed,
+        "pygltflib disagrees:\n{}\n{}",
+        check.stdout, check.stderr
     );
 }
 

@@ -41,7 +41,11 @@ fn stats_of_the_salsa_couples() {
     assert!(0.1 < min && min < mean && mean < 3.0, "{s}");
     let body = s["hand_near_partner_body"].as_f64().unwrap();
     let any = s["hand_near_partner_any"].as_f64().unwrap();
-    assert!(0.0 < body && body <= any && any < 1.0, "{s}");
+    // Body contacts are measured to the partner's surface, any-joint contacts joint to joint,
+    // so neither bounds the other.
+    assert!(0.0 < body && body < 1.0 && 0.0 < any && any < 1.0, "{s}");
+    let reaches = s["hand_reaches_per_10s"].as_f64().unwrap();
+    assert!(reaches > 0.0, "{s}");
     let sliding = s["foot_sliding_m_per_s"].as_f64().unwrap();
     assert!(sliding > 0.0 && sliding < 0.5, "{s}");
 

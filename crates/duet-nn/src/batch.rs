@@ -62,7 +62,8 @@ impl QuatExt for Quat {
     }
 }
 
-fn root_at(table: &[f32], n: usize, c: usize) -> Transform {
+/// Window `n`, character `c`'s entry of a root table (`keypose_root` or `partner_root`).
+pub fn root_at(table: &[f32], n: usize, c: usize) -> Transform {
     let at = (n * 2 + c) * ROOT_CHANNELS;
     root(&table[at..at + ROOT_CHANNELS])
 }

@@ -30,16 +30,7 @@ impl MotionEncoder {
         let window = config.window();
         let ch = config.conv_channels;
         let after_stride = window.div_ceil(2);
-        let blocks = (0..config.gcn_blocks)
-            .map(|i| {
-                GraphBlock::new(
-                    vb.pp(format!("gcn.{i}")),
-                    &config.parents,
-                    config.hidden,
-                    config.dropout,
-                )
-            })
-            .collect::<Result<Vec<_>>>()?;
+        let blocks = graph_blocks(&vb, config, config.gcn_blocks, config.hidden)?;
         Ok(Self {
             // The keypose's own features ride along every coefficient as extra channels.
             conv1: Conv1d::new(vb.pp("conv1"), motion_channels + C + 1, ch, 3, 1, 1)?,
@@ -118,16 +109,7 @@ pub struct MotionDecoder {
 
 impl MotionDecoder {
     pub fn new(vb: VarBuilder, config: &ModelConfig) -> Result<Self> {
-        let blocks = (0..config.gcn_blocks)
-            .map(|i| {
-                GraphBlock::new(
-                    vb.pp(format!("gcn.{i}")),
-                    &config.parents,
-                    config.hidden,
-                    config.dropout,
-                )
-            })
-            .collect::<Result<Vec<_>>>()?;
+        let blocks = graph_blocks(&vb, config, config.gcn_blocks, config.hidden)?;
         Ok(Self {
             blocks,
             head: CoefficientHead::new(vb.pp("head"), config)?,
@@ -163,4 +145,23 @@ pub fn small_linear(vb: VarBuilder, inputs: usize, outputs: usize) -> Result<Lin
     )?;
     let bias = vb.get_with_hints(outputs, "bias", candle_nn::Init::Const(0.0))?;
     Ok(Linear::new(weight, Some(bias)))
+}
+
+/// `count` residual graph blocks of `width`, named `gcn.0`, `gcn.1`, ...
+pub fn graph_blocks(
+    vb: &VarBuilder,
+    config: &ModelConfig,
+    count: usize,
+    width: usize,
+) -> Result<Vec<GraphBlock>> {
+    (0..count)
+        .map(|i| {
+            GraphBlock::new(
+                vb.pp(format!("gcn.{i}")),
+                &config.parents,
+                width,
+                config.dropout,
+            )
+        })
+        .collect()
 }

@@ -101,7 +101,7 @@ pub fn score(
         for c in 0..2 {
             for (row, &n) in indices.iter().enumerate() {
                 let r = c * b + row;
-                let to_world = root(&windows.keypose_root, n, c);
+                let to_world = crate::batch::root_at(&windows.keypose_root, n, c);
                 let last = features(windows.frame(n, windows.config.context - 1, c));
                 let key = features(windows.keypose(n, c));
                 let interpolated = interpolate_features(&last, &key, frames);
@@ -141,19 +141,4 @@ pub fn score(
         interpolation_m: mean(interp_sum),
         zero_velocity_m: mean(zero_sum),
     })
-}
-
-fn root(table: &[f32], n: usize, c: usize) -> duet_motion::Transform {
-    let at = (n * 2 + c) * duet_data::windows::ROOT_CHANNELS;
-    let v = &table[at..at + duet_data::windows::ROOT_CHANNELS];
-    let q = glam::Quat::from_xyzw(v[3], v[4], v[5], v[6]);
-    let len = q.length();
-    duet_motion::Transform::new(
-        if len > 0.0 {
-            q / len
-        } else {
-            glam::Quat::IDENTITY
-        },
-        Vec3::new(v[0], v[1], v[2]),
-    )
 }

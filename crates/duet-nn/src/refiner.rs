@@ -33,16 +33,7 @@ impl MotionRefiner {
                     stdev: 0.02,
                 },
             )?,
-            blocks: (0..2)
-                .map(|i| {
-                    GraphBlock::new(
-                        vb.pp(format!("gcn.{i}")),
-                        &config.parents,
-                        h,
-                        config.dropout,
-                    )
-                })
-                .collect::<Result<Vec<_>>>()?,
+            blocks: crate::encoder::graph_blocks(&vb, config, 2, h)?,
             decode,
             chunk: config.chunk,
         })

@@ -197,3 +197,24 @@ fn windows_subset(w: &Windows, n: usize) -> Windows {
         partner_root: take(&w.partner_root),
     }
 }
+
+#[test]
+fn ablations_keep_the_parameter_count() {
+    let (_, _, config) = fixture("ablations");
+    let full = Model::new(&config, &Device::Cpu)
+        .unwrap()
+        .inference_parameters();
+    for ablation in [
+        Ablation::NoInteraction,
+        Ablation::NoGan,
+        Ablation::NoRefiner,
+    ] {
+        let c = ModelConfig {
+            ablation,
+            ..config.clone()
+        };
+        let n = Model::new(&c, &Device::Cpu).unwrap().inference_parameters();
+        let ratio = n as f64 / full as f64;
+        assert!((0.9..=1.1).contains(&ratio), "{ablation:?}: {n} vs {full}");
+    }
+}

@@ -198,7 +198,7 @@ pub fn run(args: &Args) -> Result<()> {
                 eprintln!();
             }
             let _ = std::io::stderr().flush();
-        } else if r.step % 25 == 0 || r.validation.is_some() {
+        } else if r.step.is_multiple_of(25) || r.validation.is_some() {
             eprintln!("{line}");
         }
     };

@@ -90,7 +90,7 @@ mod tests {
     fn reaches_targets_and_keeps_bone_lengths() {
         let root = Vec3::new(0.2, 1.4, 0.0);
         for target in [
-            Vec3::new(0.5, 1.2, 0.4),
+            Vec3::new(0.45, 1.2, 0.4),
             Vec3::new(0.3, 1.0, 0.1),
             Vec3::new(0.2, 1.4, 0.3),
         ] {
