@@ -3,12 +3,8 @@
 
 use duet_motion::{Joint, Skeleton, SkeletonError};
 
-/// The 21 joints of the CMU salsa files that carry motion, parents first.
-pub const SALSA_LIVE_JOINTS: [&str; 21] = [
-    "hip", "abdomen", "chest", "neck", "head", "lCollar", "lShldr", "lForeArm", "lHand", "rCollar",
-    "rShldr", "rForeArm", "rHand", "lButtock", "lThigh", "lShin", "lFoot", "rButtock", "rThigh",
-    "rShin", "rFoot",
-];
+/// The 21 joints of the CMU salsa files that carry motion, parents first: the joint map's list.
+pub use crate::joint_map::CMU_SALSA_JOINTS as SALSA_LIVE_JOINTS;
 
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum SubsetError {
