@@ -44,3 +44,42 @@ fn sparring_model_loads_and_inbetweens() {
 fn salsa_model_loads_and_inbetweens() {
     check("salsa.safetensors", duet_data::cmu::SALSA_LIVE_JOINTS.len());
 }
+
+/// On the salsa test takes (the split written when the model was trained), the shipped model's
+/// 30-frame in-betweens are closer to the capture than interpolation.
+#[test]
+fn salsa_model_beats_interpolation_on_the_test_takes() {
+    use duet_data::split::{Part, Split};
+    use duet_data::windows::{self, WindowConfig};
+    let Some(dir) = duet_tests::dataset("cmu-salsa") else {
+        return;
+    };
+    let path = repo_root().join("models/salsa.safetensors");
+    let (model, meta) = duet_nn::checkpoint::load(&path).unwrap();
+    let dataset = duet_data::PairDataset::open(&dir).unwrap();
+    let split = Split::read(
+        &repo_root().join("models/salsa.split.json"),
+        &dataset.take_ids(),
+    )
+    .unwrap();
+    let config = WindowConfig {
+        key_min: 50,
+        key_max: 50,
+        mirror: false,
+        ..WindowConfig::default()
+    };
+    let test = windows::sample(&dataset, split.part(Part::Test), &config).unwrap();
+    let norm = duet_nn::normalise::Normaliser::new(
+        &meta.stats,
+        model.config.joints,
+        &candle_core::Device::Cpu,
+    )
+    .unwrap();
+    let s = duet_nn::evaluate::score(&model, &test, &norm, true).unwrap();
+    println!(
+        "{} windows: model {:.4} m, interpolation {:.4} m, zero velocity {:.4} m",
+        s.windows, s.model_m, s.interpolation_m, s.zero_velocity_m
+    );
+    assert!(s.model_m < s.interpolation_m, "{s:?}");
+    assert!(s.interpolation_m < s.zero_velocity_m, "{s:?}");
+}

@@ -293,6 +293,7 @@ pub fn train(
     let total = start_step + config.steps;
     let epoch = (run.train.len() / config.batch.max(1)).max(1);
     let mut state = run.meta.state.clone();
+    let earlier_seconds = state.wall_seconds;
     for step in start_step + 1..=total {
         let progress = step as f64 / total.max(1) as f64;
         // Cosine decay of the learning rate; scheduled sampling grows linearly.
@@ -391,7 +392,7 @@ pub fn train(
             state.validation_loss = validation;
         }
         state.step = step;
-        state.wall_seconds = run.meta.state.wall_seconds + started.elapsed().as_secs_f32();
+        state.wall_seconds = earlier_seconds + started.elapsed().as_secs_f32();
         state.train = config.clone();
         if step % config.checkpoint_every.max(1) == 0 || step == total {
             run.meta.state = state.clone();

@@ -8,9 +8,9 @@ use super::{bench_network, bench_render};
 #[derive(Debug, clap::Args)]
 pub struct Args {
     #[command(flatten)]
-    network: bench_network::Args,
+    network: bench_network::NetworkArgs,
     #[command(flatten)]
-    render: bench_render::Args,
+    render: bench_render::RenderArgs,
 }
 
 pub fn run(args: &Args) -> Result<()> {

@@ -17,7 +17,7 @@ const REAL_TIME_MS: f64 = 1000.0 / 3.0;
 const PAPER_MS: f64 = 125.0;
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub struct NetworkArgs {
     /// Time this checkpoint's network.
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,
@@ -82,7 +82,7 @@ fn time(
     Ok(times[times.len() / 2])
 }
 
-pub fn run(args: &Args, checkpoint: &std::path::Path) -> Result<()> {
+pub fn run(args: &NetworkArgs, checkpoint: &std::path::Path) -> Result<()> {
     let model = Inbetweener::load(checkpoint)
         .with_context(|| format!("cannot load {}", checkpoint.display()))?;
     let (history, keys) = inputs(&model);

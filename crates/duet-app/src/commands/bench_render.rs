@@ -11,7 +11,7 @@ use duet_render::{DrawCharacter, OrbitCamera, Scene, colors};
 use glam::{Quat, Vec3};
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub struct RenderArgs {
     /// Measure offscreen rendering.
     #[arg(long)]
     pub render: bool,
@@ -51,7 +51,7 @@ fn pose_at(skeleton: &Skeleton, t: f32, phase: f32) -> Pose {
     pose
 }
 
-pub fn run(args: &Args) -> Result<()> {
+pub fn run(args: &RenderArgs) -> Result<()> {
     if args.frames == 0 {
         bail!("--frames must be at least 1");
     }

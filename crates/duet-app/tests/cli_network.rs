@@ -1,0 +1,171 @@
+//! `duet train`, `duet inbetween`, `duet eval` and `duet bench` as a user runs them.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use duet_tests::{dataset, repo_root};
+
+fn duet(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_duet"))
+        .args(args)
+        .output()
+        .expect("the duet binary runs")
+}
+
+fn ok(out: &Output) -> String {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn train_writes_a_checkpoint_that_resumes_and_loads() {
+    let dir = std::env::temp_dir().join(format!("duet-cli-train-{}", std::process::id()));
+    let data = dir.join("data");
+    ok(&duet(&[
+        "synth",
+        "--seconds",
+        "12",
+        "--bout-seconds",
+        "4",
+        "--seed",
+        "2",
+        "--out",
+        s(&data),
+    ]));
+    let config = dir.join("tiny.json");
+    std::fs::write(
+        &config,
+        r#"{"model": {"hidden": 8, "conv_channels": 4, "latent": 4, "gcn_blocks": 1},
+            "train": {"steps": 2, "batch": 2, "pae_steps": 2, "checkpoint_every": 1},
+            "windows": {"stride": 40, "mirror": false}}"#,
+    )
+    .unwrap();
+    let out = dir.join("tiny.safetensors");
+    let text = ok(&duet(&[
+        "train",
+        "--data",
+        s(&data),
+        "--config",
+        s(&config),
+        "--out",
+        s(&out),
+    ]));
+    assert!(text.contains("at step 2"), "{text}");
+    let csv = std::fs::read_to_string(out.with_extension("csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3, "a header and two steps:\n{csv}");
+    assert!(out.with_extension("split.json").exists());
+    let text = ok(&duet(&[
+        "train",
+        "--data",
+        s(&data),
+        "--config",
+        s(&config),
+        "--out",
+        s(&out),
+        "--resume",
+        "--steps",
+        "1",
+    ]));
+    assert!(text.contains("at step 3"), "{text}");
+    // A checkpoint of any step benchmarks (and so loads for inference).
+    let bench = ok(&duet(&[
+        "bench",
+        "--checkpoint",
+        s(&out),
+        "--chunks",
+        "3",
+        "--json",
+    ]));
+    let report: serde_json::Value = serde_json::from_str(&bench).unwrap();
+    assert!(report["ms_per_chunk_single_thread"].as_f64().unwrap() > 0.0);
+    assert!(
+        report["ratio_to_real_time_single_thread"]
+            .as_f64()
+            .is_some()
+    );
+    // Another file is refused, clearly.
+    let junk = dir.join("junk.safetensors");
+    std::fs::write(&junk, b"nope").unwrap();
+    let out = duet(&["bench", "--checkpoint", s(&junk)]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("junk.safetensors"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn inbetween_and_eval_on_a_salsa_take() {
+    let Some(salsa) = dataset("cmu-salsa") else {
+        return;
+    };
+    let model = repo_root().join("models/salsa.safetensors");
+    let dir = std::env::temp_dir().join(format!("duet-cli-inbetween-{}", std::process::id()));
+    let text = ok(&duet(&[
+        "inbetween",
+        "--checkpoint",
+        s(&model),
+        "--data",
+        s(&salsa),
+        "--take",
+        "04",
+        "--start",
+        "40",
+        "--keys",
+        "70,100",
+        "--out",
+        s(&dir),
+    ]));
+    assert!(text.contains("keypose at take frame 70"), "{text}");
+    for name in ["a", "b", "truth_a", "truth_b"] {
+        let clip =
+            duet_motion::bvh::read_file(dir.join(format!("{name}.bvh")), &Default::default())
+                .unwrap();
+        assert_eq!(clip.skeleton.len(), 43, "{name}: the full skeleton");
+        assert_eq!(clip.fps, 30.0);
+        // 20 context frames and at least the 61 generated up to the last key.
+        assert!(
+            clip.frame_count() >= 20 + 61,
+            "{name}: {}",
+            clip.frame_count()
+        );
+    }
+    let refused = duet(&[
+        "inbetween",
+        "--checkpoint",
+        s(&model),
+        "--data",
+        s(&salsa),
+        "--take",
+        "99",
+        "--start",
+        "40",
+        "--keys",
+        "70",
+        "--out",
+        s(&dir),
+    ]);
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("no take '99'"));
+    let report = ok(&duet(&[
+        "eval",
+        "--data",
+        s(&salsa),
+        "--checkpoint",
+        s(&model),
+        "--json",
+    ]));
+    let report: serde_json::Value = serde_json::from_str(&report).unwrap();
+    assert!(
+        report["model_m"].as_f64().unwrap() < report["interpolation_m"].as_f64().unwrap(),
+        "{report}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
