@@ -4,7 +4,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
 
 use duet_motion::bvh::{self, BvhError, LoadOptions, SyntaxError};
-use duet_tests::{SplitMix, repo_root, salsa_files};
+use duet_tests::{SplitMix64, repo_root, salsa_files};
 
 fn fixture() -> String {
     std::fs::read_to_string(repo_root().join("assets/fixtures/two_bones.bvh")).expect("fixture")
@@ -220,7 +220,7 @@ fn structural_errors() {
 }
 
 /// Mutations a careless editor or a broken exporter produces.
-fn mutate(text: &str, rng: &mut SplitMix) -> String {
+fn mutate(text: &str, rng: &mut SplitMix64) -> String {
     let mut bytes = text.as_bytes().to_vec();
     let edits = 1 + rng.below(4);
     for _ in 0..edits {
@@ -275,7 +275,7 @@ fn must_not_panic(text: &str) {
 
 #[test]
 fn random_bytes_never_panic() {
-    let mut rng = SplitMix(7);
+    let mut rng = SplitMix64::new(7);
     for _ in 0..2000 {
         let len = rng.below(400);
         let bytes: Vec<u8> = (0..len).map(|_| rng.next_u64() as u8).collect();
@@ -285,7 +285,7 @@ fn random_bytes_never_panic() {
 
 #[test]
 fn random_mutations_of_real_files_never_panic() {
-    let mut rng = SplitMix(2024);
+    let mut rng = SplitMix64::new(2024);
     let fixture = fixture();
     for _ in 0..3000 {
         must_not_panic(&mutate(&fixture, &mut rng));

@@ -53,24 +53,8 @@ pub fn salsa_files() -> Option<Vec<PathBuf>> {
     Some(files)
 }
 
-/// A small deterministic PRNG (SplitMix64) for property tests, so failures replay exactly.
-#[derive(Debug, Clone)]
-pub struct SplitMix(pub u64);
-
-impl SplitMix {
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `0..n` (n > 0).
-    pub fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n.max(1) as u64) as usize
-    }
-}
+/// The project's deterministic PRNG, for property tests, so failures replay exactly.
+pub use duet_data::rng::SplitMix64;
 
 /// A GPU device shared by every rendering test of one test binary, on the backend CI uses
 /// (`WGPU_BACKEND=vulkan`, lavapipe on machines without a GPU). `None` (with a message) when no

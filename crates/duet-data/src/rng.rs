@@ -34,6 +34,11 @@ impl SplitMix64 {
         lo + (self.next_u64() % span) as usize
     }
 
+    /// Uniform integer in `0..n` (0 when `n` is 0).
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next_u64() % n.max(1) as u64) as usize
+    }
+
     /// True with probability `p`.
     pub fn chance(&mut self, p: f32) -> bool {
         self.unit() < p

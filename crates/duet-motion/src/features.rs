@@ -46,13 +46,7 @@ impl JointFeature {
             .try_normalize()
             .unwrap_or_else(|| f.any_orthonormal_vector());
         let x = u.cross(f);
-        let q = Quat::from_mat3(&Mat3::from_cols(x, u, f));
-        let len = q.length();
-        if len > 0.0 && len.is_finite() {
-            q / len
-        } else {
-            Quat::IDENTITY
-        }
+        crate::normalize_or_identity(Quat::from_mat3(&Mat3::from_cols(x, u, f)))
     }
 
     pub fn to_transform(&self) -> Transform {
@@ -123,7 +117,7 @@ pub fn features_to_pose(skeleton: &Skeleton, features: &[JointFeature], frame: &
             }
             Some(p) => {
                 let parent_inv = world[p].inverse();
-                pose.rotations[j] = (parent_inv.rotation * w.rotation).normalize_or_identity();
+                pose.rotations[j] = crate::normalize_or_identity(parent_inv.rotation * w.rotation);
                 if joint.has_position_channels() {
                     pose.translations[j] = parent_inv.transform_point(w.translation);
                 }
@@ -161,21 +155,6 @@ pub fn add_keypose_offsets(
             up: o.up + k.up,
         })
         .collect()
-}
-
-trait NormalizeOrIdentity {
-    fn normalize_or_identity(self) -> Self;
-}
-
-impl NormalizeOrIdentity for Quat {
-    fn normalize_or_identity(self) -> Self {
-        let len = self.length();
-        if len > 0.0 && len.is_finite() {
-            self / len
-        } else {
-            Quat::IDENTITY
-        }
-    }
 }
 
 #[cfg(test)]

@@ -24,3 +24,14 @@ pub use transform::Transform;
 pub fn quat_distance(a: glam::Quat, b: glam::Quat) -> f32 {
     (a - b).length().min((a + b).length())
 }
+
+/// Normalises a quaternion, or gives the identity when it has no direction (zero, NaN):
+/// `Quat::normalize` would make NaNs there.
+pub fn normalize_or_identity(q: glam::Quat) -> glam::Quat {
+    let len = q.length();
+    if len.is_finite() && len > 1e-12 {
+        q / len
+    } else {
+        glam::Quat::IDENTITY
+    }
+}

@@ -42,24 +42,11 @@ impl Batch {
 
 fn root(values: &[f32]) -> Transform {
     Transform::new(
-        Quat::from_xyzw(values[3], values[4], values[5], values[6]).normalize_or_zero_quat(),
+        duet_motion::normalize_or_identity(Quat::from_xyzw(
+            values[3], values[4], values[5], values[6],
+        )),
         Vec3::new(values[0], values[1], values[2]),
     )
-}
-
-trait QuatExt {
-    fn normalize_or_zero_quat(self) -> Quat;
-}
-
-impl QuatExt for Quat {
-    fn normalize_or_zero_quat(self) -> Quat {
-        let len = self.length();
-        if len > 0.0 && len.is_finite() {
-            self / len
-        } else {
-            Quat::IDENTITY
-        }
-    }
 }
 
 /// Window `n`, character `c`'s entry of a root table (`keypose_root` or `partner_root`).

@@ -143,9 +143,9 @@ impl Rig {
         for j in 0..n {
             let parent = self.skin_parents[j];
             delta[j] = match self.driver[j] {
-                Some(k) => {
-                    (world[k].rotation * self.rest[k].rotation.conjugate()).normalize_or_identity()
-                }
+                Some(k) => duet_motion::normalize_or_identity(
+                    world[k].rotation * self.rest[k].rotation.conjugate(),
+                ),
                 None => parent.map(|p| delta[p]).unwrap_or(Quat::IDENTITY),
             };
             position[j] = match (self.driver[j], parent) {
@@ -178,22 +178,6 @@ impl Rig {
             .zip(&self.bind_position)
             .map(|(m, p)| m.transform_point3(*p))
             .collect()
-    }
-}
-
-/// `Quat::normalize` can make NaNs from a zero quaternion; this falls back to the identity.
-trait NormalizeOrIdentity {
-    fn normalize_or_identity(self) -> Self;
-}
-
-impl NormalizeOrIdentity for Quat {
-    fn normalize_or_identity(self) -> Self {
-        let len = self.length();
-        if len.is_finite() && len > 1e-12 {
-            self / len
-        } else {
-            Quat::IDENTITY
-        }
     }
 }
 

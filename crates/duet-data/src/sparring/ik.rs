@@ -60,13 +60,7 @@ pub fn bone_rotation(rest_dir: Vec3, rest_fold: Vec3, dir: Vec3, fold: Vec3) -> 
     };
     let rest = frame(rest_dir, rest_fold);
     let posed = frame(dir, fold);
-    let q = Quat::from_mat3(&(posed * rest.transpose()));
-    let len = q.length();
-    if len > 0.0 && len.is_finite() {
-        q / len
-    } else {
-        Quat::IDENTITY
-    }
+    duet_motion::normalize_or_identity(Quat::from_mat3(&(posed * rest.transpose())))
 }
 
 /// Global rotations of the upper and lower bone of a solved chain.
