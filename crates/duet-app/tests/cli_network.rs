@@ -74,9 +74,18 @@ fn train_writes_a_checkpoint_that_resumes_and_loads() {
         s(&out),
         "--resume",
         "--steps",
-        "1",
+        "2",
     ]));
-    assert!(text.contains("at step 3"), "{text}");
+    assert!(text.contains("at step 4"), "{text}");
+    // Resuming continues the decayed learning rate instead of jumping back up the schedule.
+    let csv = std::fs::read_to_string(out.with_extension("csv")).unwrap();
+    let rates: Vec<f64> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(8).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(rates.len(), 4, "{csv}");
+    assert!(rates.windows(2).all(|w| w[1] <= w[0] * 1.0001), "{rates:?}");
     // A checkpoint of any step benchmarks (and so loads for inference).
     let bench = ok(&duet(&[
         "bench",

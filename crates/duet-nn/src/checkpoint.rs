@@ -46,6 +46,8 @@ pub struct TrainState {
     pub train: TrainConfig,
     pub validation_loss: Option<f32>,
     pub wall_seconds: f32,
+    /// The learning rate of the last step, where a resumed run picks up its schedule.
+    pub learning_rate: Option<f64>,
 }
 
 /// Everything in a checkpoint besides the tensors.

@@ -294,13 +294,21 @@ pub fn train(
     let epoch = (run.train.len() / config.batch.max(1)).max(1);
     let mut state = run.meta.state.clone();
     let earlier_seconds = state.wall_seconds;
+    // A fresh run decays from `learning_rate`; a resumed one from where its checkpoint stopped,
+    // so resuming never jumps the rate back up. Both end at `final_learning_rate`.
+    let first_lr = match state.learning_rate {
+        Some(lr) if start_step > 0 => lr,
+        _ => config.learning_rate,
+    };
     for step in start_step + 1..=total {
         let progress = step as f64 / total.max(1) as f64;
-        // Cosine decay of the learning rate; scheduled sampling grows linearly.
+        let own = (step - start_step) as f64 / config.steps.max(1) as f64;
+        // Cosine decay of the learning rate over this run's steps; scheduled sampling grows
+        // linearly with the whole training's progress.
         let lr = config.final_learning_rate
             + 0.5
-                * (config.learning_rate - config.final_learning_rate)
-                * (1.0 + (std::f64::consts::PI * progress).cos());
+                * (first_lr - config.final_learning_rate)
+                * (1.0 + (std::f64::consts::PI * own).cos());
         for opt in [&mut gen_opt, &mut disc_opt, &mut ref_opt] {
             opt.set_learning_rate(lr);
         }
@@ -394,6 +402,7 @@ pub fn train(
         state.step = step;
         state.wall_seconds = earlier_seconds + started.elapsed().as_secs_f32();
         state.train = config.clone();
+        state.learning_rate = Some(lr);
         if step % config.checkpoint_every.max(1) == 0 || step == total {
             run.meta.state = state.clone();
             checkpoint::save(run.out, model, &run.meta)?;
