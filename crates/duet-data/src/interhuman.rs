@@ -27,7 +27,7 @@
 
 use std::path::{Path, PathBuf};
 
-use duet_motion::{Channel, Clip, Joint, Pose, Skeleton, SourceInfo, UpAxis};
+use duet_motion::{Clip, Joint, Pose, Skeleton, SourceInfo, UpAxis};
 use glam::{Mat3, Quat, Vec3};
 
 use crate::error::DataError;
@@ -246,36 +246,17 @@ fn skeleton_from_first_frame(
     let mut world = vec![Quat::IDENTITY; BODY];
     let mut joints = Vec::with_capacity(BODY);
     for j in 0..BODY {
-        let (offset, channels) = match SMPL_PARENTS[j] {
+        let offset = match SMPL_PARENTS[j] {
             None => {
                 world[j] = locals[j];
-                (
-                    p[0],
-                    vec![
-                        Channel::Xposition,
-                        Channel::Yposition,
-                        Channel::Zposition,
-                        Channel::Zrotation,
-                        Channel::Xrotation,
-                        Channel::Yrotation,
-                    ],
-                )
+                p[0]
             }
             Some(parent) => {
                 world[j] = world[parent] * locals[j];
-                (
-                    world[parent].conjugate() * (p[j] - p[parent]),
-                    vec![Channel::Zrotation, Channel::Xrotation, Channel::Yrotation],
-                )
+                world[parent].conjugate() * (p[j] - p[parent])
             }
         };
-        joints.push(Joint {
-            name: SMPL_JOINTS[j].to_owned(),
-            parent: SMPL_PARENTS[j],
-            offset,
-            channels,
-            end_site: None,
-        });
+        joints.push(Joint::new(SMPL_JOINTS[j], SMPL_PARENTS[j], offset));
     }
     Skeleton::new(joints)
 }

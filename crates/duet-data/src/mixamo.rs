@@ -1,7 +1,7 @@
 //! The 52-joint Mixamo skeleton of the paper (Sec. 5.1: "J = 52 joints"), in metres, Y up,
 //! facing +Z, left on +X, rest pose a T-pose. The proportions are those of a 1.75 m adult.
 
-use duet_motion::{Channel, Joint, Skeleton};
+use duet_motion::{Joint, Skeleton};
 use glam::Vec3;
 
 /// Number of joints of the Mixamo skeleton.
@@ -45,21 +45,10 @@ fn finger_offsets(finger: &str) -> [Vec3; 3] {
 /// Mixamo export order).
 pub fn skeleton() -> Skeleton {
     let mut joints: Vec<Joint> = Vec::with_capacity(JOINT_COUNT);
-    let rot = vec![Channel::Zrotation, Channel::Xrotation, Channel::Yrotation];
     let mut add = |name: String, parent: Option<usize>, offset: Vec3, end: Option<Vec3>| -> usize {
-        let mut channels = rot.clone();
-        if parent.is_none() {
-            channels.splice(
-                0..0,
-                [Channel::Xposition, Channel::Yposition, Channel::Zposition],
-            );
-        }
         joints.push(Joint {
-            name,
-            parent,
-            offset,
-            channels,
             end_site: end,
+            ..Joint::new(name, parent, offset)
         });
         joints.len() - 1
     };

@@ -72,6 +72,27 @@ pub struct Joint {
 }
 
 impl Joint {
+    /// A joint with the common channel layout: a root (no parent) moves and turns
+    /// (`Xposition Yposition Zposition Zrotation Xrotation Yrotation`), every other joint turns
+    /// (`Zrotation Xrotation Yrotation`), the order Mixamo and CMU files use. No End Site.
+    pub fn new(name: impl Into<String>, parent: Option<usize>, offset: Vec3) -> Self {
+        let rotations = [Channel::Zrotation, Channel::Xrotation, Channel::Yrotation];
+        let channels = match parent {
+            None => [Channel::Xposition, Channel::Yposition, Channel::Zposition]
+                .into_iter()
+                .chain(rotations)
+                .collect(),
+            Some(_) => rotations.to_vec(),
+        };
+        Self {
+            name: name.into(),
+            parent,
+            offset,
+            channels,
+            end_site: None,
+        }
+    }
+
     pub fn has_position_channels(&self) -> bool {
         self.channels.iter().any(|c| !c.is_rotation())
     }

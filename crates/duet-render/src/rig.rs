@@ -233,14 +233,8 @@ mod tests {
     }
 
     fn duet_motion_test_skeleton() -> Skeleton {
-        use duet_motion::{Channel, Joint};
-        let joint = |name: &str, parent: Option<usize>, offset: Vec3| Joint {
-            name: name.into(),
-            parent,
-            offset,
-            channels: vec![Channel::Zrotation, Channel::Xrotation, Channel::Yrotation],
-            end_site: None,
-        };
+        use duet_motion::Joint;
+        let joint = Joint::new;
         Skeleton::new(vec![
             joint("Hips", None, Vec3::new(0.0, 1.0, 0.0)),
             joint("Spine", Some(0), Vec3::new(0.0, 0.2, 0.0)),

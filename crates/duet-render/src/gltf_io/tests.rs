@@ -1,28 +1,11 @@
-use duet_motion::{Channel, Joint, Skeleton};
+use duet_motion::{Joint, Skeleton};
 use glam::{Quat, Vec3};
 
 use super::*;
 use crate::mannequin;
 
 fn skeleton() -> Skeleton {
-    let joint = |name: &str, parent: Option<usize>, offset: Vec3| Joint {
-        name: name.into(),
-        parent,
-        offset,
-        channels: if parent.is_none() {
-            vec![
-                Channel::Xposition,
-                Channel::Yposition,
-                Channel::Zposition,
-                Channel::Zrotation,
-                Channel::Xrotation,
-                Channel::Yrotation,
-            ]
-        } else {
-            vec![Channel::Zrotation, Channel::Xrotation, Channel::Yrotation]
-        },
-        end_site: None,
-    };
+    let joint = Joint::new;
     Skeleton::new(vec![
         joint("Hips", None, Vec3::new(0.0, 1.0, 0.0)),
         joint("Spine", Some(0), Vec3::new(0.0, 0.3, 0.0)),

@@ -1,15 +1,9 @@
 use super::*;
-use duet_motion::{Channel, Joint};
+use duet_motion::Joint;
 use glam::Quat;
 
 fn arm() -> Skeleton {
-    let joint = |name: &str, parent: Option<usize>, offset: Vec3| Joint {
-        name: name.into(),
-        parent,
-        offset,
-        channels: vec![Channel::Zrotation, Channel::Xrotation, Channel::Yrotation],
-        end_site: None,
-    };
+    let joint = Joint::new;
     Skeleton::new(vec![
         joint("Hips", None, Vec3::new(0.0, 1.0, 0.0)),
         joint("LeftArm", Some(0), Vec3::new(0.2, 0.4, 0.0)),

@@ -1,7 +1,6 @@
 //! `duet convert A.bvh B.bvh OUT.glb` on a salsa couple: the file reads back with the `gltf`
 //! crate with two skins and one animation as long as the input, and an independent reader from
 //! PyPI (`pygltflib`) agrees.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::process::Command;
 

@@ -1,17 +1,10 @@
 //! The `duet` binary, run as a user runs it.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
+use std::process::Output;
 
-use std::process::{Command, Output};
+use super::duet;
 
 use duet_tests::{dataset, repo_root};
-
-fn duet(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_duet"))
-        .args(args)
-        .output()
-        .expect("the duet binary runs")
-}
 
 fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()

@@ -1,18 +1,11 @@
 //! `duet train`, `duet inbetween`, `duet eval` and `duet bench` as a user runs them.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
-
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
+
+use super::duet;
 
 use duet_tests::{dataset, repo_root};
-
-fn duet(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_duet"))
-        .args(args)
-        .output()
-        .expect("the duet binary runs")
-}
 
 fn ok(out: &Output) -> String {
     assert!(

@@ -1,18 +1,11 @@
 //! `duet render` of 10 s of salsa, headless, to a GIF and (when ffmpeg is installed) an MP4, with
 //! keyposes, ghosts and trajectories; a bad keys file is a clear error.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::process::{Command, Output};
 
-use duet_tests::{salsa_files, under_ci};
+use super::duet;
 
-fn duet(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_duet"))
-        .args(args)
-        .env("WGPU_BACKEND", "vulkan")
-        .output()
-        .unwrap()
-}
+use duet_tests::{salsa_files, under_ci};
 
 /// True when the render failed only because no adapter exists (skip locally, fail under CI).
 fn no_adapter(out: &Output) -> bool {

@@ -1,17 +1,8 @@
 //! `duet data stats`, run as a user runs it.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
-
-use std::process::{Command, Output};
+use super::duet;
 
 use duet_tests::dataset;
-
-fn duet(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_duet"))
-        .args(args)
-        .output()
-        .expect("the duet binary runs")
-}
 
 #[test]
 fn stats_of_the_salsa_couples() {
