@@ -46,40 +46,53 @@ fn salsa_model_loads_and_inbetweens() {
 }
 
 /// On the salsa test takes (the split written when the model was trained), the shipped model's
-/// 30-frame in-betweens are closer to the capture than interpolation.
+/// 30-frame in-betweens are closer to the capture than interpolation (mean joint distance).
 #[test]
 fn salsa_model_beats_interpolation_on_the_test_takes() {
     use duet_data::split::{Part, Split};
-    use duet_data::windows::{self, WindowConfig};
+    use duet_eval::methods::{Method, generate, truth};
+    use duet_eval::motion::{PairMotion, mean_distance};
     let Some(dir) = duet_tests::dataset("cmu-salsa") else {
         return;
     };
-    let path = repo_root().join("models/salsa.safetensors");
-    let (model, meta) = duet_nn::checkpoint::load(&path).unwrap();
+    let model = Inbetweener::load(&repo_root().join("models/salsa.safetensors")).unwrap();
     let dataset = duet_data::PairDataset::open(&dir).unwrap();
     let split = Split::read(
         &repo_root().join("models/salsa.split.json"),
         &dataset.take_ids(),
     )
     .unwrap();
-    let config = WindowConfig {
-        key_min: 50,
-        key_max: 50,
-        mirror: false,
-        ..WindowConfig::default()
+    let test: Vec<PairMotion> = split
+        .part(Part::Test)
+        .iter()
+        .map(|id| PairMotion::from_take(dataset.take(id).unwrap(), &dataset.joint_map))
+        .collect();
+    let conditions = duet_eval::conditions::short(&test, 20, 30, 10);
+    assert!(conditions.len() > 20, "{} conditions", conditions.len());
+    let error = |method: Method<'_>| {
+        let (mut sum, mut n) = (0f64, 0usize);
+        for cond in &conditions {
+            let motion = &test[cond.take];
+            let generated = generate(method, motion, cond, 20, None).unwrap();
+            let t = truth(motion, cond);
+            for c in 0..2 {
+                for (g, t) in generated[c].iter().zip(&t[c]) {
+                    sum += f64::from(mean_distance(g, t));
+                    n += 1;
+                }
+            }
+        }
+        sum / n as f64
     };
-    let test = windows::sample(&dataset, split.part(Part::Test), &config).unwrap();
-    let norm = duet_nn::normalise::Normaliser::new(
-        &meta.stats,
-        model.config.joints,
-        &candle_core::Device::Cpu,
-    )
-    .unwrap();
-    let s = duet_nn::evaluate::score(&model, &test, &norm, true).unwrap();
-    println!(
-        "{} windows: model {:.4} m, interpolation {:.4} m, zero velocity {:.4} m",
-        s.windows, s.model_m, s.interpolation_m, s.zero_velocity_m
+    let (m, i, z) = (
+        error(Method::Model(&model)),
+        error(Method::Interpolation),
+        error(Method::ZeroVelocity),
     );
-    assert!(s.model_m < s.interpolation_m, "{s:?}");
-    assert!(s.interpolation_m < s.zero_velocity_m, "{s:?}");
+    println!(
+        "{} conditions: model {m:.4} m, interpolation {i:.4} m, zero velocity {z:.4} m",
+        conditions.len()
+    );
+    assert!(m < i, "model {m} vs interpolation {i}");
+    assert!(i < z, "interpolation {i} vs zero velocity {z}");
 }

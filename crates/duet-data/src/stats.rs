@@ -174,7 +174,7 @@ fn point_segment_distance(p: Vec3, a: Vec3, b: Vec3) -> f32 {
 }
 
 /// Each foot joint's planted height: the [`PLANTED_QUANTILE`] of its height over the frames.
-fn planted_heights(feet: &[Vec<Vec3>]) -> Vec<f32> {
+pub fn planted_heights(feet: &[Vec<Vec3>]) -> Vec<f32> {
     let count = feet.first().map_or(0, Vec::len);
     (0..count)
         .map(|k| {

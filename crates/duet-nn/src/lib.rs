@@ -10,7 +10,6 @@ pub mod batch;
 pub mod checkpoint;
 pub mod config;
 pub mod encoder;
-pub mod evaluate;
 pub mod inbetween;
 pub mod infer;
 pub mod layers;

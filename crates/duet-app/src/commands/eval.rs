@@ -1,88 +1,228 @@
-//! `duet eval --data DIR --checkpoint F [--split FILE]`: 30-frame in-betweens on the test takes,
-//! the model against the interpolation and zero-velocity baselines (mean joint position error).
+//! `duet eval --data DIR --checkpoint F [--checkpoint G ...] [--baselines] --out report.md`:
+//! the paper's table for every checkpoint and baseline on the same test conditions.
 
-use std::path::PathBuf;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use duet_data::PairDataset;
 use duet_data::split::{Part, Split};
-use duet_data::windows::{self, WindowConfig};
-use duet_nn::checkpoint;
-use duet_nn::evaluate::score;
-use duet_nn::normalise::Normaliser;
+use duet_eval::harness::{self, Inputs};
+use duet_eval::methods::Method;
+use duet_eval::motion::PairMotion;
+use duet_eval::plot::{self, JointPair};
+use duet_eval::{EvalConfig, Progress};
+use duet_nn::ModelConfig;
+use duet_nn::infer::Inbetweener;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
     #[arg(long)]
     data: PathBuf,
+    /// A checkpoint to evaluate; repeat for several (the full model and its ablations).
+    #[arg(long, required = true)]
+    checkpoint: Vec<PathBuf>,
+    /// Also score the zero-velocity and interpolation baselines and the ground truth.
     #[arg(long)]
-    checkpoint: PathBuf,
-    /// The split the model was trained with (default: next to the checkpoint).
+    baselines: bool,
+    /// The train/test split by take (default: the first checkpoint's, next to it).
     #[arg(long)]
     split: Option<PathBuf>,
-    /// Skip the motion refiner.
+    /// Samples per condition for diversity.
+    #[arg(long, default_value_t = 10)]
+    samples: usize,
+    /// At most this many conditions per horizon for diversity.
+    #[arg(long, default_value_t = 8)]
+    diversity_conditions: usize,
+    /// Frames between consecutive conditions.
+    #[arg(long, default_value_t = 10)]
+    stride: usize,
+    /// Seeds the long conditions' keyposes, the latent samples and the metric networks.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Training steps of the interaction evaluator and the motion autoencoder (part of their
+    /// cache key).
+    #[arg(long, default_value_t = 1500)]
+    net_steps: usize,
+    /// Where the interaction evaluator and motion autoencoder are cached (default:
+    /// $DUET_CACHE, else ~/.cache/duet/eval).
     #[arg(long)]
-    no_refiner: bool,
+    cache: Option<PathBuf>,
+    /// The Markdown report (printed when absent).
     #[arg(long)]
-    json: bool,
+    out: Option<PathBuf>,
+    /// Also write the report as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Write PNG plots into this folder.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+}
+
+fn label(path: &Path) -> String {
+    path.file_stem()
+        .map_or_else(|| path.display().to_string(), |s| s.to_string_lossy().into_owned())
+}
+
+fn progress_printer() -> impl FnMut(Progress<'_>) {
+    let terminal = std::io::stderr().is_terminal();
+    let mut last = (String::new(), "");
+    move |p: Progress<'_>| {
+        let mut err = std::io::stderr();
+        if terminal {
+            let width = 30;
+            let filled = width * p.done / p.total.max(1);
+            let _ = write!(
+                err,
+                "\r{:<24} {:<15} [{}{}] {}/{}   ",
+                p.method,
+                p.stage,
+                "#".repeat(filled),
+                " ".repeat(width - filled),
+                p.done,
+                p.total
+            );
+            if p.done == p.total {
+                let _ = writeln!(err);
+            }
+        } else if last.0 != p.method || last.1 != p.stage {
+            let _ = writeln!(err, "{} {} ({} steps)", p.method, p.stage, p.total);
+            last = (p.method.to_owned(), p.stage);
+        }
+    }
+}
+
+fn write(path: &Path, text: &str) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
 }
 
 pub fn run(args: &Args) -> Result<()> {
-    let (model, meta) = checkpoint::load(&args.checkpoint)
-        .with_context(|| format!("cannot load {}", args.checkpoint.display()))?;
     let dataset = PairDataset::open(&args.data)
         .with_context(|| format!("cannot open {}", args.data.display()))?;
-    checkpoint::check_skeleton(&args.checkpoint, &meta, &dataset.joint_map.names)?;
+    let mut models = Vec::with_capacity(args.checkpoint.len());
+    for path in &args.checkpoint {
+        let model = Inbetweener::load(path)
+            .with_context(|| format!("cannot load {}", path.display()))?;
+        duet_nn::checkpoint::check_skeleton(path, model.meta(), &dataset.joint_map.names)?;
+        models.push((label(path), model));
+    }
     let split_path = args
         .split
         .clone()
-        .unwrap_or_else(|| args.checkpoint.with_extension("split.json"));
+        .unwrap_or_else(|| args.checkpoint[0].with_extension("split.json"));
     let split = Split::read(&split_path, &dataset.take_ids())
         .with_context(|| format!("cannot read the split {}", split_path.display()))?;
-    // The keypose right after the 30 generated frames, windows every 10 frames, no mirroring.
-    let config = WindowConfig {
-        key_min: 50,
-        key_max: 50,
-        mirror: false,
-        ..WindowConfig::default()
+    let motions = |part: Part| -> Vec<PairMotion> {
+        split
+            .part(part)
+            .iter()
+            .filter_map(|id| dataset.take(id))
+            .map(|take| PairMotion::from_take(take, &dataset.joint_map))
+            .collect()
     };
-    let test = windows::sample(&dataset, split.part(Part::Test), &config)
-        .context("cannot sample test windows")?;
+    let (train, test) = (motions(Part::Train), motions(Part::Test));
     if test.is_empty() {
-        bail!(
-            "the test takes ({}) are too short for a 50-frame window",
-            split.part(Part::Test).join(", ")
-        );
+        bail!("the split {} names no test take of this data set", split_path.display());
     }
-    let norm = Normaliser::new(&meta.stats, model.config.joints, &candle_core::Device::Cpu)?;
-    let refine = !args.no_refiner && model.config.ablation != duet_nn::Ablation::NoRefiner;
-    let s = score(&model, &test, &norm, refine)?;
-    if args.json {
-        println!(
-            "{}",
-            serde_json::json!({
-                "test_takes": split.part(Part::Test),
-                "windows": s.windows,
-                "frames": s.frames,
-                "model_m": s.model_m,
-                "interpolation_m": s.interpolation_m,
-                "zero_velocity_m": s.zero_velocity_m,
-            })
-        );
-    } else {
-        println!(
-            "{} test windows from takes {} ({}-frame in-betweens), mean joint position error:",
-            s.windows,
-            split.part(Part::Test).join(", "),
-            s.frames
-        );
-        println!("  model:          {:.4} m", s.model_m);
-        println!(
-            "  interpolation:  {:.4} m ({:+.1} % vs the model)",
-            s.interpolation_m,
-            100.0 * (s.interpolation_m / s.model_m - 1.0)
-        );
-        println!("  zero velocity:  {:.4} m", s.zero_velocity_m);
+    let key_joints = ModelConfig::for_joint_map(&dataset.joint_map).key_joints;
+    let inputs = Inputs {
+        dataset: &dataset.name,
+        train: &train,
+        test: &test,
+        joint_map: &dataset.joint_map,
+        key_joints: &key_joints,
+    };
+    let mut config = EvalConfig {
+        samples: args.samples,
+        diversity_conditions: args.diversity_conditions,
+        stride: args.stride,
+        seed: args.seed,
+        net_steps: args.net_steps,
+        ..EvalConfig::default()
+    };
+    if let Some(cache) = &args.cache {
+        config.cache_dir = cache.clone();
+    }
+    let mut methods: Vec<(String, Method<'_>)> = models
+        .iter()
+        .map(|(name, model)| (name.clone(), Method::Model(model)))
+        .collect();
+    if args.baselines {
+        methods.push(("zero velocity".into(), Method::ZeroVelocity));
+        methods.push(("interpolation".into(), Method::Interpolation));
+        methods.push(("ground truth".into(), Method::GroundTruth));
+    }
+    let report = duet_eval::evaluate(&inputs, &methods, &config, &mut progress_printer())?;
+    let markdown = report.to_markdown();
+    match &args.out {
+        Some(path) => {
+            write(path, &markdown)?;
+            println!("wrote {}", path.display());
+        }
+        None => println!("{markdown}"),
+    }
+    if let Some(path) = &args.json {
+        write(path, &serde_json::to_string_pretty(&report)?)?;
+        println!("wrote {}", path.display());
+    }
+    if let Some(dir) = &args.plot {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let curve = dir.join("error_against_horizon.png");
+        plot::error_against_horizon(&report, &curve)?;
+        let map = &dataset.joint_map;
+        let pairs = joint_pairs(map);
+        let (name, model) = &models[0];
+        let (truth, generated) = harness::example(&inputs, Method::Model(model), &config)?;
+        let pjd = dir.join("pair_distances.png");
+        plot::pair_distances(
+            &format!("{name}: pairwise joint distances, generated vs true"),
+            &truth,
+            &generated,
+            &pairs,
+            &pjd,
+        )?;
+        println!("wrote {} and {}", curve.display(), pjd.display());
     }
     Ok(())
+}
+
+/// Fists to heads and hand to hand, where the rig's roles are known; else hips to hips.
+fn joint_pairs(map: &duet_data::JointMap) -> Vec<JointPair> {
+    let parts = &map.parts;
+    let mut pairs = Vec::new();
+    if let Some(&head) = parts.head.first() {
+        for &hand in parts.hands.iter().take(2) {
+            let name = &map.names[hand];
+            pairs.push(JointPair {
+                label: format!("a {name} - b head"),
+                a: hand,
+                b: head,
+            });
+        }
+        if let Some(&hand) = parts.hands.first() {
+            pairs.push(JointPair {
+                label: format!("b {} - a head", map.names[hand]),
+                a: head,
+                b: hand,
+            });
+        }
+    }
+    if let (Some(&l), Some(&r)) = (parts.hands.first(), parts.hands.get(1)) {
+        pairs.push(JointPair {
+            label: format!("a {} - b {}", map.names[l], map.names[r]),
+            a: l,
+            b: r,
+        });
+    }
+    if pairs.is_empty() {
+        pairs.push(JointPair {
+            label: "hips - hips".into(),
+            a: map.body.hips,
+            b: map.body.hips,
+        });
+    }
+    pairs
 }

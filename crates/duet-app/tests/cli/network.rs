@@ -156,18 +156,57 @@ fn inbetween_and_eval_on_a_salsa_take() {
         s(&dir),
     ]);
     assert!(String::from_utf8_lossy(&refused.stderr).contains("no take '99'"));
-    let report = ok(&duet(&[
+    let md = dir.join("report.md");
+    let json = dir.join("report.json");
+    let plots = dir.join("plots");
+    let cache = dir.join("cache");
+    let text = ok(&duet(&[
         "eval",
         "--data",
         s(&salsa),
         "--checkpoint",
         s(&model),
+        "--baselines",
+        "--samples",
+        "2",
+        "--diversity-conditions",
+        "2",
+        "--stride",
+        "40",
+        "--net-steps",
+        "200",
+        "--cache",
+        s(&cache),
+        "--out",
+        s(&md),
         "--json",
+        s(&json),
+        "--plot",
+        s(&plots),
     ]));
-    let report: serde_json::Value = serde_json::from_str(&report).unwrap();
-    assert!(
-        report["model_m"].as_f64().unwrap() < report["interpolation_m"].as_f64().unwrap(),
-        "{report}"
-    );
+    assert!(text.contains("wrote"), "{text}");
+    let table = std::fs::read_to_string(&md).unwrap();
+    for row in ["| salsa ", "| zero velocity ", "| interpolation ", "| ground truth "] {
+        assert!(table.contains(row), "{row} missing from\n{table}");
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let row = |label: &str| {
+        report["methods"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["label"] == label)
+            .unwrap()
+            .clone()
+    };
+    let l2p = |label: &str| row(label)["l2p"][0].as_f64().unwrap();
+    assert!(l2p("salsa") < l2p("zero velocity"), "{report}");
+    assert_eq!(l2p("ground truth"), 0.0);
+    assert!(row("salsa")["diversity"][0].as_f64().unwrap() > 0.0);
+    for png in ["error_against_horizon.png", "pair_distances.png"] {
+        let image = image::open(plots.join(png)).unwrap();
+        assert!(image.width() >= 600, "{png}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,0 +1,190 @@
+//! The methods under evaluation, each generating a condition's frames.
+
+use candle_core::Tensor;
+use duet_motion::baselines::interpolate_features;
+use duet_nn::infer::{Frame, Inbetweener};
+
+use crate::EvalError;
+use crate::conditions::Condition;
+use crate::motion::PairMotion;
+
+/// A way of filling in a condition.
+#[derive(Clone, Copy, Debug)]
+pub enum Method<'a> {
+    /// A checkpoint, chunk by chunk from the ground-truth context, feeding back its own chunks.
+    Model(&'a Inbetweener),
+    /// Linear positions and slerped rotations from the last known pose to the next keypose.
+    Interpolation,
+    /// The last known pose held until the next keypose's frame.
+    ZeroVelocity,
+    /// The ground truth itself (the metrics' sanity row).
+    GroundTruth,
+}
+
+impl Method<'_> {
+    pub fn is_stochastic(&self) -> bool {
+        matches!(self, Method::Model(_))
+    }
+}
+
+/// The ground-truth frames of a condition's horizon.
+pub fn truth(motion: &PairMotion, cond: &Condition) -> [Vec<Frame>; 2] {
+    let range = cond.start..cond.start + cond.horizon;
+    [0, 1].map(|c| motion.frames[c][range.clone()].to_vec())
+}
+
+/// Generates `cond.horizon` frames of both characters. `noise` samples the model's interaction
+/// latent (diversity); `None` uses its mean. Baselines ignore it.
+pub fn generate(
+    method: Method<'_>,
+    motion: &PairMotion,
+    cond: &Condition,
+    context: usize,
+    noise: Option<&Tensor>,
+) -> Result<[Vec<Frame>; 2], EvalError> {
+    if cond.start < context || cond.take_frame(cond.keys.last().copied().unwrap_or(0)) >= motion.len()
+    {
+        return Err(EvalError::Input(format!(
+            "condition at frame {} of take {} does not fit the take",
+            cond.start, motion.id
+        )));
+    }
+    let key = |k: usize, c: usize| &motion.frames[c][cond.take_frame(k)];
+    let last_context = |c: usize| &motion.frames[c][cond.start - 1];
+    match method {
+        Method::GroundTruth => Ok(truth(motion, cond)),
+        Method::Interpolation => Ok([0, 1].map(|c| {
+            let mut out: Vec<Frame> = Vec::with_capacity(cond.horizon + LONGEST_GAP);
+            let mut anchor = last_context(c);
+            for &k in &cond.keys {
+                let between = k.saturating_sub(out.len());
+                out.extend(interpolate_features(anchor, key(k, c), between));
+                out.push(key(k, c).clone());
+                anchor = key(k, c);
+            }
+            out.truncate(cond.horizon);
+            out
+        })),
+        Method::ZeroVelocity => Ok([0, 1].map(|c| {
+            let mut out: Vec<Frame> = Vec::with_capacity(cond.horizon + LONGEST_GAP);
+            let mut held = last_context(c);
+            for &k in &cond.keys {
+                while out.len() < k {
+                    out.push(held.clone());
+                }
+                out.push(key(k, c).clone());
+                held = key(k, c);
+            }
+            out.truncate(cond.horizon);
+            out
+        })),
+        Method::Model(model) => {
+            let mut all: [Vec<Frame>; 2] =
+                [0, 1].map(|c| motion.frames[c][cond.start - context..cond.start].to_vec());
+            let mut generated = 0;
+            while generated < cond.horizon {
+                // The first keypose not yet passed.
+                let next = cond
+                    .keys
+                    .iter()
+                    .copied()
+                    .find(|&k| k >= generated)
+                    .unwrap_or(generated);
+                let chunk = model.step(
+                    [&all[0], &all[1]],
+                    [key(next, 0), key(next, 1)],
+                    next - generated,
+                    noise,
+                )?;
+                let mut added = 0;
+                for (c, frames) in chunk.into_iter().enumerate() {
+                    added = frames.len();
+                    all[c].extend(frames);
+                }
+                if added == 0 {
+                    return Err(EvalError::Input("the model produced an empty chunk".into()));
+                }
+                generated += added;
+            }
+            Ok(all.map(|frames| {
+                frames
+                    .into_iter()
+                    .skip(context)
+                    .take(cond.horizon)
+                    .collect()
+            }))
+        }
+    }
+}
+
+/// Room for one keypose gap past the horizon while building baseline frames.
+const LONGEST_GAP: usize = crate::conditions::LONG_GAP.1 + 1;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use duet_motion::features::JointFeature;
+    use glam::Vec3;
+
+    fn walking(frames: usize) -> PairMotion {
+        let at = |t: usize, x: f32| {
+            vec![JointFeature {
+                position: Vec3::new(x, 1.0, t as f32 * 0.1),
+                forward: Vec3::Z,
+                up: Vec3::Y,
+            }]
+        };
+        PairMotion {
+            id: "walk".into(),
+            frames: [
+                (0..frames).map(|t| at(t, 0.0)).collect(),
+                (0..frames).map(|t| at(t, 1.0)).collect(),
+            ],
+        }
+    }
+
+    #[test]
+    fn interpolation_of_linear_motion_is_the_truth() {
+        let m = walking(200);
+        let cond = Condition {
+            take: 0,
+            start: 20,
+            horizon: 120,
+            keys: vec![55, 119],
+        };
+        let truth = truth(&m, &cond);
+        let interp = generate(Method::Interpolation, &m, &cond, 20, None).unwrap_or_default();
+        assert_eq!(interp[0].len(), 120);
+        for c in 0..2 {
+            for (a, b) in interp[c].iter().zip(&truth[c]) {
+                assert!(a[0].position.distance(b[0].position) < 1e-4);
+            }
+        }
+    }
+
+    #[test]
+    fn zero_velocity_holds_then_jumps_to_the_keypose() {
+        let m = walking(100);
+        let cond = Condition {
+            take: 0,
+            start: 20,
+            horizon: 30,
+            keys: vec![30],
+        };
+        let zero = generate(Method::ZeroVelocity, &m, &cond, 20, None).unwrap_or_default();
+        assert_eq!(zero[1].len(), 30);
+        assert!(zero[1].iter().all(|f| f == &m.frames[1][19]));
+    }
+
+    #[test]
+    fn a_condition_past_the_take_is_an_error() {
+        let m = walking(40);
+        let cond = Condition {
+            take: 0,
+            start: 20,
+            horizon: 30,
+            keys: vec![30],
+        };
+        assert!(generate(Method::GroundTruth, &m, &cond, 20, None).is_err());
+    }
+}

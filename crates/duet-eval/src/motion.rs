@@ -1,0 +1,66 @@
+//! The motion of a take as the evaluation sees it: world-space features of the network's joints
+//! for both characters, and the positions and global rotations derived from them.
+
+use duet_data::{JointMap, Take};
+use duet_motion::Transform;
+use duet_motion::features::pose_features;
+use duet_nn::infer::Frame;
+use glam::{Quat, Vec3};
+
+/// Both characters of one take, frame by frame.
+#[derive(Clone, Debug)]
+pub struct PairMotion {
+    pub id: String,
+    pub frames: [Vec<Frame>; 2],
+}
+
+impl PairMotion {
+    pub fn from_take(take: &Take, map: &JointMap) -> Self {
+        let frames = take.clips().map(|clip| {
+            (0..clip.frame_count())
+                .map(|f| {
+                    let all = pose_features(&clip.skeleton, &clip.poses[f], &Transform::IDENTITY);
+                    map.indices.iter().map(|&i| all[i]).collect()
+                })
+                .collect()
+        });
+        Self {
+            id: take.id.clone(),
+            frames,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.frames[0].len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Joint positions of each frame.
+pub fn positions(frames: &[Frame]) -> Vec<Vec<Vec3>> {
+    frames
+        .iter()
+        .map(|f| f.iter().map(|j| j.position).collect())
+        .collect()
+}
+
+/// Global joint rotations of each frame.
+pub fn rotations(frames: &[Frame]) -> Vec<Vec<Quat>> {
+    frames
+        .iter()
+        .map(|f| f.iter().map(|j| j.rotation()).collect())
+        .collect()
+}
+
+/// Mean joint distance between two frames.
+pub fn mean_distance(a: &Frame, b: &Frame) -> f32 {
+    let n = a.len().min(b.len()).max(1);
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| x.position.distance(y.position))
+        .sum::<f32>()
+        / n as f32
+}

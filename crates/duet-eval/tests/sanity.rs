@@ -1,0 +1,138 @@
+//! Sanity of the evaluation harness on generated sparring bouts (no data folder needed): the
+//! ground truth scores zero against itself, the interaction evaluator tells held-out truth from
+//! interpolation, and two runs with one seed give the same report.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
+
+use std::path::{Path, PathBuf};
+
+use duet_data::sparring::{SparringConfig, generate};
+use duet_data::{JointMap, Take};
+use duet_eval::harness::{EvalConfig, Inputs, evaluate};
+use duet_eval::methods::Method;
+use duet_eval::motion::PairMotion;
+use duet_nn::ModelConfig;
+use duet_nn::infer::Inbetweener;
+
+struct Fixture {
+    train: Vec<PairMotion>,
+    test: Vec<PairMotion>,
+    map: JointMap,
+    key_joints: Vec<usize>,
+}
+
+fn fixture() -> Fixture {
+    let bouts = generate(&SparringConfig {
+        seconds: 90.0,
+        seed: 11,
+        bout_seconds: 30.0,
+    })
+    .unwrap();
+    let map = JointMap::detect(&bouts[0].a.skeleton).unwrap();
+    let motions: Vec<PairMotion> = bouts
+        .into_iter()
+        .map(|b| {
+            let take = Take::new(
+                b.id.clone(),
+                b.a,
+                b.b,
+                [Path::new("a.bvh"), Path::new("b.bvh")],
+            )
+            .unwrap();
+            PairMotion::from_take(&take, &map)
+        })
+        .collect();
+    let (train, test) = motions.split_at(motions.len() - 1);
+    let key_joints = ModelConfig::for_joint_map(&map).key_joints;
+    Fixture {
+        train: train.to_vec(),
+        test: test.to_vec(),
+        map,
+        key_joints,
+    }
+}
+
+fn config(cache: PathBuf) -> EvalConfig {
+    EvalConfig {
+        stride: 60,
+        samples: 3,
+        diversity_conditions: 2,
+        seed: 5,
+        cache_dir: cache,
+        net_steps: 300,
+        ..EvalConfig::default()
+    }
+}
+
+fn inputs(f: &Fixture) -> Inputs<'_> {
+    Inputs {
+        dataset: "sparring-test",
+        train: &f.train,
+        test: &f.test,
+        joint_map: &f.map,
+        key_joints: &f.key_joints,
+    }
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("duet-eval-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn ground_truth_is_zero_against_itself_and_the_evaluator_prefers_it() {
+    let f = fixture();
+    let cache = temp("truth");
+    let methods = [
+        ("ground truth".to_owned(), Method::GroundTruth),
+        ("interpolation".to_owned(), Method::Interpolation),
+    ];
+    let report = evaluate(&inputs(&f), &methods, &config(cache.clone()), &mut |_| {}).unwrap();
+    let truth = report.method("ground truth").unwrap();
+    for v in truth.l2p.iter().chain(&truth.l2q) {
+        assert_eq!(*v, Some(0.0), "{truth:?}");
+    }
+    // NPSS sums cumulative spectra: identical inputs leave round-off only.
+    for v in &truth.npss {
+        assert!(v.unwrap().abs() < 1e-9, "{truth:?}");
+    }
+    for v in &truth.fid {
+        assert!(v.unwrap().abs() < 1e-3, "{truth:?}");
+    }
+    let interp = report.method("interpolation").unwrap();
+    assert!(interp.l2p[0].unwrap() > 0.01, "{interp:?}");
+    assert!(interp.fid[2].unwrap() > 1e-3, "{interp:?}");
+    // Held out (the test bout): real windows look more real than interpolated ones, by a margin.
+    let [real, fake] = report.evaluator.held_out.map(Option::unwrap);
+    println!("evaluator held out: truth {real:.3}, interpolation {fake:.3}");
+    assert!(real > fake + 0.2, "truth {real} vs interpolation {fake}");
+    // The same holds for the table's interaction column.
+    assert!(truth.interaction[2].unwrap() > interp.interaction[2].unwrap());
+    let _ = std::fs::remove_dir_all(cache);
+}
+
+#[test]
+fn one_seed_gives_one_report_and_the_metric_networks_are_cached() {
+    let f = fixture();
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/sparring.safetensors");
+    let model = Inbetweener::load(&path).unwrap();
+    let methods = [("sparring".to_owned(), Method::Model(&model))];
+    let (cache_a, cache_b) = (temp("seed-a"), temp("seed-b"));
+    // Two fresh caches: the metric networks are trained twice and must come out the same.
+    let a = evaluate(&inputs(&f), &methods, &config(cache_a.clone()), &mut |_| {}).unwrap();
+    let b = evaluate(&inputs(&f), &methods, &config(cache_b.clone()), &mut |_| {}).unwrap();
+    assert!(!a.evaluator.net.cached && !b.evaluator.net.cached);
+    let json = |r: &duet_eval::Report| serde_json::to_value(&r.methods).unwrap();
+    assert_eq!(json(&a), json(&b));
+    let row = &a.methods[0];
+    assert!(row.diversity[0].unwrap() > 0.0, "{row:?}");
+    assert!(row.keypose_frames.unwrap() >= 51.0, "{row:?}");
+    // A third run reuses the cache and still agrees.
+    let c = evaluate(&inputs(&f), &methods, &config(cache_a.clone()), &mut |_| {}).unwrap();
+    assert!(c.evaluator.net.cached && c.autoencoder.net.cached);
+    assert_eq!(json(&a), json(&c));
+    for dir in [cache_a, cache_b] {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
