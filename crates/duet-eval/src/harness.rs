@@ -242,20 +242,28 @@ impl<'a> Bench<'a> {
         for cond in &self.long {
             let motion = &self.inputs.test[cond.take];
             let t = truth(motion, cond);
-            let i = generate(Method::Interpolation, motion, cond, self.config.context, None)?;
-            truth_p.extend(self.evaluator.probabilities(&InteractionEvaluator::windows_of(&t, 10))?);
-            interp_p.extend(self.evaluator.probabilities(&InteractionEvaluator::windows_of(&i, 10))?);
+            let i = generate(
+                Method::Interpolation,
+                motion,
+                cond,
+                self.config.context,
+                None,
+            )?;
+            truth_p.extend(
+                self.evaluator
+                    .probabilities(&InteractionEvaluator::windows_of(&t, 10))?,
+            );
+            interp_p.extend(
+                self.evaluator
+                    .probabilities(&InteractionEvaluator::windows_of(&i, 10))?,
+            );
             ae_err.push(self.autoencoder.reconstruction_error(&t)?);
         }
         Ok(Report {
             dataset: self.inputs.dataset.to_owned(),
             train_takes: self.inputs.train.iter().map(|m| m.id.clone()).collect(),
             test_takes: self.inputs.test.iter().map(|m| m.id.clone()).collect(),
-            conditions: [
-                self.short[0].len(),
-                self.short[1].len(),
-                self.long.len(),
-            ],
+            conditions: [self.short[0].len(), self.short[1].len(), self.long.len()],
             seed: self.config.seed,
             samples: self.config.samples,
             evaluator: NetSummary {
@@ -401,7 +409,8 @@ impl<'a> Bench<'a> {
                 [0, 1].map(|c| motion.frames[c][cond.start - context..cond.start].to_vec());
             let key_frame = cond.take_frame(cond.horizon);
             let key = [0, 1].map(|c| motion.frames[c][key_frame].clone());
-            let generated = model.inbetween(history, &[(key, cond.horizon + 1)], &self.config.reach)?;
+            let generated =
+                model.inbetween(history, &[(key, cond.horizon + 1)], &self.config.reach)?;
             if let Some((frame, d)) = generated.reached.first() {
                 distance.push((d[0] + d[1]) / 2.0);
                 frames.push(*frame as f32);
@@ -484,7 +493,13 @@ pub fn example(
     config: &EvalConfig,
 ) -> Result<Example, EvalError> {
     let horizon = LONG[LONG.len() - 1];
-    let long = conditions::long(inputs.test, config.context, horizon, config.stride, config.seed);
+    let long = conditions::long(
+        inputs.test,
+        config.context,
+        horizon,
+        config.stride,
+        config.seed,
+    );
     let cond = long
         .get(long.len() / 2)
         .ok_or_else(|| EvalError::Input("no long condition in the test takes".into()))?;

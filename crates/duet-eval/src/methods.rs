@@ -42,7 +42,8 @@ pub fn generate(
     context: usize,
     noise: Option<&Tensor>,
 ) -> Result<[Vec<Frame>; 2], EvalError> {
-    if cond.start < context || cond.take_frame(cond.keys.last().copied().unwrap_or(0)) >= motion.len()
+    if cond.start < context
+        || cond.take_frame(cond.keys.last().copied().unwrap_or(0)) >= motion.len()
     {
         return Err(EvalError::Input(format!(
             "condition at frame {} of take {} does not fit the take",

@@ -23,6 +23,7 @@ use duet_motion::baselines::interpolate_features;
 use duet_motion::pairwise_distance::pjd_deltas;
 use duet_motion::root::{BodyJoints, character_root};
 use duet_nn::infer::Frame;
+use duet_nn::losses::bce_with_logits;
 use glam::Vec3;
 
 use crate::EvalError;
@@ -63,7 +64,9 @@ impl Mlp {
             layers.push((Var::from_tensor(w)?, Var::from_tensor(b)?));
         }
         if layers.is_empty() {
-            return Err(EvalError::Input(format!("no layers '{prefix}' in the cached network")));
+            return Err(EvalError::Input(format!(
+                "no layers '{prefix}' in the cached network"
+            )));
         }
         Ok(Self { layers })
     }
@@ -175,13 +178,6 @@ fn adam(vars: Vec<Var>, lr: f64) -> candle_core::Result<AdamW> {
     )
 }
 
-/// Binary cross-entropy on logits, in the stable form `max(x, 0) - x y + ln(1 + e^-|x|)`
-/// (candle's takes the log of a sigmoid, which saturates to `ln 0` and poisons training).
-fn bce_with_logits(logits: &Tensor, targets: &Tensor) -> candle_core::Result<Tensor> {
-    let softplus = (logits.relu()? + (logits.abs()?.neg()?.exp()? + 1.0)?.log()?)?;
-    (softplus - (logits * targets)?)?.mean_all()
-}
-
 /// A stable key for a cache file: FNV-1a of the description.
 pub fn cache_key(description: &str) -> String {
     let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
@@ -239,6 +235,9 @@ pub struct NetInfo {
 // ---------------------------------------------------------------------------------------------
 // Interaction evaluator
 // ---------------------------------------------------------------------------------------------
+
+/// Both characters' joint positions over one window (frames x joints each).
+pub type PairWindow = (Vec<Vec<Vec3>>, Vec<Vec<Vec3>>);
 
 /// Classifies PJD windows of the two characters as real or generated.
 #[derive(Debug)]
@@ -411,10 +410,7 @@ impl InteractionEvaluator {
     }
 
     /// Real-probability of each window of both characters' positions (each `WINDOW` frames).
-    pub fn probabilities(
-        &self,
-        windows: &[(Vec<Vec<Vec3>>, Vec<Vec<Vec3>>)],
-    ) -> Result<Vec<f32>, EvalError> {
+    pub fn probabilities(&self, windows: &[PairWindow]) -> Result<Vec<f32>, EvalError> {
         if windows.is_empty() {
             return Ok(Vec::new());
         }
@@ -433,10 +429,7 @@ impl InteractionEvaluator {
     }
 
     /// Windows of `WINDOW` frames every `stride` frames over a generated sequence.
-    pub fn windows_of(
-        frames: &[Vec<Frame>; 2],
-        stride: usize,
-    ) -> Vec<(Vec<Vec<Vec3>>, Vec<Vec<Vec3>>)> {
+    pub fn windows_of(frames: &[Vec<Frame>; 2], stride: usize) -> Vec<PairWindow> {
         let [a, b] = frames.each_ref().map(|f| positions(f));
         let mut out = Vec::new();
         let mut s = 0;

@@ -19,12 +19,8 @@ fn plot_error(e: impl std::fmt::Display) -> EvalError {
 fn register_font() -> Result<(), EvalError> {
     static REGISTERED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| {
-        plotters::style::register_font(
-            FONT,
-            FontStyle::Normal,
-            epaint_default_fonts::UBUNTU_LIGHT,
-        )
-        .is_ok()
+        plotters::style::register_font(FONT, FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT)
+            .is_ok()
     });
     if ok {
         Ok(())
@@ -129,7 +125,8 @@ pub fn pair_distances(
             .collect()
     };
     let frames = truth[0].len().max(1);
-    let lines: Vec<(Vec<(f32, f32)>, Vec<(f32, f32)>)> = pairs
+    type Line = Vec<(f32, f32)>;
+    let lines: Vec<(Line, Line)> = pairs
         .iter()
         .map(|p| (distance(truth, p), distance(generated, p)))
         .collect();

@@ -116,8 +116,22 @@ impl Report {
         let _ = writeln!(
             md,
             "| | L2P {} | L2P {} | L2Q {} | L2Q {} | Foot {} | Inter. {} | Inter. {} | Inter. {} | Div. {} | Div. {} | FID {} | FID {} | FID {} | 100xNPSS {} | 100xNPSS {} | 100xNPSS {} | Key err. (m) | Key frames |",
-            SHORT[0], SHORT[1], SHORT[0], SHORT[1], SHORT[1], INTERACTION[0], INTERACTION[1],
-            INTERACTION[2], SHORT[0], SHORT[1], LONG[0], LONG[1], LONG[2], LONG[0], LONG[1], LONG[2]
+            SHORT[0],
+            SHORT[1],
+            SHORT[0],
+            SHORT[1],
+            SHORT[1],
+            INTERACTION[0],
+            INTERACTION[1],
+            INTERACTION[2],
+            SHORT[0],
+            SHORT[1],
+            LONG[0],
+            LONG[1],
+            LONG[2],
+            LONG[0],
+            LONG[1],
+            LONG[2]
         );
         let _ = writeln!(md, "|---{}|", "|---:".repeat(18));
         for m in &self.methods {
@@ -164,7 +178,11 @@ impl Report {
             md,
             "- Interaction evaluator ({}, {}): held-out mean real-probability {} for the ground truth, {} for interpolation.",
             self.evaluator.net.path.display(),
-            if self.evaluator.net.cached { "cached" } else { "trained now" },
+            if self.evaluator.net.cached {
+                "cached"
+            } else {
+                "trained now"
+            },
             cell(self.evaluator.held_out[0], 3),
             cell(self.evaluator.held_out[1], 3)
         );
@@ -172,7 +190,11 @@ impl Report {
             md,
             "- Motion autoencoder ({}, {}): held-out reconstruction MSE {} (normalised units).",
             self.autoencoder.net.path.display(),
-            if self.autoencoder.net.cached { "cached" } else { "trained now" },
+            if self.autoencoder.net.cached {
+                "cached"
+            } else {
+                "trained now"
+            },
             cell(self.autoencoder.held_out[0], 3)
         );
         md

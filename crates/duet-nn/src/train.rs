@@ -8,7 +8,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use candle_core::{DType, Device, Tensor};
-use candle_nn::loss::{binary_cross_entropy_with_logit, mse};
+use candle_nn::loss::mse;
+
+use crate::losses::bce_with_logits;
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use duet_data::rng::SplitMix64;
 use duet_data::windows::Windows;
@@ -336,19 +338,14 @@ pub fn train(
         if use_gan && judged == model.pae.frames() {
             let fake = phase_signal(model, &batch, &out.frames.narrow(1, 0, judged)?, &norm)?;
             let ones = Tensor::ones((batch.size, 1), DType::F32, &device)?;
-            let adversarial =
-                binary_cross_entropy_with_logit(&model.discriminator.forward(&fake)?, &ones)?;
+            let adversarial = bce_with_logits(&model.discriminator.forward(&fake)?, &ones)?;
             adv_value = scalar(&adversarial)?;
             loss = (loss + (adversarial * config.lambda_adv)?)?;
             let real =
                 phase_signal(model, &batch, &batch.target.narrow(1, 0, judged)?, &norm)?.detach();
             let zeros = Tensor::zeros((batch.size, 1), DType::F32, &device)?;
-            let d_real =
-                binary_cross_entropy_with_logit(&model.discriminator.forward(&real)?, &ones)?;
-            let d_fake = binary_cross_entropy_with_logit(
-                &model.discriminator.forward(&fake.detach())?,
-                &zeros,
-            )?;
+            let d_real = bce_with_logits(&model.discriminator.forward(&real)?, &ones)?;
+            let d_fake = bce_with_logits(&model.discriminator.forward(&fake.detach())?, &zeros)?;
             let d_loss = ((d_real + d_fake)? * 0.5)?;
             disc_value = scalar(&d_loss)?;
             disc_opt.backward_step(&d_loss)?;

@@ -60,8 +60,10 @@ pub struct Args {
 }
 
 fn label(path: &Path) -> String {
-    path.file_stem()
-        .map_or_else(|| path.display().to_string(), |s| s.to_string_lossy().into_owned())
+    path.file_stem().map_or_else(
+        || path.display().to_string(),
+        |s| s.to_string_lossy().into_owned(),
+    )
 }
 
 fn progress_printer() -> impl FnMut(Progress<'_>) {
@@ -104,8 +106,8 @@ pub fn run(args: &Args) -> Result<()> {
         .with_context(|| format!("cannot open {}", args.data.display()))?;
     let mut models = Vec::with_capacity(args.checkpoint.len());
     for path in &args.checkpoint {
-        let model = Inbetweener::load(path)
-            .with_context(|| format!("cannot load {}", path.display()))?;
+        let model =
+            Inbetweener::load(path).with_context(|| format!("cannot load {}", path.display()))?;
         duet_nn::checkpoint::check_skeleton(path, model.meta(), &dataset.joint_map.names)?;
         models.push((label(path), model));
     }
@@ -125,7 +127,10 @@ pub fn run(args: &Args) -> Result<()> {
     };
     let (train, test) = (motions(Part::Train), motions(Part::Test));
     if test.is_empty() {
-        bail!("the split {} names no test take of this data set", split_path.display());
+        bail!(
+            "the split {} names no test take of this data set",
+            split_path.display()
+        );
     }
     let key_joints = ModelConfig::for_joint_map(&dataset.joint_map).key_joints;
     let inputs = Inputs {

@@ -186,7 +186,12 @@ fn inbetween_and_eval_on_a_salsa_take() {
     ]));
     assert!(text.contains("wrote"), "{text}");
     let table = std::fs::read_to_string(&md).unwrap();
-    for row in ["| salsa ", "| zero velocity ", "| interpolation ", "| ground truth "] {
+    for row in [
+        "| salsa ",
+        "| zero velocity ",
+        "| interpolation ",
+        "| ground truth ",
+    ] {
         assert!(table.contains(row), "{row} missing from\n{table}");
     }
     let report: serde_json::Value =
