@@ -108,6 +108,7 @@ mod tests {
                 vec![vec![JointFeature::default()]; frames],
                 vec![vec![JointFeature::default()]; frames],
             ],
+            skeleton: None,
         }
     }
 

@@ -15,7 +15,7 @@ use glam::{Quat, Vec3};
 
 use crate::EvalError;
 use crate::conditions::{self, Condition};
-use crate::methods::{Method, generate, truth};
+use crate::methods::{Method, generate, generate_as, truth};
 use crate::motion::{PairMotion, mean_distance, positions, rotations};
 use crate::nets::{InteractionEvaluator, MotionAutoencoder, NetInfo, WINDOW, describe};
 use crate::report::{MethodScores, NetSummary, Report};
@@ -47,6 +47,9 @@ pub struct EvalConfig {
     pub reach: ReachOptions,
     /// Training steps of the interaction evaluator and the motion autoencoder.
     pub net_steps: usize,
+    /// Score generated frames re-posed through the skeleton (rotations and bone lengths, what
+    /// the editor draws and BVH export writes) rather than the network's own joint positions.
+    pub reposed: bool,
 }
 
 impl Default for EvalConfig {
@@ -61,6 +64,7 @@ impl Default for EvalConfig {
             fps: 30.0,
             reach: ReachOptions::default(),
             net_steps: 1500,
+            reposed: true,
         }
     }
 }
@@ -151,7 +155,19 @@ struct Bench<'a> {
 }
 
 impl<'a> Bench<'a> {
-    fn new(inputs: &'a Inputs<'a>, config: &'a EvalConfig) -> Result<(Self, Report), EvalError> {
+    fn new(
+        inputs: &'a Inputs<'a>,
+        config: &'a EvalConfig,
+        progress: &mut dyn FnMut(Progress<'_>),
+    ) -> Result<(Self, Report), EvalError> {
+        let mut nets = |done| {
+            progress(Progress {
+                method: "metric networks",
+                stage: "load or train",
+                done,
+                total: 2,
+            })
+        };
         if inputs.test.is_empty() || inputs.train.is_empty() {
             return Err(EvalError::Input(
                 "evaluation needs at least one training and one test take".into(),
@@ -183,6 +199,7 @@ impl<'a> Bench<'a> {
             describe(inputs.dataset, inputs.train, joints, config.seed),
             config.net_steps
         );
+        nets(0);
         let (evaluator, eval_info) = InteractionEvaluator::load_or_train(
             &config.cache_dir,
             &description,
@@ -191,6 +208,7 @@ impl<'a> Bench<'a> {
             config.seed,
             config.net_steps,
         )?;
+        nets(1);
         let (autoencoder, ae_info) = MotionAutoencoder::load_or_train(
             &config.cache_dir,
             &description,
@@ -199,6 +217,7 @@ impl<'a> Bench<'a> {
             config.seed,
             config.net_steps,
         )?;
+        nets(2);
         let short = SHORT.map(|h| conditions::short(inputs.test, config.context, h, config.stride));
         let horizon = LONG[LONG.len() - 1];
         let long = conditions::long(
@@ -266,6 +285,7 @@ impl<'a> Bench<'a> {
             conditions: [self.short[0].len(), self.short[1].len(), self.long.len()],
             seed: self.config.seed,
             samples: self.config.samples,
+            reposed: self.config.reposed,
             evaluator: NetSummary {
                 net: eval,
                 held_out: [mean(&truth_p), mean(&interp_p)],
@@ -305,7 +325,8 @@ impl<'a> Bench<'a> {
             let mut foot = Vec::new();
             for cond in conds {
                 let motion = &test[cond.take];
-                let generated = generate(method, motion, cond, context, None)?;
+                let generated =
+                    generate_as(method, motion, cond, context, None, self.config.reposed)?;
                 let t = truth(motion, cond);
                 for c in 0..2 {
                     pred_p.push(positions(&generated[c]));
@@ -351,7 +372,7 @@ impl<'a> Bench<'a> {
         let mut quats: [[Vec<Vec<Vec<f32>>>; 2]; 3] = Default::default();
         for cond in &self.long {
             let motion = &test[cond.take];
-            let generated = generate(method, motion, cond, context, None)?;
+            let generated = generate_as(method, motion, cond, context, None, self.config.reposed)?;
             let t = truth(motion, cond);
             for c in 0..2 {
                 for (i, (g, tr)) in generated[c].iter().zip(&t[c]).enumerate() {
@@ -440,7 +461,14 @@ impl<'a> Bench<'a> {
                 let mut sequences = Vec::with_capacity(samples);
                 for _ in 0..samples {
                     let z = noise(&mut rng, latent)?;
-                    let g = generate(Method::Model(model), motion, cond, context, Some(&z))?;
+                    let g = generate_as(
+                        Method::Model(model),
+                        motion,
+                        cond,
+                        context,
+                        Some(&z),
+                        self.config.reposed,
+                    )?;
                     let both: Vec<Vec<Vec3>> = positions(&g[0])
                         .into_iter()
                         .zip(positions(&g[1]))
@@ -476,7 +504,7 @@ pub fn evaluate(
     if WINDOW > LONG[0] {
         return Err(EvalError::Input("window longer than the horizon".into()));
     }
-    let (bench, mut report) = Bench::new(inputs, config)?;
+    let (bench, mut report) = Bench::new(inputs, config, progress)?;
     for (label, method) in methods {
         report.methods.push(bench.score(label, *method, progress)?);
     }
@@ -504,7 +532,7 @@ pub fn example(
         .get(long.len() / 2)
         .ok_or_else(|| EvalError::Input("no long condition in the test takes".into()))?;
     let motion = &inputs.test[cond.take];
-    let generated = generate(method, motion, cond, config.context, None)?;
+    let generated = generate_as(method, motion, cond, config.context, None, config.reposed)?;
     let t = truth(motion, cond);
     Ok((
         t.each_ref().map(|f| positions(f)),

@@ -6,7 +6,7 @@ use duet_nn::infer::{Frame, Inbetweener};
 
 use crate::EvalError;
 use crate::conditions::Condition;
-use crate::motion::PairMotion;
+use crate::motion::{PairMotion, repose};
 
 /// A way of filling in a condition.
 #[derive(Clone, Copy, Debug)]
@@ -33,8 +33,31 @@ pub fn truth(motion: &PairMotion, cond: &Condition) -> [Vec<Frame>; 2] {
     [0, 1].map(|c| motion.frames[c][range.clone()].to_vec())
 }
 
-/// Generates `cond.horizon` frames of both characters. `noise` samples the model's interaction
-/// latent (diversity); `None` uses its mean. Baselines ignore it.
+/// Generates `cond.horizon` frames of both characters, re-posed through the take's skeleton
+/// (as the editor draws them) when it has one and `reposed` is set. `noise` samples the model's
+/// interaction latent (diversity); `None` uses its mean. Baselines ignore it.
+pub fn generate_as(
+    method: Method<'_>,
+    motion: &PairMotion,
+    cond: &Condition,
+    context: usize,
+    noise: Option<&Tensor>,
+    reposed: bool,
+) -> Result<[Vec<Frame>; 2], EvalError> {
+    let frames = generate(method, motion, cond, context, noise)?;
+    Ok(match (&motion.skeleton, method) {
+        (Some(skeleton), Method::Model(_) | Method::Interpolation | Method::ZeroVelocity)
+            if reposed =>
+        {
+            frames.map(|f| repose(skeleton, &f))
+        }
+        _ => frames,
+    })
+}
+
+/// Generates `cond.horizon` frames of both characters as the method produces them (a network's
+/// own joint positions). `noise` samples the model's interaction latent (diversity); `None` uses
+/// its mean. Baselines ignore it.
 pub fn generate(
     method: Method<'_>,
     motion: &PairMotion,
@@ -141,6 +164,7 @@ mod tests {
                 (0..frames).map(|t| at(t, 0.0)).collect(),
                 (0..frames).map(|t| at(t, 1.0)).collect(),
             ],
+            skeleton: None,
         }
     }
 

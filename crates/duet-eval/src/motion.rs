@@ -2,8 +2,8 @@
 //! for both characters, and the positions and global rotations derived from them.
 
 use duet_data::{JointMap, Take};
-use duet_motion::Transform;
-use duet_motion::features::pose_features;
+use duet_motion::features::{features_to_pose, pose_features};
+use duet_motion::{Skeleton, Transform};
 use duet_nn::infer::Frame;
 use glam::{Quat, Vec3};
 
@@ -12,6 +12,9 @@ use glam::{Quat, Vec3};
 pub struct PairMotion {
     pub id: String,
     pub frames: [Vec<Frame>; 2],
+    /// The network joints' skeleton, through which generated frames are re-posed (see
+    /// [`repose`]); `None` scores frames as generated.
+    pub skeleton: Option<Skeleton>,
 }
 
 impl PairMotion {
@@ -27,6 +30,7 @@ impl PairMotion {
         Self {
             id: take.id.clone(),
             frames,
+            skeleton: Some(map.reduced_skeleton(&take.a.skeleton)),
         }
     }
 
@@ -63,4 +67,17 @@ pub fn mean_distance(a: &Frame, b: &Frame) -> f32 {
         .map(|(x, y)| x.position.distance(y.position))
         .sum::<f32>()
         / n as f32
+}
+
+/// Frames as the editor draws them and BVH export writes them: each joint's rotation from its
+/// features, the root's position, every bone at the skeleton's length. A network predicts each
+/// joint's position on its own, so its raw positions may stretch bones; what a user sees is this.
+pub fn repose(skeleton: &Skeleton, frames: &[Frame]) -> Vec<Frame> {
+    frames
+        .iter()
+        .map(|f| {
+            let pose = features_to_pose(skeleton, f, &Transform::IDENTITY);
+            pose_features(skeleton, &pose, &Transform::IDENTITY)
+        })
+        .collect()
 }

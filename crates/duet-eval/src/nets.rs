@@ -32,7 +32,7 @@ use crate::motion::{PairMotion, positions};
 /// Frames per window of both networks.
 pub const WINDOW: usize = 30;
 /// Bump when the networks or their inputs change, so old caches are not reused.
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 
 /// A stack of dense layers with ReLU between them.
 #[derive(Debug)]
@@ -457,7 +457,8 @@ pub struct MotionAutoencoder {
     body: BodyJoints,
 }
 
-/// Both characters' joint positions over a window, in the first character's root frame at the
+/// Both characters' joint positions over a window, every other frame (15 fps is plenty for
+/// motion-level features and halves the cost), in the first character's root frame at the
 /// window's first frame (so the code does not depend on where the pair stands or faces).
 pub fn window_row(a: &[Vec<Vec3>], b: &[Vec<Vec3>], body: &BodyJoints) -> Vec<f32> {
     let Some(first) = a.first() else {
@@ -466,6 +467,7 @@ pub fn window_row(a: &[Vec<Vec3>], b: &[Vec<Vec3>], body: &BodyJoints) -> Vec<f3
     let to_local = character_root(first, body).inverse();
     a.iter()
         .zip(b)
+        .step_by(2)
         .flat_map(|(fa, fb)| fa.iter().chain(fb))
         .flat_map(|p| to_local.transform_point(*p).to_array())
         .collect()
@@ -499,8 +501,8 @@ impl MotionAutoencoder {
         }
         let norm = Standardiser::fit(&rows);
         let width = norm.mean.len();
-        let encoder = Mlp::new(&[width, 256, LATENT], &mut rng)?;
-        let decoder = Mlp::new(&[LATENT, 256, width], &mut rng)?;
+        let encoder = Mlp::new(&[width, 128, LATENT], &mut rng)?;
+        let decoder = Mlp::new(&[LATENT, 128, width], &mut rng)?;
         let mut vars = encoder.vars();
         vars.extend(decoder.vars());
         let mut opt = adam(vars, 1e-3)?;

@@ -77,6 +77,8 @@ pub struct Report {
     pub conditions: [usize; 3],
     pub seed: u64,
     pub samples: usize,
+    /// Whether generated frames were re-posed through the skeleton before scoring.
+    pub reposed: bool,
     pub evaluator: NetSummary,
     pub autoencoder: NetSummary,
     pub methods: Vec<MethodScores>,
@@ -101,7 +103,7 @@ impl Report {
         let mut md = String::new();
         let _ = writeln!(
             md,
-            "Data set `{}`: test takes {}; {} conditions at {} frames, {} at {}, {} long ({} frames, keyposes every 50-70 frames); seed {}, {} samples per condition for diversity.\n",
+            "Data set `{}`: test takes {}; {} conditions at {} frames, {} at {}, {} long ({} frames, keyposes every 50-70 frames); seed {}, {} samples per condition for diversity; generated frames scored {}.\n",
             self.dataset,
             self.test_takes.join(", "),
             self.conditions[0],
@@ -111,7 +113,12 @@ impl Report {
             self.conditions[2],
             LONG[2],
             self.seed,
-            self.samples
+            self.samples,
+            if self.reposed {
+                "as drawn (rotations through the skeleton)"
+            } else {
+                "as the network's own joint positions"
+            }
         );
         let _ = writeln!(
             md,

@@ -44,6 +44,10 @@ pub struct Args {
     /// cache key).
     #[arg(long, default_value_t = 1500)]
     net_steps: usize,
+    /// Score the network's own joint positions instead of the motion re-posed through the
+    /// skeleton (what the editor draws and BVH export writes).
+    #[arg(long)]
+    network_positions: bool,
     /// Where the interaction evaluator and motion autoencoder are cached (default:
     /// $DUET_CACHE, else ~/.cache/duet/eval).
     #[arg(long)]
@@ -146,6 +150,7 @@ pub fn run(args: &Args) -> Result<()> {
         stride: args.stride,
         seed: args.seed,
         net_steps: args.net_steps,
+        reposed: !args.network_positions,
         ..EvalConfig::default()
     };
     if let Some(cache) = &args.cache {
