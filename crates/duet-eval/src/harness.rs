@@ -408,7 +408,7 @@ impl<'a> Bench<'a> {
         if let Method::Model(model) = method {
             self.keypose_error(model, &mut scores)?;
             self.diversity(model, &mut scores, label, progress)?;
-        } else {
+        } else if !matches!(method, Method::GroundTruth) {
             // A deterministic method has one sample per condition.
             scores.diversity = [Some(0.0), Some(0.0)];
         }
