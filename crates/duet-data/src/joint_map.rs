@@ -6,8 +6,9 @@
 //! The map also names body-part roles (hands, feet, head, torso) by joint name, for the
 //! interaction statistics and the metrics.
 
+use duet_motion::features::{JointFeature, features_to_pose, pose_features};
 use duet_motion::root::BodyJoints;
-use duet_motion::{Joint, Skeleton};
+use duet_motion::{Clip, Joint, Pose, Skeleton, Transform};
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
@@ -218,6 +219,45 @@ impl JointMap {
         Skeleton::new(joints).unwrap_or_else(|_| full.clone())
     }
 
+    /// World-space features of the network's joints for a pose of the full skeleton.
+    pub fn features(&self, full: &Skeleton, pose: &Pose) -> Vec<JointFeature> {
+        let all = pose_features(full, pose, &Transform::IDENTITY);
+        self.indices
+            .iter()
+            .filter_map(|&i| all.get(i).copied())
+            .collect()
+    }
+
+    /// [`Self::features`] for every frame of a clip.
+    pub fn clip_features(&self, clip: &Clip) -> Vec<Vec<JointFeature>> {
+        clip.poses
+            .iter()
+            .map(|pose| self.features(&clip.skeleton, pose))
+            .collect()
+    }
+
+    /// A full-skeleton pose from world-space features of the network's joints: those joints'
+    /// rotations and the root's position from the features, every other joint (fingers, eyes)
+    /// at rest. Features for fewer joints than the map leave the rest at rest too.
+    pub fn full_pose(&self, full: &Skeleton, frame: &[JointFeature]) -> Pose {
+        let reduced = self.reduced_skeleton(full);
+        let mut pose = full.rest_pose();
+        if frame.len() != self.len() {
+            return pose;
+        }
+        let local = features_to_pose(&reduced, frame, &Transform::IDENTITY);
+        for (r, &i) in self.indices.iter().enumerate() {
+            if i >= full.len() {
+                continue;
+            }
+            pose.rotations[i] = local.rotations[r];
+            if full.joint(i).has_position_channels() {
+                pose.translations[i] = local.translations[r];
+            }
+        }
+        pose
+    }
+
     /// World positions of the reduced joints from the full skeleton's positions.
     pub fn select(&self, full_world: &[Vec3]) -> Vec<Vec3> {
         self.indices.iter().map(|&i| full_world[i]).collect()
@@ -275,6 +315,37 @@ mod tests {
             .unwrap();
         assert!(heights[toe].abs() < 1e-5, "{heights:?}");
         assert!((heights[ankle] - 0.07).abs() < 1e-5, "{heights:?}");
+    }
+
+    #[test]
+    fn features_and_full_pose_round_trip() {
+        let s = crate::mixamo::skeleton();
+        let names = [
+            "Hips",
+            "LeftUpLeg",
+            "RightUpLeg",
+            "Spine2",
+            "LeftArm",
+            "RightArm",
+        ];
+        let map = JointMap::from_names(&s, &names).unwrap();
+        let mut pose = s.rest_pose();
+        pose.translations[0] += Vec3::new(0.3, 0.0, -1.2);
+        pose.rotations[0] = glam::Quat::from_rotation_y(0.7);
+        let spine2 = s.find("Spine2").unwrap();
+        pose.rotations[spine2] = glam::Quat::from_rotation_x(0.4);
+        let features = map.features(&s, &pose);
+        assert_eq!(features.len(), names.len());
+        let back = map.full_pose(&s, &features);
+        // The kept joints land where they were; a dropped joint in between (Spine, Spine1) is
+        // at rest, so compare world positions of the kept ones only.
+        let again = map.features(&s, &back);
+        for (a, b) in features.iter().zip(&again) {
+            assert!(a.position.distance(b.position) < 1e-4, "{a:?} {b:?}");
+        }
+        assert!(back.translations[0].distance(pose.translations[0]) < 1e-5);
+        // A frame of the wrong length gives the rest pose rather than a panic.
+        assert_eq!(map.full_pose(&s, &features[..2]), s.rest_pose());
     }
 
     #[test]

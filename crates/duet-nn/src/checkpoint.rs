@@ -109,12 +109,21 @@ pub fn read(path: &Path) -> Result<(CheckpointMeta, HashMap<String, Tensor>), Ch
         path: path.to_owned(),
         source,
     })?;
+    read_bytes(&bytes, path)
+}
+
+/// Reads the metadata and tensors of a checkpoint held in memory (an embedded model, or a file
+/// read elsewhere). `path` only names it in errors.
+pub fn read_bytes(
+    bytes: &[u8],
+    path: &Path,
+) -> Result<(CheckpointMeta, HashMap<String, Tensor>), CheckpointError> {
     let format = |message: String| CheckpointError::Format {
         path: path.to_owned(),
         message,
     };
     let (_, header) =
-        safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| format(e.to_string()))?;
+        safetensors::SafeTensors::read_metadata(bytes).map_err(|e| format(e.to_string()))?;
     let info = header.metadata().clone().unwrap_or_default();
     let not_duet = |message: String| CheckpointError::NotDuet {
         path: path.to_owned(),
@@ -144,13 +153,28 @@ pub fn read(path: &Path) -> Result<(CheckpointMeta, HashMap<String, Tensor>), Ch
         })
     })()
     .map_err(not_duet)?;
-    let tensors = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu)?;
+    let tensors = candle_core::safetensors::load_buffer(bytes, &Device::Cpu)
+        .map_err(|e| format(e.to_string()))?;
     Ok((meta, tensors))
 }
 
 /// Loads a checkpoint into a fresh model built from its own config, checking every tensor.
 pub fn load(path: &Path) -> Result<(Model, CheckpointMeta), CheckpointError> {
-    let (meta, mut tensors) = read(path)?;
+    let (meta, tensors) = read(path)?;
+    build(path, meta, tensors)
+}
+
+/// Loads a checkpoint held in memory, as [`load`] does a file. `path` only names it in errors.
+pub fn load_bytes(bytes: &[u8], path: &Path) -> Result<(Model, CheckpointMeta), CheckpointError> {
+    let (meta, tensors) = read_bytes(bytes, path)?;
+    build(path, meta, tensors)
+}
+
+fn build(
+    path: &Path,
+    meta: CheckpointMeta,
+    mut tensors: HashMap<String, Tensor>,
+) -> Result<(Model, CheckpointMeta), CheckpointError> {
     let mismatch = |message: String| CheckpointError::Mismatch {
         path: path.to_owned(),
         message,

@@ -1,10 +1,12 @@
 //! Inference for the editor and the command line: from both characters' recent frames and their
 //! keyposes to the next 10-frame chunk of both, and on until the keyposes are reached.
 
+use std::ops::ControlFlow;
 use std::path::Path;
 
 use candle_core::{Device, Tensor};
 use duet_data::JointMap;
+use duet_data::rng::SplitMix64;
 use duet_motion::Transform;
 use duet_motion::features::{JointFeature, change_frame};
 use duet_motion::root::character_root;
@@ -78,6 +80,55 @@ pub struct Generated {
     pub reached: Vec<(usize, [f32; 2])>,
 }
 
+/// How the interaction latent z is chosen for each chunk.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Noise {
+    /// z is its predicted mean: the same input always gives the same motion.
+    #[default]
+    Mean,
+    /// z is sampled around its mean with standard normal noise drawn from this seed, a fresh
+    /// draw per chunk: another seed gives another, equally plausible, interaction.
+    Seeded(u64),
+}
+
+impl Noise {
+    /// `Some(seed)` samples, `None` uses the mean.
+    pub fn from_seed(seed: Option<u64>) -> Self {
+        seed.map_or(Noise::Mean, Noise::Seeded)
+    }
+}
+
+/// One chunk as [`Inbetweener::stream`] hands it out.
+#[derive(Debug)]
+pub struct StreamChunk<'a> {
+    /// Index of the chunk's first frame after the history.
+    pub start: usize,
+    /// The chunk's frames of each character (fewer than a full chunk where a keypose's frame
+    /// falls inside it).
+    pub frames: [&'a [Frame]; 2],
+    /// The keypose (index into the keyposes) the chunk heads for.
+    pub keypose: usize,
+    /// Set when this chunk ends that keypose's segment: the generated frame count there, and
+    /// each character's mean joint distance to the keypose.
+    pub reached: Option<(usize, [f32; 2])>,
+}
+
+/// Standard normal samples (Box-Muller) from a deterministic stream.
+fn normal_samples(rng: &mut SplitMix64, n: usize) -> Vec<f32> {
+    let mut out = Vec::with_capacity(n + 1);
+    while out.len() < n {
+        // 1 - unit() lies in (0, 1]: the logarithm stays finite.
+        let u1 = 1.0 - rng.unit();
+        let u2 = rng.unit();
+        let r = (-2.0 * u1.ln()).sqrt();
+        let a = std::f32::consts::TAU * u2;
+        out.push(r * a.cos());
+        out.push(r * a.sin());
+    }
+    out.truncate(n);
+    out
+}
+
 fn mean_distance(a: &[JointFeature], b: &[JointFeature]) -> f32 {
     let n = a.len().min(b.len()).max(1);
     a.iter()
@@ -90,6 +141,13 @@ fn mean_distance(a: &[JointFeature], b: &[JointFeature]) -> f32 {
 impl Inbetweener {
     pub fn load(path: &Path) -> Result<Self, CheckpointError> {
         let (model, meta) = checkpoint::load(path)?;
+        Self::new(model, meta)
+    }
+
+    /// Loads a checkpoint held in memory (the embedded default model). `name` only labels it
+    /// in errors.
+    pub fn from_bytes(bytes: &[u8], name: &Path) -> Result<Self, CheckpointError> {
+        let (model, meta) = checkpoint::load_bytes(bytes, name)?;
         Self::new(model, meta)
     }
 
@@ -238,26 +296,62 @@ impl Inbetweener {
         keyposes: &[([Frame; 2], usize)],
         options: &ReachOptions,
     ) -> Result<Generated, InferenceError> {
+        self.stream(history, keyposes, options, Noise::Mean, |_| {
+            ControlFlow::Continue(())
+        })
+    }
+
+    /// [`Self::inbetween`], handing each chunk to `on_chunk` as soon as it is made. When
+    /// `on_chunk` breaks, generation stops there and what was made so far is returned (its
+    /// `reached` lists only the keyposes whose segments were completed).
+    pub fn stream<F>(
+        &self,
+        history: [Vec<Frame>; 2],
+        keyposes: &[([Frame; 2], usize)],
+        options: &ReachOptions,
+        noise: Noise,
+        mut on_chunk: F,
+    ) -> Result<Generated, InferenceError>
+    where
+        F: FnMut(&StreamChunk<'_>) -> ControlFlow<()>,
+    {
         let chunk = self.model.config.chunk.max(1);
+        let latent = self.model.config.latent;
+        let mut rng = match noise {
+            Noise::Mean => None,
+            Noise::Seeded(seed) => Some(SplitMix64::new(seed)),
+        };
         let mut all = history;
         let start = [all[0].len(), all[1].len()];
         let mut reached = Vec::with_capacity(keyposes.len());
         let mut due = start[0];
-        for (key, frames) in keyposes {
+        let finish = |mut all: [Vec<Frame>; 2], reached| {
+            let frames = [all[0].split_off(start[0]), all[1].split_off(start[1])];
+            Generated { frames, reached }
+        };
+        for (index, (key, frames)) in keyposes.iter().enumerate() {
             due += frames;
             let mut extra = 0;
-            let distances = loop {
+            loop {
                 let now = all[0].len();
                 let left = due.saturating_sub(now);
+                let eps = match rng.as_mut() {
+                    Some(rng) => Some(Tensor::from_vec(
+                        normal_samples(rng, 2 * latent),
+                        (2, latent),
+                        &self.device,
+                    )?),
+                    None => None,
+                };
                 let chunk_frames = self.step(
                     [&all[0], &all[1]],
                     [&key[0], &key[1]],
                     left.saturating_sub(1),
-                    None,
+                    eps.as_ref(),
                 )?;
+                // Stop at the keypose's frame when it falls inside this chunk.
+                let keep = if left > 0 { left.min(chunk) } else { chunk };
                 for (c, frames) in chunk_frames.into_iter().enumerate() {
-                    // Stop at the keypose's frame when it falls inside this chunk.
-                    let keep = if left > 0 { left.min(chunk) } else { chunk };
                     all[c].extend(frames.into_iter().take(keep));
                 }
                 let distances = [0, 1].map(|c| {
@@ -265,19 +359,32 @@ impl Inbetweener {
                         .last()
                         .map_or(f32::INFINITY, |f| mean_distance(f, &key[c]))
                 });
-                if all[0].len() >= due {
-                    if distances.iter().all(|d| *d < options.threshold_m)
-                        || extra >= options.max_chunks
-                    {
-                        break distances;
-                    }
+                let done = all[0].len() >= due
+                    && (distances.iter().all(|d| *d < options.threshold_m)
+                        || extra >= options.max_chunks);
+                if all[0].len() >= due && !done {
                     extra += 1;
                 }
-            };
-            reached.push((all[0].len() - start[0], distances));
+                let generated = all[0].len() - start[0];
+                let first = [all[0].len() - keep, all[1].len() - keep];
+                let flow = on_chunk(&StreamChunk {
+                    start: generated - keep,
+                    frames: [&all[0][first[0]..], &all[1][first[1]..]],
+                    keypose: index,
+                    reached: done.then_some((generated, distances)),
+                });
+                if done {
+                    reached.push((generated, distances));
+                }
+                if flow.is_break() {
+                    return Ok(finish(all, reached));
+                }
+                if done {
+                    break;
+                }
+            }
             due = due.max(all[0].len());
         }
-        let frames = [all[0].split_off(start[0]), all[1].split_off(start[1])];
-        Ok(Generated { frames, reached })
+        Ok(finish(all, reached))
     }
 }

@@ -5,9 +5,8 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
-use duet_data::{JointMap, PairDataset};
-use duet_motion::features::{JointFeature, features_to_pose, pose_features};
-use duet_motion::{Clip, Pose, Skeleton, Transform, bvh};
+use duet_data::PairDataset;
+use duet_motion::{Clip, Pose, bvh};
 use duet_nn::checkpoint;
 use duet_nn::infer::{Frame, Inbetweener, ReachOptions};
 
@@ -31,31 +30,6 @@ pub struct Args {
     /// Mean joint distance (m) at which a keypose counts as reached.
     #[arg(long, default_value_t = ReachOptions::default().threshold_m)]
     threshold: f32,
-}
-
-/// World features of the network's joints for every frame of a clip.
-pub fn clip_features(clip: &Clip, map: &JointMap) -> Vec<Frame> {
-    (0..clip.frame_count())
-        .map(|f| {
-            let all = pose_features(&clip.skeleton, &clip.poses[f], &Transform::IDENTITY);
-            map.indices.iter().map(|&i| all[i]).collect()
-        })
-        .collect()
-}
-
-/// A full-skeleton pose from the network's joints: those joints' rotations and the root's
-/// position from the features, every other joint (fingers, eyes) at rest.
-pub fn full_pose(full: &Skeleton, map: &JointMap, frame: &[JointFeature]) -> Pose {
-    let reduced = map.reduced_skeleton(full);
-    let local = features_to_pose(&reduced, frame, &Transform::IDENTITY);
-    let mut pose = full.rest_pose();
-    for (r, &i) in map.indices.iter().enumerate() {
-        pose.rotations[i] = local.rotations[r];
-        if full.joint(i).has_position_channels() {
-            pose.translations[i] = local.translations[r];
-        }
-    }
-    pose
 }
 
 pub fn run(args: &Args) -> Result<()> {
@@ -90,7 +64,7 @@ pub fn run(args: &Args) -> Result<()> {
         );
     }
     let map = &dataset.joint_map;
-    let features = take.clips().map(|c| clip_features(c, map));
+    let features = take.clips().map(|c| map.clip_features(c));
     let history = [0, 1].map(|c| features[c][args.start - context..args.start].to_vec());
     // Each keypose is due at its own frame: the network is told how many frames are left.
     let mut previous = args.start - 1;
@@ -119,7 +93,7 @@ pub fn run(args: &Args) -> Result<()> {
         poses.extend(
             generated.frames[c]
                 .iter()
-                .map(|f| full_pose(&clip.skeleton, map, f)),
+                .map(|f| map.full_pose(&clip.skeleton, f)),
         );
         let out = Clip {
             poses,

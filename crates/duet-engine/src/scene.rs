@@ -1,0 +1,647 @@
+//! The scene: two characters, each with a start history and a sequence of keyposes, and the
+//! user's edits of the keyposes' roots. Plain data, saved as JSON.
+//!
+//! Every pose is stored as captured, in world space, as the network's joint features
+//! ([`JointFeature::to_array`] per joint). The user's edit of a keypose is kept apart from the
+//! captured pose: a rotation about the vertical through the character's root, then a translation
+//! on the ground. [`SceneDoc::keypose_world`] applies it.
+
+use duet_motion::Transform;
+use duet_motion::features::JointFeature;
+use duet_motion::root::BodyJoints;
+use duet_nn::infer::Frame;
+use glam::{Quat, Vec3};
+use serde::{Deserialize, Serialize};
+
+/// The scene file format this version writes and reads.
+pub const FORMAT: u32 = 1;
+/// Frames of start history each character needs (the network's context).
+pub const MIN_HISTORY: usize = 20;
+/// A keypose's root may be at most this far (metres, on the ground) from where its character
+/// ends the history: further is surely a mistake (a typo in a numeric field).
+pub const MAX_DISTANCE_M: f32 = 20.0;
+/// At most this many frames (100 s at 30 fps) from one keypose to the next.
+pub const MAX_GAP_FRAMES: usize = 3000;
+/// The joint whose ground projection is a character's root origin: the network's first joint,
+/// the skeleton root (a `JointMap` always starts with it).
+pub const ROOT_JOINT: usize = 0;
+
+/// One frame of one character: per network joint, [`JointFeature::to_array`].
+pub type FrameData = Vec<[f32; 9]>;
+
+/// The document the editor edits and saves.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SceneDoc {
+    /// [`FORMAT`].
+    pub format: u32,
+    /// The network's joint names; a model must have exactly these.
+    pub joints: Vec<String>,
+    /// Frames per second of the history and of the generated motion.
+    pub fps: f32,
+    /// At least [`MIN_HISTORY`] frames per character, world space.
+    pub history: [Vec<FrameData>; 2],
+    /// Strictly increasing `frame`.
+    pub keyposes: Vec<Keypose>,
+}
+
+/// A target pose for both characters at one frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Keypose {
+    /// Frames after the last history frame (at least 1).
+    pub frame: usize,
+    /// Both characters' poses as captured, world space.
+    pub poses: [FrameData; 2],
+    /// The user's edit on top of each captured pose.
+    #[serde(default)]
+    pub edits: [RootEdit; 2],
+    /// Where the pose came from ("sparring frame 412", "in-between frame 57").
+    #[serde(default)]
+    pub label: String,
+}
+
+/// An edit of a keypose's root: turn about the vertical through the root, then move on the
+/// ground.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RootEdit {
+    /// x and z, metres.
+    pub translation: [f32; 2],
+    /// About +Y, degrees.
+    pub yaw_degrees: f32,
+}
+
+/// Which character an edit moves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Who {
+    A,
+    B,
+    /// Both together; a rotation turns them about the midpoint of their two roots.
+    Both,
+}
+
+impl Who {
+    fn characters(self) -> &'static [usize] {
+        match self {
+            Who::A => &[0],
+            Who::B => &[1],
+            Who::Both => &[0, 1],
+        }
+    }
+}
+
+/// One change to a scene.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SceneEdit {
+    /// Moves the keypose's root(s) by `delta` (x, z metres) on the ground.
+    Translate {
+        key: usize,
+        who: Who,
+        delta: [f32; 2],
+    },
+    /// Turns the keypose's root(s) by `degrees` about +Y.
+    Rotate {
+        key: usize,
+        who: Who,
+        degrees: f32,
+    },
+    /// Sets one character's edit outright (a numeric field).
+    SetEdit {
+        key: usize,
+        character: usize,
+        edit: RootEdit,
+    },
+    /// Moves a keypose in time; it must stay between its neighbours.
+    SetFrame {
+        key: usize,
+        frame: usize,
+    },
+    /// Adds a keypose, kept sorted by frame; its frame must not be taken.
+    Insert(Keypose),
+    Remove {
+        key: usize,
+    },
+}
+
+/// Why a scene or an edit is refused.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SceneError {
+    #[error("scene format {found} is not supported (this version reads format {FORMAT})")]
+    Format { found: u32 },
+    #[error("the scene names no joints")]
+    NoJoints,
+    #[error("frames per second must be a positive number, not {0}")]
+    Fps(f32),
+    #[error("character {character} has {got} history frames, at least {MIN_HISTORY} are needed")]
+    ShortHistory { character: usize, got: usize },
+    #[error("{place} has {got} joints, the scene has {expected}")]
+    JointCount {
+        place: String,
+        expected: usize,
+        got: usize,
+    },
+    #[error("{0} holds a value that is not a finite number")]
+    NonFinite(String),
+    #[error("keypose {key} is at frame 0; keyposes start at frame 1 after the history")]
+    FrameZero { key: usize },
+    #[error("keypose {key} is at frame {frame}, not after the previous keypose's frame {previous}")]
+    Order {
+        key: usize,
+        frame: usize,
+        previous: usize,
+    },
+    #[error(
+        "keypose {key} is {gap} frames after the previous one; at most {MAX_GAP_FRAMES} are allowed"
+    )]
+    Gap { key: usize, gap: usize },
+    #[error(
+        "keypose {key} puts character {character} {distance:.1} m from where its history ends; at most {MAX_DISTANCE_M} m is allowed"
+    )]
+    TooFar {
+        key: usize,
+        character: usize,
+        distance: f32,
+    },
+    #[error("there is no keypose {key} (the scene has {count})")]
+    NoKeypose { key: usize, count: usize },
+    #[error("there is no character {0} (0 or 1)")]
+    NoCharacter(usize),
+    #[error("a keypose is already at frame {0}")]
+    FrameTaken(usize),
+}
+
+/// A stored frame as network features.
+pub fn to_frame(data: &[[f32; 9]]) -> Frame {
+    data.iter().map(JointFeature::from_slice).collect()
+}
+
+/// Network features as a stored frame.
+pub fn from_frame(frame: &[JointFeature]) -> FrameData {
+    frame.iter().map(JointFeature::to_array).collect()
+}
+
+/// The ground point under a stored frame's root joint.
+fn root_origin(data: &[[f32; 9]], root_joint: usize) -> Vec3 {
+    data.get(root_joint)
+        .map_or(Vec3::ZERO, |j| Vec3::new(j[0], 0.0, j[2]))
+}
+
+impl RootEdit {
+    /// The rigid motion this edit applies to a pose whose root is at `origin` (on the ground).
+    pub fn transform(&self, origin: Vec3) -> Transform {
+        let turn = Transform::new(
+            Quat::from_rotation_y(self.yaw_degrees.to_radians()),
+            Vec3::ZERO,
+        );
+        let to_origin = Transform::new(Quat::IDENTITY, -origin);
+        let back = Transform::new(
+            Quat::IDENTITY,
+            origin + Vec3::new(self.translation[0], 0.0, self.translation[1]),
+        );
+        back * turn * to_origin
+    }
+
+    pub fn is_finite(&self) -> bool {
+        self.translation.iter().all(|v| v.is_finite()) && self.yaw_degrees.is_finite()
+    }
+}
+
+impl SceneDoc {
+    /// Checks counts, finiteness, ordering and distances, naming the first problem found.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        if self.format != FORMAT {
+            return Err(SceneError::Format { found: self.format });
+        }
+        let joints = self.joints.len();
+        if joints == 0 {
+            return Err(SceneError::NoJoints);
+        }
+        if !(self.fps.is_finite() && self.fps > 0.0) {
+            return Err(SceneError::Fps(self.fps));
+        }
+        let check_frame = |place: &dyn Fn() -> String, frame: &FrameData| {
+            if frame.len() != joints {
+                return Err(SceneError::JointCount {
+                    place: place(),
+                    expected: joints,
+                    got: frame.len(),
+                });
+            }
+            if frame.iter().flatten().any(|v| !v.is_finite()) {
+                return Err(SceneError::NonFinite(place()));
+            }
+            Ok(())
+        };
+        for (c, history) in self.history.iter().enumerate() {
+            if history.len() < MIN_HISTORY {
+                return Err(SceneError::ShortHistory {
+                    character: c,
+                    got: history.len(),
+                });
+            }
+            for (f, frame) in history.iter().enumerate() {
+                check_frame(&|| format!("history frame {f} of character {c}"), frame)?;
+            }
+        }
+        let mut previous = 0;
+        for (k, key) in self.keyposes.iter().enumerate() {
+            if key.frame == 0 {
+                return Err(SceneError::FrameZero { key: k });
+            }
+            if k > 0 && key.frame <= previous {
+                return Err(SceneError::Order {
+                    key: k,
+                    frame: key.frame,
+                    previous,
+                });
+            }
+            if key.frame - previous > MAX_GAP_FRAMES {
+                return Err(SceneError::Gap {
+                    key: k,
+                    gap: key.frame - previous,
+                });
+            }
+            previous = key.frame;
+            for c in 0..2 {
+                check_frame(&|| format!("keypose {k} of character {c}"), &key.poses[c])?;
+                if !key.edits[c].is_finite() {
+                    return Err(SceneError::NonFinite(format!(
+                        "the edit of keypose {k}, character {c}"
+                    )));
+                }
+                let end = self.history[c]
+                    .last()
+                    .map_or(Vec3::ZERO, |f| root_origin(f, ROOT_JOINT));
+                let root = self.edited_root(key, c);
+                let distance = root.distance(end);
+                if !(distance <= MAX_DISTANCE_M) {
+                    return Err(SceneError::TooFar {
+                        key: k,
+                        character: c,
+                        distance,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Where a keypose's edited root lands on the ground.
+    fn edited_root(&self, key: &Keypose, character: usize) -> Vec3 {
+        let origin = root_origin(&key.poses[character], ROOT_JOINT);
+        let t = key.edits[character].translation;
+        origin + Vec3::new(t[0], 0.0, t[1])
+    }
+
+    /// The keypose of one character as the network gets it: the captured pose with the edit
+    /// applied about its character root. An index out of range gives an empty frame.
+    pub fn keypose_world(&self, key: usize, character: usize, body: &BodyJoints) -> Frame {
+        let Some(keypose) = self.keyposes.get(key) else {
+            return Frame::new();
+        };
+        let Some(data) = keypose.poses.get(character) else {
+            return Frame::new();
+        };
+        let t = keypose.edits[character].transform(root_origin(data, body.hips));
+        data.iter()
+            .map(|j| JointFeature::from_slice(j).transformed(&t))
+            .collect()
+    }
+
+    /// Both characters' start histories as network features.
+    pub fn history_frames(&self) -> [Vec<Frame>; 2] {
+        [0, 1].map(|c| self.history[c].iter().map(|f| to_frame(f)).collect())
+    }
+
+    /// The keyposes as [`duet_nn::infer::Inbetweener::inbetween`] takes them: both
+    /// characters' edited poses, and the frames since the previous keypose (or the history).
+    pub fn keys(&self, body: &BodyJoints) -> Vec<([Frame; 2], usize)> {
+        let mut previous = 0;
+        self.keyposes
+            .iter()
+            .enumerate()
+            .map(|(k, key)| {
+                let frames = key.frame.saturating_sub(previous);
+                previous = key.frame;
+                (
+                    [
+                        self.keypose_world(k, 0, body),
+                        self.keypose_world(k, 1, body),
+                    ],
+                    frames,
+                )
+            })
+            .collect()
+    }
+
+    /// The index a keypose at `frame` takes, or the error when the frame is taken.
+    fn slot_for(&self, frame: usize) -> Result<usize, SceneError> {
+        match self.keyposes.binary_search_by_key(&frame, |k| k.frame) {
+            Ok(_) => Err(SceneError::FrameTaken(frame)),
+            Err(i) => Ok(i),
+        }
+    }
+
+    fn key_mut(&mut self, key: usize) -> Result<&mut Keypose, SceneError> {
+        let count = self.keyposes.len();
+        self.keyposes
+            .get_mut(key)
+            .ok_or(SceneError::NoKeypose { key, count })
+    }
+
+    /// Applies an edit in place. The result may still be invalid (too far, say): callers that
+    /// must not keep an invalid scene apply to a copy and [`Self::validate`] it, as
+    /// [`crate::document::Document::apply`] does.
+    pub fn apply_edit(&mut self, edit: SceneEdit) -> Result<(), SceneError> {
+        match edit {
+            SceneEdit::Translate { key, who, delta } => {
+                let keypose = self.key_mut(key)?;
+                for &c in who.characters() {
+                    keypose.edits[c].translation[0] += delta[0];
+                    keypose.edits[c].translation[1] += delta[1];
+                }
+            }
+            SceneEdit::Rotate { key, who, degrees } => {
+                let count = self.keyposes.len();
+                let roots = match self.keyposes.get(key) {
+                    Some(k) => [self.edited_root(k, 0), self.edited_root(k, 1)],
+                    None => return Err(SceneError::NoKeypose { key, count }),
+                };
+                let keypose = self.key_mut(key)?;
+                match who {
+                    Who::A | Who::B => {
+                        for &c in who.characters() {
+                            keypose.edits[c].yaw_degrees += degrees;
+                        }
+                    }
+                    Who::Both => {
+                        let mid = (roots[0] + roots[1]) * 0.5;
+                        let turn = Quat::from_rotation_y(degrees.to_radians());
+                        for c in 0..2 {
+                            let moved = mid + turn * (roots[c] - mid);
+                            let shift = moved - roots[c];
+                            let edit = &mut keypose.edits[c];
+                            edit.yaw_degrees += degrees;
+                            edit.translation[0] += shift.x;
+                            edit.translation[1] += shift.z;
+                        }
+                    }
+                }
+            }
+            SceneEdit::SetEdit {
+                key,
+                character,
+                edit,
+            } => {
+                if character > 1 {
+                    return Err(SceneError::NoCharacter(character));
+                }
+                self.key_mut(key)?.edits[character] = edit;
+            }
+            SceneEdit::SetFrame { key, frame } => {
+                let count = self.keyposes.len();
+                if key >= count {
+                    return Err(SceneError::NoKeypose { key, count });
+                }
+                let previous = if key == 0 {
+                    0
+                } else {
+                    self.keyposes[key - 1].frame
+                };
+                if frame == 0 {
+                    return Err(SceneError::FrameZero { key });
+                }
+                if key > 0 && frame <= previous {
+                    return Err(SceneError::Order {
+                        key,
+                        frame,
+                        previous,
+                    });
+                }
+                if let Some(next) = self.keyposes.get(key + 1)
+                    && frame >= next.frame
+                {
+                    return Err(SceneError::Order {
+                        key: key + 1,
+                        frame: next.frame,
+                        previous: frame,
+                    });
+                }
+                self.keyposes[key].frame = frame;
+            }
+            SceneEdit::Insert(keypose) => {
+                if keypose.frame == 0 {
+                    return Err(SceneError::FrameZero {
+                        key: self.keyposes.len(),
+                    });
+                }
+                let at = self.slot_for(keypose.frame)?;
+                self.keyposes.insert(at, keypose);
+            }
+            SceneEdit::Remove { key } => {
+                let count = self.keyposes.len();
+                if key >= count {
+                    return Err(SceneError::NoKeypose { key, count });
+                }
+                self.keyposes.remove(key);
+            }
+        }
+        Ok(())
+    }
+
+    /// Where a new keypose at `frame` would go in the list (for the caller's selection).
+    pub fn insertion_index(&self, frame: usize) -> usize {
+        self.keyposes.partition_point(|k| k.frame < frame)
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// A tiny scene on a 5-joint body: hips at joint 0, hips and shoulders for the root.
+    pub(crate) fn body() -> BodyJoints {
+        BodyJoints {
+            hips: 0,
+            left_hip: 1,
+            right_hip: 2,
+            left_shoulder: 3,
+            right_shoulder: 4,
+        }
+    }
+
+    fn frame_at(x: f32, z: f32) -> FrameData {
+        let joints = [
+            [0.0, 1.0, 0.0],
+            [0.1, 0.9, 0.0],
+            [-0.1, 0.9, 0.0],
+            [0.2, 1.4, 0.0],
+            [-0.2, 1.4, 0.0],
+        ];
+        joints
+            .iter()
+            .map(|p| [p[0] + x, p[1], p[2] + z, 0.0, 0.0, 1.0, 0.0, 1.0, 0.0])
+            .collect()
+    }
+
+    pub(crate) fn scene() -> SceneDoc {
+        SceneDoc {
+            format: FORMAT,
+            joints: ["Hips", "L", "R", "LS", "RS"].map(String::from).to_vec(),
+            fps: 30.0,
+            history: [vec![frame_at(-0.5, 0.0); 20], vec![frame_at(0.5, 0.0); 20]],
+            keyposes: vec![
+                Keypose {
+                    frame: 30,
+                    poses: [frame_at(-0.4, 0.5), frame_at(0.6, 0.5)],
+                    edits: Default::default(),
+                    label: "one".into(),
+                },
+                Keypose {
+                    frame: 60,
+                    poses: [frame_at(-0.3, 1.0), frame_at(0.7, 1.0)],
+                    edits: Default::default(),
+                    label: "two".into(),
+                },
+            ],
+        }
+    }
+
+    #[test]
+    fn a_good_scene_validates() {
+        scene().validate().unwrap();
+    }
+
+    #[test]
+    fn bad_scenes_get_clear_errors() {
+        let mut s = scene();
+        s.format = 2;
+        assert_eq!(s.validate(), Err(SceneError::Format { found: 2 }));
+        let mut s = scene();
+        s.history[1].truncate(5);
+        assert_eq!(
+            s.validate(),
+            Err(SceneError::ShortHistory {
+                character: 1,
+                got: 5
+            })
+        );
+        let mut s = scene();
+        s.keyposes[1].poses[0][3][4] = f32::NAN;
+        let err = s.validate().unwrap_err();
+        assert!(
+            err.to_string().contains("keypose 1 of character 0"),
+            "{err}"
+        );
+        let mut s = scene();
+        s.keyposes[0].poses[1].pop();
+        assert!(matches!(s.validate(), Err(SceneError::JointCount { .. })));
+        let mut s = scene();
+        s.keyposes[1].frame = 30;
+        assert!(matches!(s.validate(), Err(SceneError::Order { .. })));
+        let mut s = scene();
+        s.keyposes[0].edits[1].translation = [25.0, 0.0];
+        let err = s.validate().unwrap_err();
+        assert!(
+            matches!(err, SceneError::TooFar { character: 1, .. }),
+            "{err}"
+        );
+        assert!(err.to_string().contains("20 m"), "{err}");
+        let mut s = scene();
+        s.keyposes[0].edits[0].yaw_degrees = f32::INFINITY;
+        assert!(matches!(s.validate(), Err(SceneError::NonFinite(_))));
+    }
+
+    #[test]
+    fn edits_rotate_about_the_root_then_translate() {
+        let mut s = scene();
+        s.apply_edit(SceneEdit::Rotate {
+            key: 0,
+            who: Who::A,
+            degrees: 90.0,
+        })
+        .unwrap();
+        s.apply_edit(SceneEdit::Translate {
+            key: 0,
+            who: Who::A,
+            delta: [1.0, 0.0],
+        })
+        .unwrap();
+        let out = s.keypose_world(0, 0, &body());
+        // The root (hips) moves by the translation only.
+        assert!(out[0].position.distance(Vec3::new(0.6, 1.0, 0.5)) < 1e-5);
+        // The left hip, 0.1 m to +X of the hips, turns 90 degrees about +Y to -Z.
+        assert!(
+            out[1].position.distance(Vec3::new(0.6, 0.9, 0.4)) < 1e-5,
+            "{:?}",
+            out[1].position
+        );
+        // Forward (+Z) turns to +X.
+        assert!(out[0].forward.distance(Vec3::X) < 1e-5);
+        // Character B is untouched.
+        assert_eq!(
+            s.keypose_world(0, 1, &body()),
+            to_frame(&scene().keyposes[0].poses[1])
+        );
+        assert!(s.keypose_world(5, 0, &body()).is_empty());
+    }
+
+    #[test]
+    fn both_rotate_about_their_midpoint() {
+        let mut s = scene();
+        s.apply_edit(SceneEdit::Rotate {
+            key: 0,
+            who: Who::Both,
+            degrees: 180.0,
+        })
+        .unwrap();
+        let a = s.keypose_world(0, 0, &body());
+        let b = s.keypose_world(0, 1, &body());
+        // A at x -0.4 and B at 0.6 swap places about x = 0.1.
+        assert!(
+            a[0].position.distance(Vec3::new(0.6, 1.0, 0.5)) < 1e-5,
+            "{a:?}"
+        );
+        assert!(
+            b[0].position.distance(Vec3::new(-0.4, 1.0, 0.5)) < 1e-5,
+            "{b:?}"
+        );
+        assert!(a[0].forward.distance(-Vec3::Z) < 1e-5);
+    }
+
+    #[test]
+    fn insert_keeps_order_and_frames_stay_between_neighbours() {
+        let mut s = scene();
+        let mut k = s.keyposes[0].clone();
+        k.frame = 45;
+        s.apply_edit(SceneEdit::Insert(k.clone())).unwrap();
+        assert_eq!(
+            s.keyposes.iter().map(|k| k.frame).collect::<Vec<_>>(),
+            [30, 45, 60]
+        );
+        assert_eq!(
+            s.apply_edit(SceneEdit::Insert(k)),
+            Err(SceneError::FrameTaken(45))
+        );
+        assert!(matches!(
+            s.apply_edit(SceneEdit::SetFrame { key: 1, frame: 60 }),
+            Err(SceneError::Order { .. })
+        ));
+        s.apply_edit(SceneEdit::SetFrame { key: 1, frame: 59 })
+            .unwrap();
+        s.apply_edit(SceneEdit::Remove { key: 0 }).unwrap();
+        assert_eq!(s.keyposes[0].frame, 59);
+        assert!(matches!(
+            s.apply_edit(SceneEdit::Remove { key: 9 }),
+            Err(SceneError::NoKeypose { key: 9, count: 2 })
+        ));
+        s.validate().unwrap();
+    }
+
+    #[test]
+    fn keys_count_frames_between_keyposes() {
+        let s = scene();
+        let keys = s.keys(&body());
+        assert_eq!(keys.iter().map(|k| k.1).collect::<Vec<_>>(), [30, 30]);
+        assert_eq!(keys[0].0[0].len(), 5);
+        assert_eq!(s.history_frames()[1].len(), 20);
+    }
+}

@@ -1,0 +1,411 @@
+//! Scenes on disk: JSON, written atomically (a temporary file in the same folder, written,
+//! flushed to the disk, then renamed over the target), so that a crash or a power cut during a
+//! save leaves the previous file intact; read back with validation and errors that say what
+//! is wrong; and an autosave beside the scene (or in a per-user folder while the scene has no
+//! file yet) to recover from.
+
+use std::fs::{self, File, OpenOptions};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use serde::Deserialize;
+
+use crate::document::Document;
+use crate::scene::{FORMAT, SceneDoc, SceneError};
+
+#[derive(Debug, thiserror::Error)]
+pub enum StorageError {
+    #[error("cannot read {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path} is not a duet scene: {message}")]
+    Malformed { path: PathBuf, message: String },
+    #[error("{path} is not a usable scene: {source}")]
+    Invalid { path: PathBuf, source: SceneError },
+    #[error("the scene was not saved to {path}, it is not valid: {source}")]
+    NotSaved { path: PathBuf, source: SceneError },
+}
+
+static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// A temporary name beside `path`, unique within this process and across processes.
+fn temp_path(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map_or_else(|| "scene".into(), |n| n.to_string_lossy().into_owned());
+    let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
+    path.with_file_name(format!(".{name}.{}-{n}.tmp", std::process::id()))
+}
+
+/// Whether a file name is one of [`save_atomic`]'s temporary files (left behind by a crash).
+pub fn is_temp_file(name: &str) -> bool {
+    name.starts_with('.') && name.ends_with(".tmp")
+}
+
+/// Saves a valid scene so that `path` holds either the old file or the new one, whole, at any
+/// moment: the JSON goes to a temporary file in the same folder, is flushed to the disk, and
+/// is renamed over `path`. On any error the temporary file is removed and `path` is untouched.
+/// An invalid scene is refused, so a saved scene always loads.
+pub fn save_atomic(path: &Path, scene: &SceneDoc) -> Result<(), StorageError> {
+    scene.validate().map_err(|source| StorageError::NotSaved {
+        path: path.to_owned(),
+        source,
+    })?;
+    let json = serde_json::to_vec(scene).map_err(|e| StorageError::Write {
+        path: path.to_owned(),
+        source: std::io::Error::other(e),
+    })?;
+    let tmp = temp_path(path);
+    let written = (|| -> std::io::Result<()> {
+        let mut file = OpenOptions::new().write(true).create_new(true).open(&tmp)?;
+        file.write_all(&json)?;
+        file.write_all(b"\n")?;
+        file.sync_all()?;
+        drop(file);
+        fs::rename(&tmp, path)
+    })();
+    if let Err(source) = written {
+        // The temporary file may not exist (create failed); nothing else to clean up.
+        let _ = fs::remove_file(&tmp);
+        return Err(StorageError::Write {
+            path: path.to_owned(),
+            source,
+        });
+    }
+    // The rename is durable once the folder is flushed too. Not every platform lets a folder
+    // be opened for that; the file itself is already on the disk.
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty())
+        && let Ok(dir) = File::open(dir)
+    {
+        let _ = dir.sync_all();
+    }
+    Ok(())
+}
+
+/// Reads and validates a scene.
+pub fn load(path: &Path) -> Result<SceneDoc, StorageError> {
+    let text = fs::read_to_string(path).map_err(|source| StorageError::Read {
+        path: path.to_owned(),
+        source,
+    })?;
+    parse(&text, path)
+}
+
+/// Parses and validates a scene's JSON; `path` names it in errors.
+pub fn parse(text: &str, path: &Path) -> Result<SceneDoc, StorageError> {
+    let malformed = |message: String| StorageError::Malformed {
+        path: path.to_owned(),
+        message,
+    };
+    // The format first, so that a file from another version says so instead of failing on the
+    // first field that changed.
+    #[derive(Deserialize)]
+    struct Peek {
+        format: Option<serde_json::Value>,
+    }
+    let peek: Peek = serde_json::from_str(text).map_err(|e| malformed(e.to_string()))?;
+    match peek.format {
+        None => return Err(malformed("it has no 'format' field".into())),
+        Some(serde_json::Value::Number(n)) if n.as_u64() == Some(u64::from(FORMAT)) => {}
+        Some(serde_json::Value::Number(n)) => {
+            let found = n
+                .as_u64()
+                .map_or(u32::MAX, |v| v.min(u64::from(u32::MAX)) as u32);
+            return Err(StorageError::Invalid {
+                path: path.to_owned(),
+                source: SceneError::Format { found },
+            });
+        }
+        Some(other) => return Err(malformed(format!("its 'format' is {other}, not a number"))),
+    }
+    let scene: SceneDoc = serde_json::from_str(text).map_err(|e| {
+        let message = e.to_string();
+        // JSON has no NaN: a non-finite number was written as null.
+        if message.contains("null") {
+            malformed(format!("{message} (a missing or non-finite number)"))
+        } else {
+            malformed(message)
+        }
+    })?;
+    scene.validate().map_err(|source| StorageError::Invalid {
+        path: path.to_owned(),
+        source,
+    })?;
+    Ok(scene)
+}
+
+/// Saves the open scene now and then while it has unsaved changes, to a file of its own:
+/// `<scene>.autosave.json` beside the scene, or [`Autosave::unsaved_path`] while the scene has
+/// no file.
+#[derive(Debug)]
+pub struct Autosave {
+    path: PathBuf,
+    interval: Duration,
+    last_save: Option<Instant>,
+    saved_revision: Option<u64>,
+}
+
+impl Autosave {
+    /// The autosave of a scene file, or of an unsaved scene.
+    pub fn path_for(scene: Option<&Path>) -> PathBuf {
+        match scene {
+            Some(scene) => scene.with_extension("autosave.json"),
+            None => Self::unsaved_path(),
+        }
+    }
+
+    /// Where an unsaved scene's autosave goes: the user's state folder
+    /// (`$XDG_STATE_HOME/duet`, else `~/.local/state/duet`), else the temporary folder.
+    pub fn unsaved_path() -> PathBuf {
+        let base = std::env::var_os("XDG_STATE_HOME")
+            .filter(|v| !v.is_empty())
+            .map(PathBuf::from)
+            .or_else(|| {
+                std::env::var_os("HOME")
+                    .filter(|v| !v.is_empty())
+                    .map(|h| PathBuf::from(h).join(".local").join("state"))
+            })
+            .unwrap_or_else(std::env::temp_dir);
+        base.join("duet").join("unsaved.autosave.json")
+    }
+
+    /// An autosave for the scene at `scene` (None: not saved yet), every `interval` at most.
+    pub fn new(scene: Option<&Path>, interval: Duration) -> Self {
+        Self::at(Self::path_for(scene), interval)
+    }
+
+    /// An autosave to exactly this file.
+    pub fn at(path: PathBuf, interval: Duration) -> Self {
+        Self {
+            path,
+            interval,
+            last_save: None,
+            saved_revision: None,
+        }
+    }
+
+    /// The scene got a file (Save As): autosave beside it from now on.
+    pub fn set_scene_path(&mut self, scene: Option<&Path>) {
+        self.path = Self::path_for(scene);
+        self.saved_revision = None;
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Saves the document to the autosave file when it has unsaved changes not autosaved yet
+    /// and `interval` has passed since the last autosave. True when it saved.
+    pub fn tick(&mut self, doc: &Document, now: Instant) -> Result<bool, StorageError> {
+        if !doc.is_dirty() || self.saved_revision == Some(doc.revision()) {
+            return Ok(false);
+        }
+        if let Some(last) = self.last_save
+            && now.saturating_duration_since(last) < self.interval
+        {
+            return Ok(false);
+        }
+        if let Some(dir) = self.path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            fs::create_dir_all(dir).map_err(|source| StorageError::Write {
+                path: self.path.clone(),
+                source,
+            })?;
+        }
+        self.last_save = Some(now);
+        save_atomic(&self.path, doc.scene())?;
+        self.saved_revision = Some(doc.revision());
+        Ok(true)
+    }
+
+    /// Removes the autosave (after the scene itself was saved, or the user declined to
+    /// recover). A missing file is not an error.
+    pub fn clear(&mut self) -> Result<(), StorageError> {
+        self.saved_revision = None;
+        match fs::remove_file(&self.path) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(StorageError::Write {
+                path: self.path.clone(),
+                source: e,
+            }),
+            _ => Ok(()),
+        }
+    }
+
+    /// The autosaved scene for `scene` (None: the unsaved scene), when there is one that loads,
+    /// is not older than the scene file and differs from it: what a crash would otherwise have
+    /// lost.
+    pub fn recover(scene: Option<&Path>) -> Option<SceneDoc> {
+        Self::recover_from(&Self::path_for(scene), scene)
+    }
+
+    /// [`Self::recover`] from an explicit autosave file.
+    pub fn recover_from(autosave: &Path, scene: Option<&Path>) -> Option<SceneDoc> {
+        let saved = load(autosave).ok()?;
+        if let Some(scene) = scene
+            && let Ok(on_disk) = load(scene)
+        {
+            let modified = |p: &Path| fs::metadata(p).and_then(|m| m.modified()).ok();
+            if on_disk == saved {
+                return None;
+            }
+            if let (Some(a), Some(s)) = (modified(autosave), modified(scene))
+                && a < s
+            {
+                return None;
+            }
+        }
+        Some(saved)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::SceneEdit;
+    use crate::scene::Who;
+
+    fn dir(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("duet-engine-{name}-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&d);
+        fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn save_and_load_round_trip() {
+        let d = dir("roundtrip");
+        let path = d.join("scene.json");
+        let scene = crate::scene::tests::scene();
+        save_atomic(&path, &scene).unwrap();
+        assert_eq!(load(&path).unwrap(), scene);
+        // No temporary file is left behind.
+        let names: Vec<String> = fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, ["scene.json"]);
+    }
+
+    #[test]
+    fn bad_files_get_clear_errors() {
+        let d = dir("bad");
+        let scene = crate::scene::tests::scene();
+        let write = |name: &str, text: &str| {
+            let p = d.join(name);
+            fs::write(&p, text).unwrap();
+            p
+        };
+        let err = load(&write("junk.json", "{ \"format\": 1, ")).unwrap_err();
+        assert!(matches!(err, StorageError::Malformed { .. }), "{err}");
+        assert!(err.to_string().contains("line 1"), "{err}");
+
+        let mut v = serde_json::to_value(&scene).unwrap();
+        v["format"] = 7.into();
+        let err = load(&write("v7.json", &v.to_string())).unwrap_err();
+        assert!(
+            err.to_string().contains("format 7 is not supported"),
+            "{err}"
+        );
+
+        let mut v = serde_json::to_value(&scene).unwrap();
+        v["keyposes"][0]["poses"][0][2][1] = serde_json::Value::Null;
+        let err = load(&write("nan.json", &v.to_string())).unwrap_err();
+        assert!(err.to_string().contains("non-finite"), "{err}");
+
+        let mut v = serde_json::to_value(&scene).unwrap();
+        v["history"][0][3] = serde_json::json!([[0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 0.0]]);
+        let err = load(&write("joints.json", &v.to_string())).unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("history frame 3 of character 0 has 1 joints, the scene has 5"),
+            "{err}"
+        );
+        let err = load(&write("none.json", "{\"joints\": []}")).unwrap_err();
+        assert!(err.to_string().contains("no 'format' field"), "{err}");
+        let err = load(&d.join("missing.json")).unwrap_err();
+        assert!(matches!(err, StorageError::Read { .. }), "{err}");
+
+        // An invalid scene is never written.
+        let mut bad = scene.clone();
+        bad.keyposes[0].poses[0][0][0] = f32::NAN;
+        let path = d.join("kept.json");
+        save_atomic(&path, &scene).unwrap();
+        assert!(matches!(
+            save_atomic(&path, &bad),
+            Err(StorageError::NotSaved { .. })
+        ));
+        assert_eq!(load(&path).unwrap(), scene);
+    }
+
+    #[test]
+    fn a_failed_save_leaves_no_temporary_file_and_the_old_file_intact() {
+        let d = dir("failed");
+        let scene = crate::scene::tests::scene();
+        // The target is a folder: the rename fails after the temporary file was written.
+        let target = d.join("taken");
+        fs::create_dir_all(target.join("inside")).unwrap();
+        assert!(matches!(
+            save_atomic(&target, &scene),
+            Err(StorageError::Write { .. })
+        ));
+        let names: Vec<String> = fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, ["taken"]);
+    }
+
+    #[test]
+    fn autosave_saves_when_dirty_and_recovers() {
+        let d = dir("autosave");
+        let scene_path = d.join("fight.json");
+        let mut doc = Document::new(crate::scene::tests::scene());
+        save_atomic(&scene_path, doc.scene()).unwrap();
+        let mut auto = Autosave::new(Some(&scene_path), Duration::from_secs(5));
+        assert_eq!(auto.path(), d.join("fight.autosave.json"));
+        let t0 = Instant::now();
+        assert!(!auto.tick(&doc, t0).unwrap(), "clean: nothing to save");
+        assert_eq!(Autosave::recover(Some(&scene_path)), None);
+        doc.apply(SceneEdit::Translate {
+            key: 1,
+            who: Who::Both,
+            delta: [0.25, -0.5],
+        })
+        .unwrap();
+        assert!(auto.tick(&doc, t0).unwrap());
+        assert!(
+            !auto.tick(&doc, t0 + Duration::from_secs(60)).unwrap(),
+            "already saved"
+        );
+        doc.apply(SceneEdit::Remove { key: 0 }).unwrap();
+        assert!(
+            !auto.tick(&doc, t0 + Duration::from_secs(1)).unwrap(),
+            "too soon"
+        );
+        assert!(auto.tick(&doc, t0 + Duration::from_secs(6)).unwrap());
+        // The process dies here: the scene file is the old one, the autosave has the edits.
+        let recovered = Autosave::recover(Some(&scene_path)).unwrap();
+        assert_eq!(&recovered, doc.scene());
+        assert_eq!(load(&scene_path).unwrap().keyposes.len(), 2);
+        // Saved properly and the autosave cleared: nothing to recover.
+        save_atomic(&scene_path, doc.scene()).unwrap();
+        auto.clear().unwrap();
+        assert_eq!(Autosave::recover(Some(&scene_path)), None);
+        auto.clear().unwrap();
+    }
+
+    #[test]
+    fn an_unsaved_scene_autosaves_to_the_user_folder() {
+        let p = Autosave::unsaved_path();
+        assert!(p.ends_with("duet/unsaved.autosave.json"), "{}", p.display());
+        assert_eq!(Autosave::path_for(None), p);
+    }
+}
