@@ -272,7 +272,7 @@ impl SceneDoc {
                     .map_or(Vec3::ZERO, |f| root_origin(f, ROOT_JOINT));
                 let root = self.edited_root(key, c);
                 let distance = root.distance(end);
-                if !(distance <= MAX_DISTANCE_M) {
+                if !distance.is_finite() || distance > MAX_DISTANCE_M {
                     return Err(SceneError::TooFar {
                         key: k,
                         character: c,

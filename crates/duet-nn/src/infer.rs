@@ -194,6 +194,13 @@ impl Inbetweener {
     ) -> Result<[Vec<Frame>; 2], InferenceError> {
         let config = &self.model.config;
         let j = config.joints;
+        // Sizes first: the roots index into the keyposes' joints.
+        if let Some(k) = keypose.iter().find(|k| k.len() != j) {
+            return Err(InferenceError::JointCount {
+                expected: j,
+                got: k.len(),
+            });
+        }
         let roots = [self.keypose_root(keypose[0]), self.keypose_root(keypose[1])];
         let (mut ctx, mut keys) = (
             Vec::with_capacity(2 * config.context * j * C),

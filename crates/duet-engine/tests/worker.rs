@@ -1,0 +1,280 @@
+//! The inference worker on the embedded model: chunks stream back, a newer request supersedes
+//! the running one, bad checkpoints are refused without losing the model, and failures fall
+//! back to interpolation while the worker goes on.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use duet_data::JointMap;
+use duet_engine::defaults::{EMBEDDED_MODEL, default_scene};
+use duet_engine::{Event, ModelSource, Request, Track, Worker};
+use duet_nn::infer::{Inbetweener, ReachOptions};
+
+const WAIT: Duration = Duration::from_secs(180);
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn temp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("duet-engine-worker-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn next(worker: &mut Worker) -> Event {
+    worker
+        .wait_event(WAIT)
+        .unwrap_or_else(|| panic!("no event within {WAIT:?}"))
+}
+
+fn ready(worker: &mut Worker) -> JointMap {
+    match next(worker) {
+        Event::ModelReady { joint_map, .. } => joint_map,
+        other => panic!("expected the model, got {other:?}"),
+    }
+}
+
+fn request(revision: u64, map: &JointMap) -> Request {
+    Request::from_scene(&default_scene(), revision, &map.body, true, None)
+}
+
+/// Collects the events of `revision` until it finishes or fails.
+fn run_to_end(worker: &mut Worker, revision: u64) -> (Track, Vec<Event>) {
+    let mut track = Track::new(revision);
+    let mut all = Vec::new();
+    loop {
+        let event = next(worker);
+        track.apply(&event);
+        let end = matches!(&event, Event::Finished { revision: r } | Event::Failed { revision: r, .. } if *r == revision);
+        all.push(event);
+        if end {
+            return (track, all);
+        }
+    }
+}
+
+#[test]
+fn chunks_stream_back_and_match_the_network() {
+    let mut worker = Worker::spawn(ModelSource::Embedded);
+    let map = ready(&mut worker);
+    let r = request(7, &map);
+    worker.submit(r.clone());
+    let (track, events) = run_to_end(&mut worker, 7);
+    assert!(
+        track.is_complete() && !track.is_fallback(),
+        "{:?}",
+        track.error()
+    );
+    let chunks: Vec<(usize, usize)> = events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Chunk { start, frames, .. } => Some((*start, frames[0].len())),
+            _ => None,
+        })
+        .collect();
+    assert!(chunks.len() >= r.frames() / 10, "{chunks:?}");
+    // Contiguous chunks of at most 10 frames, in order.
+    let mut at = 0;
+    for (start, len) in &chunks {
+        assert_eq!(*start, at);
+        assert!((1..=10).contains(len));
+        at += len;
+    }
+    assert_eq!(track.len(), at);
+    assert!(track.len() >= r.frames());
+    let reached: Vec<usize> = events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Reached { keypose, .. } => Some(*keypose),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(reached, [0, 1, 2]);
+    // The same motion as the network in-betweening the request directly.
+    let net = Inbetweener::from_bytes(EMBEDDED_MODEL, std::path::Path::new("embedded")).unwrap();
+    let direct = net
+        .inbetween(r.history.clone(), &r.keys, &ReachOptions::default())
+        .unwrap();
+    assert_eq!(direct.frames[0].len(), track.len());
+    for c in 0..2 {
+        for (a, b) in direct.frames[c].iter().zip(&track.frames()[c]) {
+            for (x, y) in a.iter().zip(b) {
+                assert!(x.position.distance(y.position) < 1e-3);
+            }
+        }
+    }
+}
+
+#[test]
+fn a_newer_request_supersedes_the_running_one() {
+    let mut worker = Worker::spawn(ModelSource::Embedded);
+    let map = ready(&mut worker);
+    let first = request(1, &map);
+    let needed_chunks = first.frames().div_ceil(10);
+    worker.submit(first);
+    // Wait for the first request to be under way.
+    loop {
+        if let Event::Chunk { revision: 1, .. } = next(&mut worker) {
+            break;
+        }
+    }
+    let mut second = request(2, &map);
+    second.keys.truncate(1);
+    worker.submit(second);
+    // A track for the newest revision takes only its own events.
+    let mut track = Track::new(2);
+    let (mut old_chunks, mut old_finished) = (1, false);
+    loop {
+        let event = next(&mut worker);
+        match &event {
+            Event::Chunk { revision: 1, .. } => old_chunks += 1,
+            Event::Finished { revision: 1 } => old_finished = true,
+            _ => {}
+        }
+        track.apply(&event);
+        if let Event::Finished { revision: 2 } = event {
+            break;
+        }
+    }
+    assert!(!old_finished, "the superseded request ran to its end");
+    assert!(
+        old_chunks < needed_chunks,
+        "{old_chunks} chunks of {needed_chunks}"
+    );
+    assert!(track.is_complete());
+    assert_eq!(track.chunk_starts()[0], 0);
+    assert!(track.len() >= default_scene().keyposes[0].frame);
+    assert!(track.len() < 150, "frames of the first request got in");
+}
+
+#[test]
+fn bad_checkpoints_are_refused_and_the_model_stays() {
+    let mut worker = Worker::spawn(ModelSource::Embedded);
+    let map = ready(&mut worker);
+    let dir = temp("bad");
+    let junk = dir.join("junk.safetensors");
+    std::fs::write(&junk, b"not a checkpoint at all").unwrap();
+    let bytes = std::fs::read(repo().join("models/sparring.safetensors")).unwrap();
+    // A copy cut off mid-way, as a file being written in place would be.
+    let truncated = dir.join("truncated.safetensors");
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    let cases = [
+        (ModelSource::File(junk), "not a safetensors file"),
+        (ModelSource::File(truncated), "not a safetensors file"),
+        (
+            ModelSource::File(repo().join("models/salsa.safetensors")),
+            "another skeleton",
+        ),
+        (
+            ModelSource::File(dir.join("missing.safetensors")),
+            "cannot read",
+        ),
+    ];
+    for (source, expected) in cases {
+        worker.open_checkpoint(source.clone());
+        match next(&mut worker) {
+            Event::ModelFailed { source: s, message } => {
+                assert_eq!(s, source.label());
+                assert!(message.contains(expected), "{message}");
+            }
+            other => panic!("{source:?}: {other:?}"),
+        }
+    }
+    // The embedded model is still in use.
+    let mut r = request(3, &map);
+    r.keys.truncate(1);
+    worker.submit(r);
+    let (track, _) = run_to_end(&mut worker, 3);
+    assert!(
+        track.is_complete() && !track.is_fallback(),
+        "{:?}",
+        track.error()
+    );
+    assert_eq!(track.frames()[0][0].len(), 52);
+    // A good file loads.
+    worker.open_checkpoint(ModelSource::File(
+        repo().join("models/sparring.safetensors"),
+    ));
+    assert!(matches!(next(&mut worker), Event::ModelReady { .. }));
+    // A model for other joints is refused when asked for those of the scene.
+    worker.open_checkpoint_for(
+        ModelSource::File(repo().join("models/sparring.safetensors")),
+        vec!["hip".into(); 21],
+    );
+    assert!(matches!(next(&mut worker), Event::ModelFailed { .. }));
+}
+
+#[test]
+fn a_failed_request_falls_back_to_interpolation_and_the_next_one_works() {
+    let mut worker = Worker::spawn(ModelSource::Embedded);
+    let map = ready(&mut worker);
+    let mut bad = request(5, &map);
+    bad.history[0][19][3].position.y = f32::NAN;
+    let frames = bad.frames();
+    worker.submit(bad);
+    let (track, _) = run_to_end(&mut worker, 5);
+    assert!(track.is_fallback() && track.is_complete());
+    assert!(
+        track.error().unwrap().contains("non-finite"),
+        "{:?}",
+        track.error()
+    );
+    assert_eq!(track.len(), frames);
+    assert!(
+        track
+            .frames()
+            .iter()
+            .flatten()
+            .flatten()
+            .all(|j| j.is_finite())
+    );
+
+    // Wrong joint counts fail the same way.
+    let mut wrong = request(6, &map);
+    wrong.keys[0].0[1].truncate(10);
+    worker.submit(wrong);
+    let (track, _) = run_to_end(&mut worker, 6);
+    assert!(track.is_fallback());
+    assert!(
+        track.error().unwrap().contains("joints"),
+        "{:?}",
+        track.error()
+    );
+
+    let mut good = request(8, &map);
+    good.keys.truncate(1);
+    worker.submit(good);
+    let (track, _) = run_to_end(&mut worker, 8);
+    assert!(!track.is_fallback(), "{:?}", track.error());
+}
+
+#[test]
+fn a_noise_seed_samples_another_interaction() {
+    let mut worker = Worker::spawn(ModelSource::Embedded);
+    let map = ready(&mut worker);
+    let mut runs = Vec::new();
+    for (revision, seed) in [(1, Some(11)), (2, Some(11)), (3, Some(12)), (4, None)] {
+        let mut r = request(revision, &map);
+        r.keys.truncate(1);
+        r.noise_seed = seed;
+        worker.submit(r);
+        runs.push(run_to_end(&mut worker, revision).0);
+    }
+    let close = |a: &Track, b: &Track| {
+        a.frames()[0]
+            .iter()
+            .zip(&b.frames()[0])
+            .flat_map(|(x, y)| x.iter().zip(y))
+            .all(|(x, y)| x.position.distance(y.position) < 1e-4)
+    };
+    assert!(
+        close(&runs[0], &runs[1]),
+        "the same seed gives the same motion"
+    );
+    assert!(!close(&runs[0], &runs[2]), "another seed, another motion");
+    assert!(!close(&runs[0], &runs[3]), "sampled differs from the mean");
+}
