@@ -8,7 +8,8 @@
 //! - busy: the edit comes while the previous request is streaming (a drag in progress), so it
 //!   waits for the chunk under way before it is served.
 //!
-//! In the same run, [`Inbetweener::step`] alone (one chunk, one thread) is timed as the floor.
+//! In the same run, [`Inbetweener::step`] alone (one chunk, one thread) is timed as the floor,
+//! between the idle edits, and the editor's own share of an edit (apply, request, submit).
 
 use std::time::{Duration, Instant};
 
@@ -61,8 +62,11 @@ pub struct LatencyReport {
     pub idle: Stats,
     /// Edit to first chunk, the worker streaming the previous request.
     pub busy: Stats,
-    /// One `Inbetweener::step` (10 frames of both characters), the floor.
+    /// One `Inbetweener::step` (10 frames of both characters), the floor, timed between the
+    /// idle edits.
     pub step: Stats,
+    /// The editor's side of an edit: apply, build the request, submit.
+    pub overhead: Stats,
     /// Median latency over median step time.
     pub idle_ratio_to_step: f64,
     pub busy_ratio_to_step: f64,
@@ -87,6 +91,7 @@ impl std::fmt::Display for LatencyReport {
         line(f, "worker idle:", &self.idle)?;
         line(f, "worker streaming:", &self.busy)?;
         line(f, "Inbetweener::step alone:", &self.step)?;
+        line(f, "apply + request + submit:", &self.overhead)?;
         writeln!(
             f,
             "  ratio to step: idle {:.2}x, streaming {:.2}x; goal {:.0} ms",
@@ -143,7 +148,7 @@ fn finished(worker: &mut Worker, revision: u64) -> Result<(), BenchError> {
 /// One edit as a drag makes it, submitted; returns its revision.
 fn edit(worker: &Worker, doc: &mut Document, body: &BodyJoints, i: usize) -> u64 {
     // Back and forth by 2 cm, so the scene stays where it was.
-    let dx = if i % 2 == 0 { 0.02 } else { -0.02 };
+    let dx = if i.is_multiple_of(2) { 0.02 } else { -0.02 };
     // The edit is valid by construction (the default scene, a 2 cm move); a refusal would
     // still submit the unchanged scene, which times the same path.
     let _ = doc.apply(SceneEdit::Translate {
@@ -193,13 +198,47 @@ pub fn edit_latency(iterations: usize) -> Result<LatencyReport, BenchError> {
     let r = edit(&worker, &mut doc, &body, 0);
     finished(&mut worker, r)?;
 
+    // The floor: the first chunk's step alone, on one thread, here, interleaved with the idle
+    // edits so that both see the same machine load.
+    let net = Inbetweener::from_bytes(EMBEDDED_MODEL, std::path::Path::new("<embedded>"))
+        .map_err(|e| BenchError::Model(e.to_string()))?;
+    let request = Request::from_scene(doc.scene(), doc.revision(), &body, true, None);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .thread_name(|i| format!("bench-{i}"))
+        .build()
+        .map_err(|e| BenchError::Pool(e.to_string()))?;
+    let (key, frames) = request
+        .keys
+        .first()
+        .ok_or_else(|| BenchError::Failed("the default scene has no keypose".into()))?;
+    let step_once = || -> Result<f64, BenchError> {
+        pool.install(|| {
+            let t = Instant::now();
+            net.step(
+                [&request.history[0], &request.history[1]],
+                [&key[0], &key[1]],
+                frames.saturating_sub(1),
+                None,
+            )?;
+            Ok(ms(t.elapsed()))
+        })
+    };
+    for _ in 0..3 {
+        step_once()?;
+    }
+
     let mut idle = Vec::with_capacity(iterations);
+    let mut overhead = Vec::with_capacity(iterations);
+    let mut step = Vec::with_capacity(iterations);
     for i in 0..iterations {
         let t = Instant::now();
         let r = edit(&worker, &mut doc, &body, i + 1);
+        overhead.push(ms(t.elapsed()));
         first_chunk(&mut worker, r)?;
         idle.push(ms(t.elapsed()));
         finished(&mut worker, r)?;
+        step.push(step_once()?);
     }
 
     let mut busy = Vec::with_capacity(iterations);
@@ -213,37 +252,8 @@ pub fn edit_latency(iterations: usize) -> Result<LatencyReport, BenchError> {
     }
     finished(&mut worker, r)?;
 
-    // The floor: the first chunk's step alone, on one thread, here.
-    let net = Inbetweener::from_bytes(EMBEDDED_MODEL, std::path::Path::new("<embedded>"))
-        .map_err(|e| BenchError::Model(e.to_string()))?;
-    let request = Request::from_scene(doc.scene(), doc.revision(), &body, true, None);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .thread_name(|i| format!("bench-{i}"))
-        .build()
-        .map_err(|e| BenchError::Pool(e.to_string()))?;
-    let (key, frames) = request
-        .keys
-        .first()
-        .ok_or_else(|| BenchError::Failed("the default scene has no keypose".into()))?;
-    let step = pool.install(|| -> Result<Vec<f64>, BenchError> {
-        let once = || -> Result<f64, BenchError> {
-            let t = Instant::now();
-            net.step(
-                [&request.history[0], &request.history[1]],
-                [&key[0], &key[1]],
-                frames.saturating_sub(1),
-                None,
-            )?;
-            Ok(ms(t.elapsed()))
-        };
-        for _ in 0..3 {
-            once()?;
-        }
-        (0..iterations.max(10)).map(|_| once()).collect()
-    })?;
-
     let (idle, busy, step) = (Stats::of(idle), Stats::of(busy), Stats::of(step));
+    let overhead = Stats::of(overhead);
     let ratio = |s: &Stats| {
         if step.median_ms > 0.0 {
             s.median_ms / step.median_ms
@@ -260,6 +270,7 @@ pub fn edit_latency(iterations: usize) -> Result<LatencyReport, BenchError> {
         idle,
         busy,
         step,
+        overhead,
         goal_ms: 20.0,
     })
 }

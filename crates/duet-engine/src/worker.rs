@@ -106,6 +106,8 @@ impl Request {
 }
 
 /// What the worker reports.
+// ModelReady is large and rare (once per model); the frequent chunk events are not.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug)]
 pub enum Event {
     /// A model is loaded and used from now on.
@@ -346,14 +348,9 @@ impl Worker {
     /// Every event that has arrived. Never blocks; restarts a dead worker.
     pub fn poll(&mut self) -> Vec<Event> {
         let mut out: Vec<Event> = self.ready.drain(..).collect();
-        loop {
-            match self.events.try_recv() {
-                Ok(event) => {
-                    self.note(&event);
-                    out.push(event);
-                }
-                Err(TryRecvError::Empty | TryRecvError::Disconnected) => break,
-            }
+        while let Ok(event) = self.events.try_recv() {
+            self.note(&event);
+            out.push(event);
         }
         self.check_alive();
         out.extend(self.ready.drain(..));
@@ -617,21 +614,19 @@ impl State {
             &self.reach,
             Noise::from_seed(request.noise_seed),
             |chunk| {
-                let sent = events
-                    .send(Event::Chunk {
+                let mut sent = events.send(Event::Chunk {
+                    revision,
+                    start: chunk.start,
+                    frames: chunk.frames.map(<[Frame]>::to_vec),
+                });
+                if let (Ok(()), Some((frame, distances))) = (&sent, chunk.reached) {
+                    sent = events.send(Event::Reached {
                         revision,
-                        start: chunk.start,
-                        frames: chunk.frames.map(<[Frame]>::to_vec),
-                    })
-                    .and_then(|()| match chunk.reached {
-                        Some((frame, distances)) => events.send(Event::Reached {
-                            revision,
-                            keypose: chunk.keypose,
-                            frame,
-                            distances,
-                        }),
-                        None => Ok(()),
+                        keypose: chunk.keypose,
+                        frame,
+                        distances,
                     });
+                }
                 if sent.is_err() {
                     outcome = Outcome::Gone;
                     return ControlFlow::Break(());

@@ -15,8 +15,10 @@ fn model_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/sparring.safetensors")
 }
 
+type Keys = Vec<([Frame; 2], usize)>;
+
 /// A history and two keyposes 30 and 25 frames apart from a generated bout.
-fn inputs(model: &Inbetweener) -> ([Vec<Frame>; 2], Vec<([Frame; 2], usize)>) {
+fn inputs(model: &Inbetweener) -> ([Vec<Frame>; 2], Keys) {
     let bouts = sparring::generate(&SparringConfig {
         seconds: 10.0,
         seed: 5,
