@@ -1,7 +1,22 @@
-//! The engine of the duet editor, everything but the window: the scene document with undo and
-//! redo, its storage (atomic saves, autosave, recovery), the inference worker that streams the
-//! in-between of both characters chunk by chunk, the track that collects it, the compiled-in
-//! default model and scene, and the edit-to-motion latency benchmark.
+//! The engine of the duet editor, everything but the window:
+//!
+//! - [`scene`]: the scene document (two characters' start histories and keyposes, the user's
+//!   root edits), plain data saved as JSON, with validation;
+//! - [`document`]: the open scene with undo and redo, a revision that changes on every change,
+//!   and the unsaved-changes flag;
+//! - [`storage`]: atomic saves (temporary file, flush, rename), loading with clear errors,
+//!   autosave and recovery;
+//! - [`worker`]: the inference thread, which streams the in-between of both characters chunk
+//!   by chunk, drops a request as soon as a newer one arrives, and falls back to interpolation
+//!   when the network fails;
+//! - [`track`]: the motion of the current revision, built from the worker's events;
+//! - [`defaults`]: the compiled-in sparring model and default scene;
+//! - [`bench`](mod@bench): the edit-to-first-chunk latency, also printed by
+//!   `cargo run -p duet-engine --example edit_latency -- [EDITS] [--json]`.
+//!
+//! A typical frame of the editor: apply the user's edits to the [`Document`]; when its
+//! revision changed, [`Track::retarget`] and [`Worker::submit`] a [`Request::from_scene`];
+//! then [`Worker::poll`] and [`Track::apply`] each event.
 
 pub mod bench;
 pub mod defaults;
