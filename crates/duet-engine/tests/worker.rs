@@ -278,3 +278,51 @@ fn a_noise_seed_samples_another_interaction() {
     assert!(!close(&runs[0], &runs[2]), "another seed, another motion");
     assert!(!close(&runs[0], &runs[3]), "sampled differs from the mean");
 }
+
+#[test]
+fn a_model_that_outputs_nan_falls_back_and_a_good_model_recovers() {
+    // The shipped model with one refiner weight made NaN: it loads, but every chunk is NaN.
+    let dir = temp("nan");
+    let path = dir.join("nan.safetensors");
+    let (model, meta) =
+        duet_nn::checkpoint::load(&repo().join("models/sparring.safetensors")).unwrap();
+    {
+        let data = model.vars[3].data().lock().unwrap();
+        let (_, var) = data.iter().min_by(|a, b| a.0.cmp(b.0)).unwrap();
+        var.set(&var.as_tensor().affine(0.0, f64::NAN).unwrap())
+            .unwrap();
+    }
+    duet_nn::checkpoint::save(&path, &model, &meta).unwrap();
+
+    let mut worker = Worker::spawn(ModelSource::File(path));
+    let map = ready(&mut worker);
+    let mut r = request(1, &map);
+    r.keys.truncate(2);
+    let frames = r.frames();
+    worker.submit(r);
+    let (track, _) = run_to_end(&mut worker, 1);
+    assert!(track.is_fallback());
+    assert!(
+        track.error().unwrap().contains("non-finite value"),
+        "{:?}",
+        track.error()
+    );
+    assert_eq!(track.len(), frames);
+    assert!(
+        track
+            .frames()
+            .iter()
+            .flatten()
+            .flatten()
+            .all(|j| j.is_finite())
+    );
+
+    // Back to the embedded model: motion again.
+    worker.open_checkpoint(ModelSource::Embedded);
+    assert!(matches!(next(&mut worker), Event::ModelReady { .. }));
+    let mut r = request(2, &map);
+    r.keys.truncate(1);
+    worker.submit(r);
+    let (track, _) = run_to_end(&mut worker, 2);
+    assert!(!track.is_fallback(), "{:?}", track.error());
+}
