@@ -1,9 +1,8 @@
 //! `duet`: real-time keypose editing for two densely interacting characters.
 
-mod commands;
-
-use std::path::PathBuf;
 use std::process::ExitCode;
+
+use duet_app::{commands, editor};
 
 use clap::{Parser, Subcommand};
 
@@ -20,6 +19,9 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Open the keypose editor (what `duet` alone does, on the shipped sparring model and the
+    /// default scene).
+    Edit(editor::Args),
     /// Summarise a BVH file: joints, frames, frame rate, duration, height, root travel.
     Inspect(commands::inspect::Args),
     /// Convert a BVH file (resample, rescale, change the up axis), or a pair of BVH files into
@@ -43,29 +45,11 @@ enum Command {
     Bench(commands::bench::Args),
 }
 
-/// Shared BVH loading flags.
-#[derive(Debug, clap::Args)]
-pub struct UnitArgs {
-    /// Length factor from file units to metres, or `auto` to guess from the skeleton's height.
-    #[arg(long, default_value = "1")]
-    scale: commands::ScaleArg,
-    /// The file's up axis.
-    #[arg(long, value_enum, default_value = "y")]
-    up: commands::UpArg,
-}
-
-/// A path argument that must exist.
-pub type InputPath = PathBuf;
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        None => {
-            // The editor lands with the renderer and the network; until then, show what exists.
-            use clap::CommandFactory;
-            let _ = Cli::command().print_help();
-            Ok(())
-        }
+        None => editor::run(&editor::Args::default()),
+        Some(Command::Edit(args)) => editor::run(&args),
         Some(Command::Inspect(args)) => commands::inspect::run(&args),
         Some(Command::Convert(args)) => commands::convert::run(&args),
         Some(Command::Data(args)) => commands::data::run(&args),

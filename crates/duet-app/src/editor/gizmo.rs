@@ -1,0 +1,306 @@
+//! The viewport gizmo of the selected keypose: a disc on the ground at the character's root to
+//! drag it across the floor, and a ring about the vertical axis to turn it. The maths (rays,
+//! ground hits, ring angles, hover tests) are pure functions; [`Gizmo`] keeps the drag.
+
+use duet_render::OrbitCamera;
+use glam::{Vec2, Vec3};
+
+/// Radius of the rotation ring on the ground, in metres.
+pub const RING_RADIUS_M: f32 = 0.75;
+/// How close (in points) the mouse must come to a handle to grab it.
+pub const GRAB_POINTS: f32 = 9.0;
+/// Radius of the translate disc, in points on screen.
+pub const DISC_POINTS: f32 = 12.0;
+const RING_SEGMENTS: usize = 64;
+
+/// A ray from the camera through a pixel of a viewport of `size` (any unit, e.g. points).
+pub fn screen_ray(camera: &OrbitCamera, pixel: Vec2, size: Vec2) -> (Vec3, Vec3) {
+    camera.ray(pixel, size)
+}
+
+/// Where a ray meets the horizontal plane `y = height`, if it does in front of its origin.
+pub fn plane_hit(origin: Vec3, dir: Vec3, height: f32) -> Option<Vec3> {
+    if dir.y.abs() < 1e-6 {
+        return None;
+    }
+    let t = (height - origin.y) / dir.y;
+    (t > 0.0 && t.is_finite()).then(|| origin + dir * t)
+}
+
+/// The angle of `point` about the vertical axis through `centre`, in radians, measured like a
+/// yaw: 0 along +Z, positive towards +X (a rotation about +Y takes +Z to (sin a, 0, cos a)).
+pub fn ring_angle(centre: Vec3, point: Vec3) -> Option<f32> {
+    let d = point - centre;
+    (d.x * d.x + d.z * d.z > 1e-10).then(|| d.x.atan2(d.z))
+}
+
+/// The signed change from angle `from` to angle `to`, wrapped into (-pi, pi], so that a drag
+/// across the +-pi seam turns a little, not a full turn back.
+pub fn angle_delta(from: f32, to: f32) -> f32 {
+    use std::f32::consts::{PI, TAU};
+    let d = (to - from).rem_euclid(TAU);
+    if d > PI { d - TAU } else { d }
+}
+
+/// The distance from `p` to the nearest segment of a polyline.
+pub fn distance_to_polyline(p: Vec2, points: &[Vec2]) -> f32 {
+    points
+        .windows(2)
+        .map(|w| distance_to_segment(p, w[0], w[1]))
+        .fold(f32::INFINITY, f32::min)
+}
+
+fn distance_to_segment(p: Vec2, a: Vec2, b: Vec2) -> f32 {
+    let ab = b - a;
+    let t = if ab.length_squared() > 1e-12 {
+        ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (a + ab * t).distance(p)
+}
+
+/// The ring's points on the ground around `centre`, closed.
+pub fn ring_points(centre: Vec3) -> Vec<Vec3> {
+    (0..=RING_SEGMENTS)
+        .map(|i| {
+            let a = i as f32 / RING_SEGMENTS as f32 * std::f32::consts::TAU;
+            Vec3::new(
+                centre.x + RING_RADIUS_M * a.sin(),
+                0.0,
+                centre.z + RING_RADIUS_M * a.cos(),
+            )
+        })
+        .collect()
+}
+
+/// A gizmo part the mouse can hold.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Handle {
+    Translate,
+    Rotate,
+}
+
+/// Which handle is under `mouse` (viewport points): the disc wins over the ring.
+pub fn hover(camera: &OrbitCamera, size: Vec2, centre: Vec3, mouse: Vec2) -> Option<Handle> {
+    let ground = Vec3::new(centre.x, 0.0, centre.z);
+    if let Some(c) = camera.project(ground, size)
+        && c.distance(mouse) <= DISC_POINTS
+    {
+        return Some(Handle::Translate);
+    }
+    let ring: Option<Vec<Vec2>> = ring_points(ground)
+        .into_iter()
+        .map(|p| camera.project(p, size))
+        .collect();
+    match ring {
+        Some(ring) if distance_to_polyline(mouse, &ring) <= GRAB_POINTS => Some(Handle::Rotate),
+        _ => None,
+    }
+}
+
+/// A drag in progress: the handle and where the mouse met the ground (or the ring angle) at the
+/// last frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Drag {
+    Translate { last: Vec3 },
+    Rotate { centre: Vec3, last: f32 },
+}
+
+/// The change a drag step asks for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Step {
+    /// Metres on the ground (x, z).
+    Translate([f32; 2]),
+    Degrees(f32),
+}
+
+impl Drag {
+    /// Starts a drag on `handle` with the mouse ray; `None` when the ray misses the ground.
+    pub fn start(handle: Handle, centre: Vec3, origin: Vec3, dir: Vec3) -> Option<Self> {
+        let hit = plane_hit(origin, dir, 0.0)?;
+        match handle {
+            Handle::Translate => Some(Self::Translate { last: hit }),
+            Handle::Rotate => {
+                let centre = Vec3::new(centre.x, 0.0, centre.z);
+                ring_angle(centre, hit).map(|last| Self::Rotate { centre, last })
+            }
+        }
+    }
+
+    /// Moves the drag to a new mouse ray and returns the change since the last step.
+    pub fn update(&mut self, origin: Vec3, dir: Vec3) -> Option<Step> {
+        let hit = plane_hit(origin, dir, 0.0)?;
+        match self {
+            Self::Translate { last } => {
+                let d = hit - *last;
+                *last = hit;
+                Some(Step::Translate([d.x, d.z]))
+            }
+            Self::Rotate { centre, last } => {
+                let a = ring_angle(*centre, hit)?;
+                let d = angle_delta(*last, a);
+                *last = a;
+                Some(Step::Degrees(d.to_degrees()))
+            }
+        }
+    }
+
+    pub fn handle(&self) -> Handle {
+        match self {
+            Self::Translate { .. } => Handle::Translate,
+            Self::Rotate { .. } => Handle::Rotate,
+        }
+    }
+}
+
+/// Draws the gizmo over the viewport with egui's painter.
+pub fn paint(
+    painter: &egui::Painter,
+    rect: egui::Rect,
+    camera: &OrbitCamera,
+    centre: Vec3,
+    color: egui::Color32,
+    active: Option<Handle>,
+) {
+    let size = Vec2::new(rect.width(), rect.height());
+    let to_screen = |p: Vec3| {
+        camera
+            .project(p, size)
+            .map(|q| egui::pos2(rect.min.x + q.x, rect.min.y + q.y))
+    };
+    let ground = Vec3::new(centre.x, 0.0, centre.z);
+    let highlight = egui::Color32::from_rgb(255, 200, 40);
+    let ring: Option<Vec<egui::Pos2>> = ring_points(ground).into_iter().map(to_screen).collect();
+    if let Some(ring) = ring {
+        let (width, c) = if active == Some(Handle::Rotate) {
+            (4.0, highlight)
+        } else {
+            (2.5, color)
+        };
+        painter.add(egui::Shape::line(ring, egui::Stroke::new(width, c)));
+    }
+    if let Some(c) = to_screen(ground) {
+        let fill = if active == Some(Handle::Translate) {
+            highlight
+        } else {
+            color
+        };
+        painter.circle(
+            c,
+            DISC_POINTS * 0.7,
+            fill,
+            egui::Stroke::new(2.0, egui::Color32::WHITE),
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn camera() -> OrbitCamera {
+        OrbitCamera {
+            yaw: 0.4,
+            pitch: 0.5,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn a_ray_through_the_projection_of_a_ground_point_hits_that_point() {
+        let size = Vec2::new(800.0, 450.0);
+        let p = Vec3::new(0.7, 0.0, -0.3);
+        let pixel = camera().project(p, size).unwrap();
+        let (o, d) = screen_ray(&camera(), pixel, size);
+        let hit = plane_hit(o, d, 0.0).unwrap();
+        assert!(hit.distance(p) < 1e-3, "{hit} vs {p}");
+    }
+
+    #[test]
+    fn rays_parallel_to_or_away_from_the_plane_miss_it() {
+        assert_eq!(plane_hit(Vec3::Y, Vec3::X, 0.0), None);
+        assert_eq!(plane_hit(Vec3::Y, Vec3::Y, 0.0), None);
+        assert_eq!(
+            plane_hit(Vec3::new(1.0, 2.0, 3.0), Vec3::new(0.0, -1.0, 0.0), 0.5),
+            Some(Vec3::new(1.0, 0.5, 3.0))
+        );
+    }
+
+    #[test]
+    fn ring_angles_follow_the_yaw_convention_and_wrap() {
+        let c = Vec3::new(1.0, 0.0, 1.0);
+        assert!(ring_angle(c, c + Vec3::Z).unwrap().abs() < 1e-6);
+        let quarter = ring_angle(c, c + Vec3::X).unwrap();
+        assert!((quarter - std::f32::consts::FRAC_PI_2).abs() < 1e-6);
+        // A rotation about +Y by the ring angle takes +Z to the point's direction.
+        let a = ring_angle(c, c + Vec3::new(0.3, 0.0, -0.8)).unwrap();
+        let turned = glam::Quat::from_rotation_y(a) * Vec3::Z;
+        assert!(
+            turned
+                .normalize_or_zero()
+                .abs_diff_eq(Vec3::new(0.3, 0.0, -0.8).normalize_or_zero(), 1e-5)
+        );
+        assert_eq!(ring_angle(c, c + Vec3::Y), None);
+        assert!((angle_delta(3.1, -3.1) - (std::f32::consts::TAU - 6.2)).abs() < 1e-5);
+        assert!((angle_delta(-3.1, 3.1) + (std::f32::consts::TAU - 6.2)).abs() < 1e-5);
+        assert!((angle_delta(0.2, 0.5) - 0.3).abs() < 1e-6);
+    }
+
+    #[test]
+    fn dragging_the_disc_moves_by_the_ground_distance_under_the_mouse() {
+        let cam = camera();
+        let size = Vec2::new(800.0, 450.0);
+        let centre = Vec3::new(0.2, 0.9, 0.1);
+        let from = cam.project(Vec3::new(0.2, 0.0, 0.1), size).unwrap();
+        assert_eq!(hover(&cam, size, centre, from), Some(Handle::Translate));
+        let (o, d) = screen_ray(&cam, from, size);
+        let mut drag = Drag::start(Handle::Translate, centre, o, d).unwrap();
+        let to = cam.project(Vec3::new(0.7, 0.0, -0.4), size).unwrap();
+        let (o, d) = screen_ray(&cam, to, size);
+        let Some(Step::Translate([dx, dz])) = drag.update(o, d) else {
+            panic!("a translate drag steps by a translation");
+        };
+        assert!(
+            (dx - 0.5).abs() < 1e-3 && (dz + 0.5).abs() < 1e-3,
+            "{dx} {dz}"
+        );
+    }
+
+    #[test]
+    fn dragging_the_ring_a_quarter_turn_rotates_ninety_degrees() {
+        let cam = OrbitCamera {
+            pitch: 1.2,
+            ..Default::default()
+        };
+        let size = Vec2::new(600.0, 600.0);
+        let centre = Vec3::ZERO;
+        let start = cam
+            .project(Vec3::new(0.0, 0.0, RING_RADIUS_M), size)
+            .unwrap();
+        assert_eq!(hover(&cam, size, centre, start), Some(Handle::Rotate));
+        let (o, d) = screen_ray(&cam, start, size);
+        let mut drag = Drag::start(Handle::Rotate, centre, o, d).unwrap();
+        let mut total = 0.0;
+        for k in 1..=9 {
+            let a = k as f32 * 10f32.to_radians();
+            let p = Vec3::new(a.sin(), 0.0, a.cos()) * RING_RADIUS_M;
+            let (o, d) = screen_ray(&cam, cam.project(p, size).unwrap(), size);
+            if let Some(Step::Degrees(deg)) = drag.update(o, d) {
+                total += deg;
+            }
+        }
+        assert!((total - 90.0).abs() < 0.5, "{total}");
+        // Far from both handles nothing is hovered.
+        assert_eq!(hover(&cam, size, centre, Vec2::new(5.0, 5.0)), None);
+    }
+
+    #[test]
+    fn polyline_distance_measures_to_the_nearest_segment() {
+        let line = [Vec2::ZERO, Vec2::new(10.0, 0.0), Vec2::new(10.0, 10.0)];
+        assert!((distance_to_polyline(Vec2::new(5.0, 3.0), &line) - 3.0).abs() < 1e-6);
+        assert!((distance_to_polyline(Vec2::new(12.0, 5.0), &line) - 2.0).abs() < 1e-6);
+        assert!((distance_to_polyline(Vec2::new(-3.0, -4.0), &line) - 5.0).abs() < 1e-6);
+        assert!(distance_to_polyline(Vec2::ZERO, &[]).is_infinite());
+    }
+}

@@ -1,0 +1,143 @@
+//! The keypose editor: a window with the 3D viewport (both characters' in-between at the
+//! playhead, their keyposes as ghosts, a gizmo to move and turn a keypose), a side panel
+//! (keyposes, numeric fields, model, playback, files, record and export), a timeline and plots.
+//!
+//! Every edit goes through the engine's [`duet_engine::document::Document`] (one undo step per
+//! edit or drag) and becomes a new request to the inference worker; its chunks stream back and
+//! appear as they arrive.
+
+mod app;
+mod dataset;
+mod gizmo;
+mod panels;
+mod playback;
+mod plots;
+mod record;
+mod rig;
+mod timeline;
+mod viewport;
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use duet_engine::scene::SceneDoc;
+
+pub use app::EditorApp;
+pub use viewport::SurfaceInfo;
+
+/// `duet edit [--scene F] [--checkpoint F] [--data DIR]`.
+#[derive(Clone, Debug, Default, clap::Args)]
+pub struct Args {
+    /// A scene (.json) to open; when the file does not exist yet, the default scene is opened
+    /// and saved there.
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// A model checkpoint (.safetensors) instead of the shipped sparring model.
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// A data set folder to take keyposes from (any folder `duet data stats` reads).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+}
+
+/// What the editor opens with, resolved from the command line before the window exists, so that
+/// a scene or data folder that cannot be read is reported on the terminal.
+#[derive(Debug)]
+pub struct Startup {
+    pub scene: SceneDoc,
+    /// Where "Save" writes; `None` until the user names a file.
+    pub scene_path: Option<PathBuf>,
+    pub checkpoint: Option<PathBuf>,
+    pub dataset: Option<dataset::DatasetSource>,
+    /// A message for the status line (e.g. a recovered autosave).
+    pub notice: Option<String>,
+    /// Autosave the scene while it has unsaved changes (beside its file, or in the user's state
+    /// folder while it has none).
+    pub autosave: bool,
+}
+
+impl Startup {
+    pub fn from_args(args: &Args) -> Result<Self> {
+        let mut notice = None;
+        let scene = match &args.scene {
+            Some(path) if path.exists() => {
+                let saved = duet_engine::storage::load(path)
+                    .with_context(|| format!("cannot open the scene {}", path.display()))?;
+                match duet_engine::storage::Autosave::recover(Some(path)) {
+                    Some(recovered) if recovered != saved => {
+                        notice = Some(format!(
+                            "recovered unsaved changes of {} from its autosave",
+                            path.display()
+                        ));
+                        recovered
+                    }
+                    _ => saved,
+                }
+            }
+            Some(path) => {
+                notice = Some(format!(
+                    "{} does not exist yet: opened the default scene, Save writes it there",
+                    path.display()
+                ));
+                duet_engine::defaults::default_scene()
+            }
+            None => match duet_engine::storage::Autosave::recover(None) {
+                Some(recovered) => {
+                    notice = Some(
+                        "recovered the unsaved scene of the last session from its autosave"
+                            .to_owned(),
+                    );
+                    recovered
+                }
+                None => duet_engine::defaults::default_scene(),
+            },
+        };
+        let dataset = match &args.data {
+            Some(dir) => Some(
+                dataset::DatasetSource::open(dir)
+                    .with_context(|| format!("cannot open the data set {}", dir.display()))?,
+            ),
+            None => None,
+        };
+        Ok(Self {
+            scene,
+            scene_path: args.scene.clone(),
+            checkpoint: args.checkpoint.clone(),
+            dataset,
+            notice,
+            autosave: true,
+        })
+    }
+
+    /// The default scene on the embedded model, without autosave or a data set: what the
+    /// editor's tests open.
+    pub fn default_scene() -> Self {
+        Self {
+            scene: duet_engine::defaults::default_scene(),
+            scene_path: None,
+            checkpoint: None,
+            dataset: None,
+            notice: None,
+            autosave: false,
+        }
+    }
+}
+
+/// Opens the editor window and runs until it is closed.
+pub fn run(args: &Args) -> Result<()> {
+    let startup = Startup::from_args(args)?;
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_title("duet")
+            .with_inner_size([1400.0, 860.0])
+            .with_min_inner_size([800.0, 500.0]),
+        renderer: eframe::Renderer::Wgpu,
+        ..Default::default()
+    };
+    eframe::run_native(
+        "duet",
+        options,
+        Box::new(move |cc| Ok(Box::new(EditorApp::new(cc, startup)))),
+    )
+    .map_err(|e| anyhow::anyhow!("the editor window failed: {e}"))
+}

@@ -1,0 +1,384 @@
+//! The side panel: keyposes, the selected keypose's numeric fields, the model, playback, files,
+//! record and export. Every widget that edits has a label the accessibility tree names it by.
+
+use std::path::PathBuf;
+
+use duet_engine::scene::{Keypose, RootEdit, SceneEdit, Who, from_frame};
+use egui::{DragValue, Ui};
+
+use super::app::EditorApp;
+use super::playback::SPEEDS;
+
+/// Frames a new keypose is placed after the playhead when the playhead's frame is taken.
+const DEFAULT_GAP: usize = 30;
+
+impl EditorApp {
+    pub(super) fn side_panel(&mut self, ui: &mut Ui) {
+        ui.heading("duet");
+        self.keypose_section(ui);
+        ui.separator();
+        self.fields_section(ui);
+        ui.separator();
+        self.model_section(ui);
+        ui.separator();
+        self.playback_section(ui);
+        ui.separator();
+        self.file_section(ui);
+        ui.separator();
+        self.record_section(ui);
+    }
+
+    fn keypose_section(&mut self, ui: &mut Ui) {
+        ui.strong("Keyposes");
+        let keys: Vec<(usize, String)> = self
+            .doc
+            .scene()
+            .keyposes
+            .iter()
+            .map(|k| (k.frame, k.label.clone()))
+            .collect();
+        for (i, (frame, label)) in keys.iter().enumerate() {
+            let selected = self.selection.key == Some(i);
+            let text = format!("{}: frame {frame}  {label}", i + 1);
+            if ui.selectable_label(selected, text).clicked() {
+                self.selection.key = Some(i);
+                self.playback.playhead = *frame as f32;
+            }
+        }
+        if keys.is_empty() {
+            ui.weak("no keyposes: add one from the in-between");
+        }
+        ui.horizontal(|ui| {
+            if ui
+                .button("Add from in-between")
+                .on_hover_text("a keypose of both characters as they are at the playhead")
+                .clicked()
+            {
+                self.add_from_inbetween();
+            }
+            let remove = ui.add_enabled(self.selection.key.is_some(), egui::Button::new("Remove"));
+            if remove.clicked()
+                && let Some(key) = self.selection.key
+                && self.edit(SceneEdit::Remove { key })
+            {
+                self.clamp_selection();
+            }
+        });
+        if let Some(key) = self.selection.key
+            && let Some(current) = self.doc.scene().keyposes.get(key).map(|k| k.frame)
+        {
+            ui.horizontal(|ui| {
+                let label = ui.label("Keypose frame");
+                let mut frame = current;
+                let response = ui
+                    .add(DragValue::new(&mut frame).range(1..=100_000).speed(0.2))
+                    .labelled_by(label.id);
+                self.gesture_for(&response);
+                if frame != current {
+                    self.edit(SceneEdit::SetFrame { key, frame });
+                }
+            });
+        }
+        if self.dataset.is_some() {
+            self.dataset_picker(ui);
+        }
+    }
+
+    fn dataset_picker(&mut self, ui: &mut Ui) {
+        let Some(source) = &mut self.dataset else {
+            return;
+        };
+        ui.label(format!("from the data set {}", source.dataset.name));
+        let takes: Vec<String> = source.dataset.take_ids();
+        let current = takes.get(source.take).cloned().unwrap_or_default();
+        egui::ComboBox::from_label("Take")
+            .selected_text(current)
+            .show_ui(ui, |ui| {
+                for (i, id) in takes.iter().enumerate() {
+                    ui.selectable_value(&mut source.take, i, id);
+                }
+            });
+        let last = source.frames_in_take().saturating_sub(1);
+        source.frame = source.frame.min(last);
+        ui.horizontal(|ui| {
+            let label = ui.label("Data frame");
+            ui.add(egui::Slider::new(&mut source.frame, 0..=last))
+                .labelled_by(label.id);
+        });
+        if ui.button("Add from data set").clicked() {
+            let at = self.free_frame_near(self.playback.frame().max(1));
+            let made = match &self.dataset {
+                Some(source) => source.keypose(self.doc.scene(), at),
+                None => return,
+            };
+            match made {
+                Ok(keypose) => self.insert_keypose(keypose),
+                Err(e) => self.set_error(format!("cannot add the data set frame: {e:#}")),
+            }
+        }
+    }
+
+    /// A frame for a new keypose: the playhead's, or the next free one after it.
+    fn free_frame_near(&self, wanted: usize) -> usize {
+        let taken = |f: usize| self.doc.scene().keyposes.iter().any(|k| k.frame == f);
+        let mut f = wanted.max(1);
+        if taken(f) {
+            f += DEFAULT_GAP;
+            while taken(f) {
+                f += 1;
+            }
+        }
+        f
+    }
+
+    fn insert_keypose(&mut self, keypose: Keypose) {
+        let frame = keypose.frame;
+        let index = self.doc.scene().insertion_index(frame);
+        if self.edit(SceneEdit::Insert(keypose)) {
+            self.selection.key = Some(index);
+            self.set_info(format!("added a keypose at frame {frame}"));
+        }
+    }
+
+    fn add_from_inbetween(&mut self) {
+        let Some([a, b]) = self.frames_at_playhead() else {
+            self.set_error("nothing to capture at the playhead yet");
+            return;
+        };
+        let t = self.playback.frame();
+        let at = self.free_frame_near(t.max(1));
+        self.insert_keypose(Keypose {
+            frame: at,
+            poses: [from_frame(&a), from_frame(&b)],
+            edits: Default::default(),
+            label: format!("in-between frame {t}"),
+        });
+    }
+
+    /// A drag on a numeric field is one undo step.
+    fn gesture_for(&mut self, response: &egui::Response) {
+        if response.drag_started() {
+            self.doc.begin_gesture();
+        }
+        if response.drag_stopped() {
+            self.doc.end_gesture();
+        }
+    }
+
+    fn fields_section(&mut self, ui: &mut Ui) {
+        ui.strong("Selected keypose");
+        ui.horizontal(|ui| {
+            ui.label("Who");
+            ui.selectable_value(&mut self.selection.who, Who::A, "A");
+            ui.selectable_value(&mut self.selection.who, Who::B, "B");
+            ui.selectable_value(&mut self.selection.who, Who::Both, "both");
+        });
+        let Some(key) = self.selection.key else {
+            ui.weak("select a keypose to edit it");
+            return;
+        };
+        let Some(edits) = self.doc.scene().keyposes.get(key).map(|k| k.edits) else {
+            return;
+        };
+        let characters: &[usize] = match self.selection.who {
+            Who::A => &[0],
+            Who::B => &[1],
+            Who::Both => &[0, 1],
+        };
+        egui::Grid::new("root edits").num_columns(2).show(ui, |ui| {
+            for &c in characters {
+                let name = ["A", "B"][c];
+                let mut edit: RootEdit = edits[c];
+                let mut changed = false;
+                for axis in 0..2 {
+                    let label = ui.label(format!("{name} {}", ["x", "z"][axis]));
+                    let response = ui
+                        .add(
+                            DragValue::new(&mut edit.translation[axis])
+                                .speed(0.01)
+                                .suffix(" m")
+                                .max_decimals(3),
+                        )
+                        .labelled_by(label.id);
+                    changed |= response.changed();
+                    self.gesture_for(&response);
+                    ui.end_row();
+                }
+                let label = ui.label(format!("{name} yaw"));
+                let response = ui
+                    .add(
+                        DragValue::new(&mut edit.yaw_degrees)
+                            .speed(0.5)
+                            .suffix("°")
+                            .max_decimals(1),
+                    )
+                    .labelled_by(label.id);
+                changed |= response.changed();
+                self.gesture_for(&response);
+                ui.end_row();
+                if changed && edit != edits[c] {
+                    self.edit(SceneEdit::SetEdit {
+                        key,
+                        character: c,
+                        edit,
+                    });
+                }
+            }
+        });
+    }
+
+    fn model_section(&mut self, ui: &mut Ui) {
+        ui.strong("Model");
+        let label = self
+            .model_label()
+            .map_or("loading...".to_owned(), str::to_owned);
+        ui.label(format!("current: {label}"));
+        ui.horizontal(|ui| {
+            let label = ui.label("Checkpoint");
+            ui.add(egui::TextEdit::singleline(&mut self.fields.checkpoint).desired_width(150.0))
+                .labelled_by(label.id);
+        });
+        ui.horizontal(|ui| {
+            if ui.button("Open checkpoint").clicked() {
+                let path = self.fields.checkpoint.trim().to_owned();
+                if path.is_empty() {
+                    self.set_error("type the path of a .safetensors checkpoint first");
+                } else {
+                    self.open_checkpoint(PathBuf::from(path));
+                }
+            }
+        });
+        let mut settings = self.settings;
+        ui.checkbox(&mut settings.use_refiner, "Refiner");
+        ui.horizontal(|ui| {
+            ui.checkbox(&mut settings.sample_z, "Sample z");
+            if ui
+                .add_enabled(settings.sample_z, egui::Button::new("Reseed"))
+                .on_hover_text("another sample of the latent: a different motion to the same keys")
+                .clicked()
+            {
+                settings.seed = settings.seed.wrapping_add(1);
+            }
+            if settings.sample_z {
+                ui.label(format!("seed {}", settings.seed));
+            }
+        });
+        self.settings = settings;
+    }
+
+    fn playback_section(&mut self, ui: &mut Ui) {
+        ui.strong("Playback");
+        ui.horizontal(|ui| {
+            let text = if self.playback.playing {
+                "Pause"
+            } else {
+                "Play"
+            };
+            if ui.button(text).clicked() {
+                self.playback.playing = !self.playback.playing;
+            }
+            ui.checkbox(&mut self.playback.looping, "Loop");
+            egui::ComboBox::from_id_salt("speed")
+                .selected_text(format!("{}x", self.playback.speed))
+                .width(60.0)
+                .show_ui(ui, |ui| {
+                    for s in SPEEDS {
+                        ui.selectable_value(&mut self.playback.speed, s, format!("{s}x"));
+                    }
+                });
+        });
+        let end = self.timeline_end() as f32;
+        ui.horizontal(|ui| {
+            let label = ui.label("Playhead");
+            ui.add(egui::Slider::new(&mut self.playback.playhead, 0.0..=end).integer())
+                .labelled_by(label.id);
+        });
+        ui.horizontal(|ui| {
+            if ui
+                .add_enabled(self.doc.can_undo(), egui::Button::new("Undo"))
+                .on_hover_text("Ctrl+Z")
+                .clicked()
+            {
+                self.undo();
+            }
+            if ui
+                .add_enabled(self.doc.can_redo(), egui::Button::new("Redo"))
+                .on_hover_text("Ctrl+Shift+Z")
+                .clicked()
+            {
+                self.redo();
+            }
+        });
+    }
+
+    fn file_section(&mut self, ui: &mut Ui) {
+        ui.strong("Scene file");
+        ui.horizontal(|ui| {
+            let label = ui.label("Scene path");
+            ui.add(egui::TextEdit::singleline(&mut self.fields.scene).desired_width(150.0))
+                .labelled_by(label.id);
+        });
+        ui.horizontal(|ui| {
+            if ui.button("Save").clicked() {
+                match self.scene_path.clone() {
+                    Some(path) => self.save_to(path),
+                    None => self.save_to_field(),
+                }
+            }
+            if ui.button("Save as").clicked() {
+                self.save_to_field();
+            }
+            if ui.button("Open").clicked() {
+                self.open_from_field();
+            }
+        });
+        if let Some(path) = self.autosave_path() {
+            ui.weak(format!("autosave: {}", path.display()));
+        }
+    }
+
+    fn field_path(&mut self) -> Option<PathBuf> {
+        let text = self.fields.scene.trim();
+        if text.is_empty() {
+            self.set_error("type a scene path (.json) first");
+            None
+        } else {
+            Some(PathBuf::from(text))
+        }
+    }
+
+    fn save_to_field(&mut self) {
+        if let Some(path) = self.field_path() {
+            self.save_to(path);
+        }
+    }
+
+    fn save_to(&mut self, path: PathBuf) {
+        match duet_engine::storage::save_atomic(&path, self.doc.scene()) {
+            Ok(()) => {
+                self.set_info(format!("saved {}", path.display()));
+                self.scene_saved_to(path);
+            }
+            Err(e) => self.set_error(format!("cannot save: {e}")),
+        }
+    }
+
+    fn open_from_field(&mut self) {
+        let Some(path) = self.field_path() else {
+            return;
+        };
+        match duet_engine::storage::load(&path) {
+            Ok(scene) if scene.joints != self.doc.scene().joints => self.set_error(format!(
+                "{} is a scene for other joints ({}), not this model's",
+                path.display(),
+                scene.joints.len()
+            )),
+            Ok(scene) => {
+                self.replace_scene(scene);
+                self.set_info(format!("opened {}", path.display()));
+                self.scene_saved_to(path);
+            }
+            Err(e) => self.set_error(format!("cannot open the scene: {e}")),
+        }
+    }
+}

@@ -1,0 +1,204 @@
+//! The editor's window driven through egui_kittest on the wgpu renderer (lavapipe where there is
+//! no GPU): the default scene opens and streams its in-between, a drag on a keypose's numeric
+//! field starts a new request whose chunks arrive, a bad checkpoint shows an error and leaves the
+//! scene alone, undo restores the keypose, and the whole window matches a reference image.
+//!
+//! The reference is `tests/reference/editor.png` (also the README's `docs/editor.png`); after an
+//! intended change of the window, `UPDATE_SNAPSHOTS=1 cargo test -p duet-app --test editor`
+//! rewrites both.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
+
+use std::time::Duration;
+
+use duet_app::editor::{EditorApp, Startup};
+use duet_engine::scene::RootEdit;
+use egui_kittest::kittest::Queryable;
+use egui_kittest::{Harness, SnapshotOptions};
+
+/// Steps the harness at most this often while waiting for the worker (each step waits a little
+/// for an event, so this bounds the wait to about a minute).
+const MAX_STEPS: usize = 3000;
+const SIZE: [f32; 2] = [1280.0, 800.0];
+
+/// A harness on the editor with the default scene, or `None` (with a message) when there is no
+/// graphics adapter, outside CI.
+fn editor() -> Option<Harness<'static, EditorApp>> {
+    duet_tests::gpu()?;
+    let mut setup = egui_kittest::wgpu::default_wgpu_setup();
+    if let egui_wgpu::WgpuSetup::CreateNew(new) = &mut setup {
+        // Pinned to Vulkan, as the renderer's image tests are: the reference was made there.
+        new.instance_descriptor.backends = egui_wgpu::wgpu::Backends::VULKAN;
+    }
+    let harness = Harness::builder()
+        .with_size(SIZE)
+        .with_max_steps(MAX_STEPS as u64)
+        .wgpu_setup(setup)
+        .build_eframe(|cc| EditorApp::new(cc, Startup::default_scene()));
+    Some(harness)
+}
+
+/// Steps until `done` holds, waiting for the worker between steps; panics after `MAX_STEPS`.
+fn step_until(
+    harness: &mut Harness<'static, EditorApp>,
+    what: &str,
+    done: impl Fn(&EditorApp) -> bool,
+) {
+    for _ in 0..MAX_STEPS {
+        if done(harness.state()) {
+            return;
+        }
+        harness
+            .state_mut()
+            .wait_for_event(Duration::from_millis(20));
+        harness.step();
+    }
+    panic!(
+        "gave up waiting for {what}; status: {:?}",
+        harness.state().status()
+    );
+}
+
+fn ready_and_complete(app: &EditorApp) -> bool {
+    app.model_label().is_some()
+        && app.requested_revision().is_some()
+        && app.track().is_complete()
+        && !app.track().frames()[0].is_empty()
+}
+
+fn edit_of(app: &EditorApp, key: usize, character: usize) -> RootEdit {
+    app.document().scene().keyposes[key].edits[character]
+}
+
+#[test]
+fn dragging_a_keypose_field_streams_a_new_request_and_undo_restores_it() {
+    let Some(mut harness) = editor() else {
+        return;
+    };
+    step_until(&mut harness, "the first in-between", ready_and_complete);
+    let first_request = harness.state().track().revision();
+    let before = edit_of(harness.state(), 0, 0);
+
+    // Drag the first keypose's "A x" field to the right.
+    let field = harness.get_by_label("A x").rect().center();
+    harness.drag_at(field);
+    harness.step();
+    for dx in [10.0, 20.0, 30.0, 40.0] {
+        harness.hover_at(field + egui::vec2(dx, 0.0));
+        harness.step();
+    }
+    harness.drop_at(field + egui::vec2(40.0, 0.0));
+    harness.step();
+    let after = edit_of(harness.state(), 0, 0);
+    assert!(
+        after.translation[0] > before.translation[0] + 0.05,
+        "the drag moved A's x from {} to {}",
+        before.translation[0],
+        after.translation[0]
+    );
+    assert_eq!(after.translation[1], before.translation[1]);
+
+    // A new request runs and its chunks arrive.
+    step_until(&mut harness, "chunks of the new request", |app| {
+        app.track().revision() > first_request && !app.track().frames()[0].is_empty()
+    });
+    assert!(!harness.state().track().chunk_starts().is_empty());
+
+    // The drag was one undo step: undo brings the value back exactly.
+    harness.get_by_label("Undo").click();
+    harness.step();
+    assert_eq!(edit_of(harness.state(), 0, 0), before);
+    // Redo with the keyboard, undo with Ctrl+Z.
+    harness.key_press_modifiers(
+        egui::Modifiers::COMMAND | egui::Modifiers::SHIFT,
+        egui::Key::Z,
+    );
+    harness.step();
+    assert_eq!(edit_of(harness.state(), 0, 0), after);
+    harness.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    harness.step();
+    assert_eq!(edit_of(harness.state(), 0, 0), before);
+}
+
+/// Types `path` into the checkpoint field, presses "Open checkpoint" and waits for the error.
+fn open_bad_checkpoint(harness: &mut Harness<'static, EditorApp>, path: &str) -> String {
+    let field = harness.get_by_label("Checkpoint");
+    field.click();
+    harness.step();
+    harness.get_by_label("Checkpoint").type_text(path);
+    harness.step();
+    harness.get_by_label("Open checkpoint").click();
+    harness.step();
+    step_until(harness, "the checkpoint error", |app| {
+        app.status().error && app.status().text.contains(path)
+    });
+    harness.step();
+    harness.state().status().text.clone()
+}
+
+#[test]
+fn a_bad_checkpoint_shows_an_error_and_keeps_the_scene() {
+    let Some(mut harness) = editor() else {
+        return;
+    };
+    step_until(&mut harness, "the first in-between", ready_and_complete);
+    let scene = harness.state().document().scene().clone();
+    let model = harness.state().model_label().map(str::to_owned);
+
+    let not_a_checkpoint = std::env::temp_dir().join(format!(
+        "duet-editor-not-a-checkpoint-{}.safetensors",
+        std::process::id()
+    ));
+    std::fs::write(&not_a_checkpoint, b"this is not a safetensors file").unwrap();
+    let path = not_a_checkpoint.display().to_string();
+    let message = open_bad_checkpoint(&mut harness, &path);
+    // The message is on screen, in the status line.
+    assert!(
+        harness.query_by_label_contains(&path).is_some(),
+        "the error is shown: {message}"
+    );
+    assert_eq!(harness.state().document().scene(), &scene);
+    assert_eq!(harness.state().model_label().map(str::to_owned), model);
+    let _ = std::fs::remove_file(&not_a_checkpoint);
+
+    // A real checkpoint, for another skeleton (21 CMU joints, not the scene's Mixamo ones).
+    let salsa = duet_tests::repo_root()
+        .join("models")
+        .join("salsa.safetensors");
+    let path = salsa.display().to_string();
+    let message = open_bad_checkpoint(&mut harness, &path);
+    assert!(
+        message.contains("joint") || message.contains("skeleton"),
+        "the error says why: {message}"
+    );
+    assert!(harness.query_by_label_contains(&path).is_some());
+    assert_eq!(harness.state().document().scene(), &scene);
+    assert_eq!(harness.state().model_label().map(str::to_owned), model);
+}
+
+#[test]
+fn the_editor_matches_its_reference_image() {
+    let Some(mut harness) = editor() else {
+        return;
+    };
+    step_until(&mut harness, "the first in-between", ready_and_complete);
+    harness.step();
+    // The status bar carries timings; everything else is deterministic.
+    if let Some(status) = harness.query_by_label_contains("first chunk") {
+        let mut rect = status.rect();
+        rect.min.x = 0.0;
+        harness.mask(rect.expand(4.0));
+    }
+    let reference = duet_tests::repo_root().join("tests").join("reference");
+    // Software rasterisers differ in the last bit of anti-aliased edges and the motion in the
+    // last float digit across CPUs: allow small per-pixel differences on a few pixels.
+    let options = SnapshotOptions::new()
+        .output_path(&reference)
+        .threshold(2.0)
+        .max_failed_pixels(4000);
+    let result = harness.try_snapshot_options("editor", &options);
+    if std::env::var("UPDATE_SNAPSHOTS").is_ok_and(|v| v != "0" && v != "false") {
+        let docs = duet_tests::repo_root().join("docs").join("editor.png");
+        std::fs::copy(reference.join("editor.png"), docs).unwrap();
+    }
+    result.unwrap();
+}
