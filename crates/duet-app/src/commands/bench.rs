@@ -1,9 +1,9 @@
 //! `duet bench`: performance figures, each against a baseline measured in the same run.
-//! `--checkpoint F` times the network, `--render` the offscreen renderer.
+//! `--checkpoint F` times the network, `--render` the offscreen renderer, `--editor` the editor.
 
 use anyhow::{Result, bail};
 
-use super::{bench_network, bench_render};
+use super::{bench_editor, bench_network, bench_render};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -11,15 +11,27 @@ pub struct Args {
     network: bench_network::NetworkArgs,
     #[command(flatten)]
     render: bench_render::RenderArgs,
+    #[command(flatten)]
+    editor: bench_editor::EditorArgs,
 }
 
 pub fn run(args: &Args) -> Result<()> {
+    if args.editor.editor {
+        if args.network.checkpoint.is_some() || args.render.render {
+            bail!("measure one thing at a time: --checkpoint F, --render or --editor");
+        }
+        let r = &args.render;
+        return bench_editor::run(&args.editor, r.width, r.height, r.frames);
+    }
     match (&args.network.checkpoint, args.render.render) {
         (Some(checkpoint), false) => bench_network::run(&args.network, checkpoint),
         (None, true) => bench_render::run(&args.render),
         (Some(_), true) => bail!("measure one thing at a time: --checkpoint F or --render"),
         (None, false) => {
-            bail!("say what to measure: --checkpoint F (the network) or --render (the renderer)")
+            bail!(
+                "say what to measure: --checkpoint F (the network), --render (the renderer) or \
+                 --editor (edit latency and editor frames per second)"
+            )
         }
     }
 }

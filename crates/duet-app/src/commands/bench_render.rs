@@ -16,12 +16,12 @@ pub struct RenderArgs {
     #[arg(long)]
     pub render: bool,
     #[arg(long, default_value_t = 1280)]
-    width: u32,
+    pub width: u32,
     #[arg(long, default_value_t = 720)]
-    height: u32,
+    pub height: u32,
     /// Frames timed per configuration (after 3 warm-up frames).
     #[arg(long, default_value_t = 60)]
-    frames: usize,
+    pub frames: usize,
 }
 
 /// A deterministic walk-like motion: arms and legs swing, the body turns slowly.

@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod bench;
+pub mod bench_editor;
 pub mod bench_network;
 pub mod bench_render;
 pub mod characters;

@@ -9,13 +9,14 @@
 mod app;
 mod dataset;
 mod gizmo;
+pub mod headless;
 mod panels;
 mod playback;
 mod plots;
 mod record;
 mod rig;
 mod timeline;
-mod viewport;
+pub mod viewport;
 
 use std::path::PathBuf;
 

@@ -102,6 +102,7 @@ pub fn show(
 ) -> egui::Response {
     let (rect, response) =
         ui.allocate_exact_size(ui.available_size(), egui::Sense::click_and_drag());
+    response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Canvas, true, "3D viewport"));
     let response = response.on_hover_cursor(egui::CursorIcon::Crosshair);
     if !gizmo_has_mouse {
         apply_camera_input(ui, &response, camera, rect);

@@ -10,20 +10,22 @@ use duet_engine::document::Document;
 use duet_engine::scene::{SceneDoc, SceneEdit, Who};
 use duet_engine::storage::Autosave;
 use duet_engine::track::Track;
-use duet_engine::worker::{Event, ModelSource, Request, Worker};
+use duet_engine::worker::{ModelSource, Worker};
 use duet_motion::features::JointFeature;
 use duet_render::OrbitCamera;
-use glam::Vec3;
 
 use super::Startup;
+
+mod generation;
+mod view;
 use super::dataset::DatasetSource;
-use super::gizmo::{self, Drag, Handle};
+use super::gizmo::{Drag, Handle};
 use super::playback::Playback;
 use super::plots::{self, PlotData};
 use super::record::RecordPanel;
-use super::rig::{self, FrameContent, ModelRig};
+use super::rig::ModelRig;
 use super::timeline::{self, TimelineState, TimelineView};
-use super::viewport::{self, SurfaceInfo};
+use super::viewport::SurfaceInfo;
 
 /// How often an unsaved scene is autosaved.
 const AUTOSAVE_INTERVAL: Duration = Duration::from_secs(5);
@@ -242,6 +244,17 @@ impl EditorApp {
         };
     }
 
+    /// Applies one edit as the panel would (benchmarks and tests); false when refused.
+    pub fn apply_edit(&mut self, edit: SceneEdit) -> bool {
+        self.edit(edit)
+    }
+
+    /// Sets the playhead (frames after the history) and whether it plays.
+    pub fn set_playback(&mut self, playhead: f32, playing: bool) {
+        self.playback.playhead = playhead;
+        self.playback.playing = playing;
+    }
+
     /// Applies one edit; a refused edit leaves the scene as it was and says why.
     pub(super) fn edit(&mut self, edit: SceneEdit) -> bool {
         match self.doc.apply(edit) {
@@ -309,268 +322,10 @@ impl EditorApp {
         self.scene_path = Some(path);
     }
 
-    // ----- the worker -----
-
-    /// Drains the worker's events into the track and the status line.
-    pub fn poll_worker(&mut self) {
-        for event in self.worker.poll() {
-            self.handle_event(event);
-        }
-    }
-
-    /// Waits up to `timeout` for one event and handles it (benchmarks and tests).
-    pub fn wait_for_event(&mut self, timeout: Duration) -> bool {
-        match self.worker.wait_event(timeout) {
-            Some(event) => {
-                self.handle_event(event);
-                true
-            }
-            None => false,
-        }
-    }
-
-    fn handle_event(&mut self, event: Event) {
-        match &event {
-            Event::ModelReady {
-                label,
-                joint_map,
-                skeleton,
-            } => {
-                let source = self.pending_source.take();
-                if joint_map.names != self.doc.scene().joints {
-                    let still = self.rig.as_ref().map_or("no model".to_owned(), |r| {
-                        format!("still using {}", r.label)
-                    });
-                    self.set_error(format!(
-                        "the checkpoint {label} is for another skeleton ({} joints: {}, ...), not \
-                         this scene's {} joints; {still}",
-                        joint_map.names.len(),
-                        joint_map
-                            .names
-                            .iter()
-                            .take(3)
-                            .cloned()
-                            .collect::<Vec<_>>()
-                            .join(", "),
-                        self.doc.scene().joints.len(),
-                    ));
-                    // Go back to the model the scene was made for.
-                    if self.rig.is_some() {
-                        self.worker.open_checkpoint(self.model_source.clone());
-                        self.pending_source = Some(self.model_source.clone());
-                    }
-                    return;
-                }
-                self.mesh_generation += 1;
-                match ModelRig::new(
-                    label.clone(),
-                    joint_map.clone(),
-                    skeleton.clone(),
-                    self.mesh_generation,
-                ) {
-                    Ok(rig) => {
-                        self.rig = Some(rig);
-                        if let Some(source) = source {
-                            self.model_source = source;
-                        }
-                        self.set_info(format!("model: {label}"));
-                        // The new model in-betweens the scene again.
-                        self.requested = None;
-                    }
-                    Err(e) => self.set_error(format!("cannot build characters for {label}: {e:#}")),
-                }
-            }
-            Event::ModelFailed { source, message } => {
-                self.pending_source = None;
-                let still = self
-                    .rig
-                    .as_ref()
-                    .map_or("no model is loaded".to_owned(), |r| {
-                        format!("still using {}", r.label)
-                    });
-                self.set_error(format!(
-                    "cannot open the checkpoint {source}: {message}; {still}"
-                ));
-            }
-            Event::Restarted { message } => {
-                self.set_error(format!("the inference worker restarted: {message}"));
-                self.requested = None;
-            }
-            Event::Failed { message, .. } => {
-                if self.track.apply(&event) {
-                    self.generation_note = Some(format!(
-                        "generation failed ({message}): showing the interpolation fallback"
-                    ));
-                    self.set_error(format!(
-                        "the network failed: {message}; showing the interpolation fallback"
-                    ));
-                }
-            }
-            Event::Chunk { .. } | Event::Reached { .. } | Event::Finished { .. } => {
-                let had_frames = !self.track.frames()[0].is_empty();
-                if self.track.apply(&event)
-                    && !had_frames
-                    && !self.track.frames()[0].is_empty()
-                    && let Some(sent) = self.request_sent_at
-                {
-                    self.first_chunk_latency = Some(sent.elapsed());
-                }
-            }
-        }
-    }
-
-    /// Sends a request when the scene or the settings changed since the last one.
-    pub fn sync_request(&mut self) {
-        let Some(rig) = &self.rig else {
-            return;
-        };
-        let wanted = (self.doc.revision(), self.settings);
-        if self.requested == Some(wanted) {
-            return;
-        }
-        let scene = self.doc.scene();
-        self.request_serial += 1;
-        let request = Request {
-            revision: self.request_serial,
-            history: scene.history_frames(),
-            keys: scene.keys(&rig.map.body),
-            use_refiner: self.settings.use_refiner,
-            noise_seed: self.settings.sample_z.then_some(self.settings.seed),
-        };
-        self.worker.submit(request);
-        let old = std::mem::replace(&mut self.track, Track::new(self.request_serial));
-        if !old.frames()[0].is_empty() {
-            self.previous = Some(old);
-        }
-        self.requested = Some(wanted);
-        self.request_sent_at = Some(Instant::now());
-        self.first_chunk_latency = None;
-        self.generation_note = None;
-    }
-
-    // ----- what is shown -----
-
-    /// Generated frame `i` of character `c`: the latest request's, else the previous one's.
-    pub(super) fn frame(&self, c: usize, i: usize) -> Option<&[JointFeature]> {
-        self.track.frames()[c]
-            .get(i)
-            .or_else(|| self.previous.as_ref()?.frames()[c].get(i))
-            .map(Vec::as_slice)
-    }
-
-    /// Generated frames available to show (latest or previous request).
-    pub(super) fn shown_len(&self) -> usize {
-        let now = self.track.frames()[0]
-            .len()
-            .min(self.track.frames()[1].len());
-        let before = self
-            .previous
-            .as_ref()
-            .map_or(0, |t| t.frames()[0].len().min(t.frames()[1].len()));
-        now.max(before)
-    }
-
-    /// The last frame of the timeline: the last keypose, or as far as motion was generated.
-    pub(super) fn timeline_end(&self) -> usize {
-        let last_key = self.doc.scene().keyposes.last().map_or(0, |k| k.frame);
-        last_key.max(self.shown_len()).max(1)
-    }
-
-    /// The network frame of character `c` at timeline frame `t` (0 = the last history frame).
-    fn frame_at(&self, c: usize, t: usize) -> Option<Vec<JointFeature>> {
-        let history = self.doc.scene().history[c].last();
-        if t > 0 {
-            let shown = self.shown_len();
-            if shown > 0 {
-                return self
-                    .frame(c, (t - 1).min(shown - 1))
-                    .map(<[JointFeature]>::to_vec);
-            }
-        }
-        history.map(|f| duet_engine::scene::to_frame(f))
-    }
-
-    /// Both characters at the playhead, in network frames.
-    pub(super) fn frames_at_playhead(&self) -> Option<[Vec<JointFeature>; 2]> {
-        let t = self.playback.frame();
-        Some([self.frame_at(0, t)?, self.frame_at(1, t)?])
-    }
-
-    /// The keyposes' edited poses.
-    pub(super) fn keypose_frames(&self, rig: &ModelRig) -> Vec<[Vec<JointFeature>; 2]> {
-        let scene = self.doc.scene();
-        (0..scene.keyposes.len())
-            .map(|k| {
-                [
-                    scene.keypose_world(k, 0, &rig.map.body),
-                    scene.keypose_world(k, 1, &rig.map.body),
-                ]
-            })
-            .collect()
-    }
-
-    /// Root paths on the ground over the history and the shown motion.
-    pub(super) fn trajectories(&self) -> [Vec<Vec3>; 2] {
-        let scene = self.doc.scene();
-        [0, 1].map(|c| {
-            let history = scene.history[c]
-                .iter()
-                .filter_map(|f| f.first().map(|j| Vec3::new(j[0], 0.0, j[2])));
-            let generated =
-                (0..self.shown_len()).filter_map(|i| self.frame(c, i).and_then(rig::ground_root));
-            history.chain(generated).collect()
-        })
-    }
-
-    /// The gizmo's centre: the selected keypose's root of the character(s) it acts on.
-    fn gizmo_centre(&self) -> Option<Vec3> {
-        let rig = self.rig.as_ref()?;
-        let key = self.selection.key?;
-        let scene = self.doc.scene();
-        let root = |c| rig::ground_root(&scene.keypose_world(key, c, &rig.map.body));
-        match self.selection.who {
-            Who::A => root(0),
-            Who::B => root(1),
-            Who::Both => Some((root(0)? + root(1)?) * 0.5),
-        }
-    }
-
-    /// Fits the camera around both characters' history and keyposes once a model is loaded.
-    fn fit_camera(&mut self, aspect: f32) {
-        let Some(rig) = &self.rig else {
-            return;
-        };
-        let mut lo = Vec3::splat(f32::INFINITY);
-        let mut hi = Vec3::splat(f32::NEG_INFINITY);
-        let scene = self.doc.scene();
-        let mut add = |frame: &[JointFeature]| {
-            for j in frame {
-                if j.position.is_finite() {
-                    lo = lo.min(j.position);
-                    hi = hi.max(j.position);
-                }
-            }
-        };
-        for c in 0..2 {
-            if let Some(f) = scene.history[c].last() {
-                add(&duet_engine::scene::to_frame(f));
-            }
-        }
-        for poses in self.keypose_frames(rig) {
-            add(&poses[0]);
-            add(&poses[1]);
-        }
-        if lo.is_finite() && hi.is_finite() {
-            self.camera
-                .fit(lo.min(Vec3::new(lo.x, 0.0, lo.z)), hi, aspect);
-            self.camera_fitted = true;
-        }
-    }
-
     // ----- layout -----
 
     fn handle_shortcuts(&mut self, ctx: &egui::Context) {
-        if ctx.egui_wants_keyboard_input() {
+        if ctx.text_edit_focused() {
             return;
         }
         let redo = ctx.input_mut(|i| {
@@ -588,125 +343,6 @@ impl EditorApp {
         }
         if ctx.input_mut(|i| i.consume_key(egui::Modifiers::NONE, egui::Key::Space)) {
             self.playback.playing = !self.playback.playing;
-        }
-    }
-
-    fn viewport_ui(&mut self, ui: &mut egui::Ui) {
-        let rect = ui.available_rect_before_wrap();
-        if !self.camera_fitted {
-            self.fit_camera(rect.width() / rect.height().max(1.0));
-        }
-        // Does the gizmo hold the mouse? Decide before the camera takes the drag.
-        let centre = self.gizmo_centre();
-        let (hover_pos, press_origin, primary_down) = ui.input(|i| {
-            (
-                i.pointer.hover_pos(),
-                i.pointer.press_origin(),
-                i.pointer.primary_down(),
-            )
-        });
-        let size = viewport::size_of(rect);
-        let hovered = match (centre, self.gizmo.drag) {
-            (_, Some(drag)) => Some(drag.handle()),
-            (Some(c), None) => press_origin
-                .filter(|_| primary_down)
-                .or(hover_pos)
-                .filter(|p| rect.contains(*p))
-                .and_then(|p| gizmo::hover(&self.camera, size, c, viewport::local_pixel(rect, p))),
-            (None, None) => None,
-        };
-        self.gizmo.hovered = hovered;
-        let gizmo_has_mouse = self.gizmo.drag.is_some() || (hovered.is_some() && primary_down);
-
-        let scene = match &self.rig {
-            Some(rig) => {
-                let current = self.frames_at_playhead();
-                let keys = self.keypose_frames(rig);
-                let t = self.playback.frame();
-                let content = FrameContent {
-                    current: current.as_ref().map(|[a, b]| [a.as_slice(), b.as_slice()]),
-                    keyposes: keys
-                        .into_iter()
-                        .enumerate()
-                        .map(|(k, poses)| (poses, self.selection.key == Some(k)))
-                        .collect(),
-                    trajectories: self.trajectories(),
-                    at_keypose: self.doc.scene().keyposes.iter().any(|k| k.frame == t),
-                };
-                rig::build_scene(rig, self.camera, &content)
-            }
-            None => duet_render::Scene::new(self.camera),
-        };
-        let meshes = self
-            .rig
-            .as_ref()
-            .map(|r| r.meshes.clone())
-            .unwrap_or_else(|| {
-                std::sync::Arc::new(viewport::MeshSet {
-                    generation: 0,
-                    meshes: Vec::new(),
-                })
-            });
-        let response = viewport::show(
-            ui,
-            &mut self.camera,
-            scene,
-            &meshes,
-            self.surface,
-            gizmo_has_mouse,
-        );
-        self.viewport_rect = Some(response.rect);
-        self.gizmo_input(&response, centre, hovered);
-        if let Some(c) = centre {
-            let color = match self.selection.who {
-                Who::A => rig::egui_color(duet_render::colors::KEY_A),
-                Who::B => rig::egui_color(duet_render::colors::KEY_B),
-                Who::Both => egui::Color32::from_rgb(120, 60, 160),
-            };
-            gizmo::paint(ui.painter(), response.rect, &self.camera, c, color, hovered);
-        }
-    }
-
-    fn gizmo_input(
-        &mut self,
-        response: &egui::Response,
-        centre: Option<Vec3>,
-        hovered: Option<Handle>,
-    ) {
-        let rect = response.rect;
-        let size = viewport::size_of(rect);
-        let ray_at =
-            |p: egui::Pos2| gizmo::screen_ray(&self.camera, viewport::local_pixel(rect, p), size);
-        if response.drag_started_by(egui::PointerButton::Primary)
-            && let (Some(handle), Some(c), Some(key)) = (hovered, centre, self.selection.key)
-            && let Some(origin) = response.ctx.input(|i| i.pointer.press_origin())
-        {
-            let (o, d) = ray_at(origin);
-            if let Some(drag) = Drag::start(handle, c, o, d) {
-                self.doc.begin_gesture();
-                self.gizmo.drag = Some(drag);
-                let _ = key;
-            }
-        }
-        if let Some(mut drag) = self.gizmo.drag {
-            if let (Some(p), Some(key)) = (response.interact_pointer_pos(), self.selection.key) {
-                let (o, d) = ray_at(p);
-                let who = self.selection.who;
-                match drag.update(o, d) {
-                    Some(gizmo::Step::Translate(delta)) if delta != [0.0, 0.0] => {
-                        self.edit(SceneEdit::Translate { key, who, delta });
-                    }
-                    Some(gizmo::Step::Degrees(degrees)) if degrees != 0.0 => {
-                        self.edit(SceneEdit::Rotate { key, who, degrees });
-                    }
-                    _ => {}
-                }
-                self.gizmo.drag = Some(drag);
-            }
-            if response.drag_stopped() || !response.ctx.input(|i| i.pointer.primary_down()) {
-                self.gizmo.drag = None;
-                self.doc.end_gesture();
-            }
         }
     }
 
@@ -792,6 +428,17 @@ impl EditorApp {
 
 impl eframe::App for EditorApp {
     fn logic(&mut self, ctx: &egui::Context, _frame: &mut eframe::Frame) {
+        self.frame_logic(ctx);
+    }
+
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.frame_ui(ui);
+    }
+}
+
+impl EditorApp {
+    /// Once per frame before the UI: the worker's events, playback, autosave, repaints.
+    pub fn frame_logic(&mut self, ctx: &egui::Context) {
         self.poll_worker();
         self.record.poll(&mut self.status);
         let now = ctx.input(|i| i.time);
@@ -815,7 +462,9 @@ impl eframe::App for EditorApp {
         }
     }
 
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+    /// The whole window: panels, viewport, timeline, plots; then the frame's edits become one
+    /// request.
+    pub fn frame_ui(&mut self, ui: &mut egui::Ui) {
         let ctx = ui.ctx().clone();
         self.handle_shortcuts(&ctx);
         egui::Panel::bottom("status").show(ui, |ui| self.status_ui(ui));

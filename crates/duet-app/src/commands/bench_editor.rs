@@ -1,0 +1,135 @@
+//! `duet bench --editor [--width 1280 --height 720 --frames 60]`: the editor's two figures.
+//!
+//! - Latency from an edit to the first new chunk ready for the renderer, measured by the engine
+//!   (`duet_engine::bench::edit_latency`: the worker idle and the worker streaming, against one
+//!   network step), and once more through the editor itself (edit, request, poll, track).
+//! - Frames per second of the editor: the real UI (panels, timeline, plots and the viewport's
+//!   paint callback) drawn headless at the given size while the motion plays, against the plain
+//!   offscreen renderer drawing the same scene at the same size in the same run.
+
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use duet_engine::scene::{SceneEdit, Who};
+use duet_render::offscreen::{OffscreenOptions, OffscreenRenderer};
+
+use crate::editor::headless::Headless;
+use crate::editor::{EditorApp, Startup};
+
+#[derive(Debug, clap::Args)]
+pub struct EditorArgs {
+    /// Measure the editor: edit-to-chunk latency and viewport frames per second.
+    #[arg(long)]
+    pub editor: bool,
+    /// Edits timed for the latency.
+    #[arg(long, default_value_t = 30)]
+    pub edits: usize,
+}
+
+/// Waits (bounded) until the editor's latest request is complete.
+fn settle(app: &mut EditorApp, headless: &mut Headless) -> Result<()> {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    loop {
+        app.wait_for_event(Duration::from_millis(20));
+        headless.frame(app, 1.0 / 60.0)?;
+        if app.model_label().is_some()
+            && app.requested_revision().is_some()
+            && app.track().is_complete()
+        {
+            return Ok(());
+        }
+        if Instant::now() > deadline {
+            bail!(
+                "the editor did not finish its in-between: {}",
+                app.status().text
+            );
+        }
+    }
+}
+
+pub fn run(args: &EditorArgs, width: u32, height: u32, frames: usize) -> Result<()> {
+    if frames == 0 || args.edits == 0 {
+        bail!("--frames and --edits must be at least 1");
+    }
+    let report = duet_engine::bench::edit_latency(args.edits)
+        .map_err(|e| anyhow::anyhow!("the latency benchmark failed: {e}"))?;
+    print!("{report}");
+
+    let mut headless = Headless::new(width, height)?;
+    let mut app = EditorApp::with_surface(Some(headless.surface()), Startup::default_scene());
+    settle(&mut app, &mut headless)?;
+
+    // Through the editor: an edit, the next frame's request, polling until the first chunk.
+    let mut through = Vec::new();
+    for k in 0..args.edits {
+        let delta = if k % 2 == 0 { 0.05 } else { -0.05 };
+        let start = Instant::now();
+        app.apply_edit(SceneEdit::Translate {
+            key: 0,
+            who: Who::A,
+            delta: [delta, 0.0],
+        });
+        app.sync_request();
+        while app.first_chunk_latency().is_none() {
+            if !app.wait_for_event(Duration::from_secs(10)) && start.elapsed().as_secs() > 30 {
+                bail!("no chunk within 30 s of an edit");
+            }
+        }
+        through.push(start.elapsed().as_secs_f64() * 1e3);
+        settle(&mut app, &mut headless)?;
+    }
+    let stats = duet_engine::bench::Stats::of(through);
+    println!(
+        "  through the editor (edit, request, poll): median {:6.2} ms  p90 {:6.2} ms  (min {:.2}, max {:.2})",
+        stats.median_ms, stats.p90_ms, stats.min_ms, stats.max_ms
+    );
+
+    // The editor's frames while the motion plays.
+    app.set_playback(0.0, true);
+    for _ in 0..3 {
+        headless.frame(&mut app, 1.0 / 30.0)?;
+    }
+    let start = Instant::now();
+    for _ in 0..frames {
+        headless.frame(&mut app, 1.0 / 30.0)?;
+    }
+    let editor_s = start.elapsed().as_secs_f64();
+    let editor_fps = frames as f64 / editor_s.max(1e-9);
+
+    // Baseline: the same scenes through the plain offscreen renderer at the same size.
+    let scenes = app.playback_scenes(frames + 3);
+    let Some(meshes) = app.meshes() else {
+        bail!("the editor has no model loaded");
+    };
+    let mut renderer = OffscreenRenderer::new(OffscreenOptions::new(width, height))
+        .context("cannot open the offscreen renderer")?;
+    for mesh in &meshes.meshes {
+        renderer.add_character(mesh);
+    }
+    for scene in scenes.iter().take(3) {
+        renderer.render(scene)?;
+    }
+    let start = Instant::now();
+    for scene in scenes.iter().skip(3) {
+        renderer.render(scene)?;
+    }
+    let plain_s = start.elapsed().as_secs_f64();
+    let plain_fps = (scenes.len().saturating_sub(3)) as f64 / plain_s.max(1e-9);
+    println!(
+        "editor frames at {width}x{height} on {} ({frames} frames, motion playing):",
+        headless.adapter_name()
+    );
+    println!(
+        "  editor UI with viewport (headless egui_wgpu, real UI): {editor_fps:7.1} frames/s, {:6.2} ms/frame",
+        1e3 * editor_s / frames as f64
+    );
+    println!(
+        "  plain duet_render scene (offscreen, same scenes):       {plain_fps:7.1} frames/s, {:6.2} ms/frame",
+        1e3 * plain_s / scenes.len().saturating_sub(3).max(1) as f64
+    );
+    println!(
+        "  ratio editor / plain: {:.2}x",
+        editor_fps / plain_fps.max(1e-9)
+    );
+    Ok(())
+}

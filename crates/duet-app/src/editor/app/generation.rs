@@ -1,0 +1,200 @@
+//! The motion the worker streams: its events into the track, requests from the scene, and which
+//! generated frame is shown where.
+
+use std::time::{Duration, Instant};
+
+use duet_engine::track::Track;
+use duet_engine::worker::{Event, Request};
+use duet_motion::features::JointFeature;
+
+use super::EditorApp;
+use crate::editor::rig::ModelRig;
+
+impl EditorApp {
+    // ----- the worker -----
+
+    /// Drains the worker's events into the track and the status line.
+    pub fn poll_worker(&mut self) {
+        for event in self.worker.poll() {
+            self.handle_event(event);
+        }
+    }
+
+    /// Waits up to `timeout` for one event and handles it (benchmarks and tests).
+    pub fn wait_for_event(&mut self, timeout: Duration) -> bool {
+        match self.worker.wait_event(timeout) {
+            Some(event) => {
+                self.handle_event(event);
+                true
+            }
+            None => false,
+        }
+    }
+
+    pub(super) fn handle_event(&mut self, event: Event) {
+        match &event {
+            Event::ModelReady {
+                label,
+                joint_map,
+                skeleton,
+            } => {
+                let source = self.pending_source.take();
+                if joint_map.names != self.doc.scene().joints {
+                    let still = self.rig.as_ref().map_or("no model".to_owned(), |r| {
+                        format!("still using {}", r.label)
+                    });
+                    self.set_error(format!(
+                        "the checkpoint {label} is for another skeleton ({} joints: {}, ...), not \
+                         this scene's {} joints; {still}",
+                        joint_map.names.len(),
+                        joint_map
+                            .names
+                            .iter()
+                            .take(3)
+                            .cloned()
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                        self.doc.scene().joints.len(),
+                    ));
+                    // Go back to the model the scene was made for.
+                    if self.rig.is_some() {
+                        self.worker.open_checkpoint(self.model_source.clone());
+                        self.pending_source = Some(self.model_source.clone());
+                    }
+                    return;
+                }
+                self.mesh_generation += 1;
+                match ModelRig::new(
+                    label.clone(),
+                    joint_map.clone(),
+                    skeleton.clone(),
+                    self.mesh_generation,
+                ) {
+                    Ok(rig) => {
+                        self.rig = Some(rig);
+                        if let Some(source) = source {
+                            self.model_source = source;
+                        }
+                        self.set_info(format!("model: {label}"));
+                        // The new model in-betweens the scene again.
+                        self.requested = None;
+                    }
+                    Err(e) => self.set_error(format!("cannot build characters for {label}: {e:#}")),
+                }
+            }
+            Event::ModelFailed { source, message } => {
+                self.pending_source = None;
+                let still = self
+                    .rig
+                    .as_ref()
+                    .map_or("no model is loaded".to_owned(), |r| {
+                        format!("still using {}", r.label)
+                    });
+                self.set_error(format!(
+                    "cannot open the checkpoint {source}: {message}; {still}"
+                ));
+            }
+            Event::Restarted { message } => {
+                self.set_error(format!("the inference worker restarted: {message}"));
+                self.requested = None;
+            }
+            Event::Failed { message, .. } => {
+                if self.track.apply(&event) {
+                    self.generation_note = Some(format!(
+                        "generation failed ({message}): showing the interpolation fallback"
+                    ));
+                    self.set_error(format!(
+                        "the network failed: {message}; showing the interpolation fallback"
+                    ));
+                }
+            }
+            Event::Chunk { .. } | Event::Reached { .. } | Event::Finished { .. } => {
+                let had_frames = !self.track.frames()[0].is_empty();
+                if self.track.apply(&event)
+                    && !had_frames
+                    && !self.track.frames()[0].is_empty()
+                    && let Some(sent) = self.request_sent_at
+                {
+                    self.first_chunk_latency = Some(sent.elapsed());
+                }
+            }
+        }
+    }
+
+    /// Sends a request when the scene or the settings changed since the last one.
+    pub fn sync_request(&mut self) {
+        let Some(rig) = &self.rig else {
+            return;
+        };
+        let wanted = (self.doc.revision(), self.settings);
+        if self.requested == Some(wanted) {
+            return;
+        }
+        let scene = self.doc.scene();
+        self.request_serial += 1;
+        let request = Request {
+            revision: self.request_serial,
+            history: scene.history_frames(),
+            keys: scene.keys(&rig.map.body),
+            use_refiner: self.settings.use_refiner,
+            noise_seed: self.settings.sample_z.then_some(self.settings.seed),
+        };
+        self.worker.submit(request);
+        let old = std::mem::replace(&mut self.track, Track::new(self.request_serial));
+        if !old.frames()[0].is_empty() {
+            self.previous = Some(old);
+        }
+        self.requested = Some(wanted);
+        self.request_sent_at = Some(Instant::now());
+        self.first_chunk_latency = None;
+        self.generation_note = None;
+    }
+
+    // ----- what is shown -----
+
+    /// Generated frame `i` of character `c`: the latest request's, else the previous one's.
+    pub(in crate::editor) fn frame(&self, c: usize, i: usize) -> Option<&[JointFeature]> {
+        self.track.frames()[c]
+            .get(i)
+            .or_else(|| self.previous.as_ref()?.frames()[c].get(i))
+            .map(Vec::as_slice)
+    }
+
+    /// Generated frames available to show (latest or previous request).
+    pub(in crate::editor) fn shown_len(&self) -> usize {
+        let now = self.track.frames()[0]
+            .len()
+            .min(self.track.frames()[1].len());
+        let before = self
+            .previous
+            .as_ref()
+            .map_or(0, |t| t.frames()[0].len().min(t.frames()[1].len()));
+        now.max(before)
+    }
+
+    /// The last frame of the timeline: the last keypose, or as far as motion was generated.
+    pub(in crate::editor) fn timeline_end(&self) -> usize {
+        let last_key = self.doc.scene().keyposes.last().map_or(0, |k| k.frame);
+        last_key.max(self.shown_len()).max(1)
+    }
+
+    /// The network frame of character `c` at timeline frame `t` (0 = the last history frame).
+    pub(super) fn frame_at(&self, c: usize, t: usize) -> Option<Vec<JointFeature>> {
+        let history = self.doc.scene().history[c].last();
+        if t > 0 {
+            let shown = self.shown_len();
+            if shown > 0 {
+                return self
+                    .frame(c, (t - 1).min(shown - 1))
+                    .map(<[JointFeature]>::to_vec);
+            }
+        }
+        history.map(|f| duet_engine::scene::to_frame(f))
+    }
+
+    /// Both characters at the playhead, in network frames.
+    pub(in crate::editor) fn frames_at_playhead(&self) -> Option<[Vec<JointFeature>; 2]> {
+        let t = self.playback.frame();
+        Some([self.frame_at(0, t)?, self.frame_at(1, t)?])
+    }
+}

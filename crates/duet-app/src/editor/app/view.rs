@@ -1,0 +1,222 @@
+//! The viewport's content and input: the scene at a timeline frame, the camera fit, and the
+//! gizmo's hover and drags.
+
+use duet_engine::scene::{SceneEdit, Who};
+use duet_motion::features::JointFeature;
+use glam::Vec3;
+
+use super::EditorApp;
+use crate::editor::gizmo::{self, Drag, Handle};
+use crate::editor::rig::{self, FrameContent, ModelRig};
+use crate::editor::viewport;
+
+impl EditorApp {
+    /// What the viewport shows at timeline frame `t`: the in-between characters, the keyposes
+    /// as ghosts (the selected one more solid), the trajectories. `None` before a model loads.
+    pub(in crate::editor) fn viewport_scene(&self, t: usize) -> Option<duet_render::Scene> {
+        let rig = self.rig.as_ref()?;
+        let current = match (self.frame_at(0, t), self.frame_at(1, t)) {
+            (Some(a), Some(b)) => Some([a, b]),
+            _ => None,
+        };
+        let content = FrameContent {
+            current: current.as_ref().map(|[a, b]| [a.as_slice(), b.as_slice()]),
+            keyposes: self
+                .keypose_frames(rig)
+                .into_iter()
+                .enumerate()
+                .map(|(k, poses)| (poses, self.selection.key == Some(k)))
+                .collect(),
+            trajectories: self.trajectories(),
+            at_keypose: self.doc.scene().keyposes.iter().any(|k| k.frame == t),
+        };
+        Some(rig::build_scene(rig, self.camera, &content))
+    }
+
+    /// `count` viewport scenes stepping through the timeline as playback does (benchmarks).
+    pub fn playback_scenes(&self, count: usize) -> Vec<duet_render::Scene> {
+        let end = self.timeline_end() + 1;
+        (0..count)
+            .filter_map(|k| self.viewport_scene(k % end))
+            .collect()
+    }
+
+    /// The character meshes of the loaded model.
+    pub fn meshes(&self) -> Option<std::sync::Arc<viewport::MeshSet>> {
+        self.rig.as_ref().map(|r| r.meshes.clone())
+    }
+
+    /// The keyposes' edited poses.
+    pub(in crate::editor) fn keypose_frames(&self, rig: &ModelRig) -> Vec<[Vec<JointFeature>; 2]> {
+        let scene = self.doc.scene();
+        (0..scene.keyposes.len())
+            .map(|k| {
+                [
+                    scene.keypose_world(k, 0, &rig.map.body),
+                    scene.keypose_world(k, 1, &rig.map.body),
+                ]
+            })
+            .collect()
+    }
+
+    /// Root paths on the ground over the history and the shown motion.
+    pub(in crate::editor) fn trajectories(&self) -> [Vec<Vec3>; 2] {
+        let scene = self.doc.scene();
+        [0, 1].map(|c| {
+            let history = scene.history[c]
+                .iter()
+                .filter_map(|f| f.first().map(|j| Vec3::new(j[0], 0.0, j[2])));
+            let generated =
+                (0..self.shown_len()).filter_map(|i| self.frame(c, i).and_then(rig::ground_root));
+            history.chain(generated).collect()
+        })
+    }
+
+    /// The gizmo's centre: the selected keypose's root of the character(s) it acts on.
+    pub(super) fn gizmo_centre(&self) -> Option<Vec3> {
+        let rig = self.rig.as_ref()?;
+        let key = self.selection.key?;
+        let scene = self.doc.scene();
+        let root = |c| rig::ground_root(&scene.keypose_world(key, c, &rig.map.body));
+        match self.selection.who {
+            Who::A => root(0),
+            Who::B => root(1),
+            Who::Both => Some((root(0)? + root(1)?) * 0.5),
+        }
+    }
+
+    /// Fits the camera around both characters' history and keyposes once a model is loaded.
+    pub(super) fn fit_camera(&mut self, aspect: f32) {
+        let Some(rig) = &self.rig else {
+            return;
+        };
+        let mut lo = Vec3::splat(f32::INFINITY);
+        let mut hi = Vec3::splat(f32::NEG_INFINITY);
+        let scene = self.doc.scene();
+        let mut add = |frame: &[JointFeature]| {
+            for j in frame {
+                if j.position.is_finite() {
+                    lo = lo.min(j.position);
+                    hi = hi.max(j.position);
+                }
+            }
+        };
+        for c in 0..2 {
+            if let Some(f) = scene.history[c].last() {
+                add(&duet_engine::scene::to_frame(f));
+            }
+        }
+        for poses in self.keypose_frames(rig) {
+            add(&poses[0]);
+            add(&poses[1]);
+        }
+        if lo.is_finite() && hi.is_finite() {
+            self.camera
+                .fit(lo.min(Vec3::new(lo.x, 0.0, lo.z)), hi, aspect);
+            self.camera_fitted = true;
+        }
+    }
+
+    pub(super) fn viewport_ui(&mut self, ui: &mut egui::Ui) {
+        let rect = ui.available_rect_before_wrap();
+        if !self.camera_fitted {
+            self.fit_camera(rect.width() / rect.height().max(1.0));
+        }
+        // Does the gizmo hold the mouse? Decide before the camera takes the drag.
+        let centre = self.gizmo_centre();
+        let (hover_pos, press_origin, primary_down) = ui.input(|i| {
+            (
+                i.pointer.hover_pos(),
+                i.pointer.press_origin(),
+                i.pointer.primary_down(),
+            )
+        });
+        let size = viewport::size_of(rect);
+        let hovered = match (centre, self.gizmo.drag) {
+            (_, Some(drag)) => Some(drag.handle()),
+            (Some(c), None) => press_origin
+                .filter(|_| primary_down)
+                .or(hover_pos)
+                .filter(|p| rect.contains(*p))
+                .and_then(|p| gizmo::hover(&self.camera, size, c, viewport::local_pixel(rect, p))),
+            (None, None) => None,
+        };
+        self.gizmo.hovered = hovered;
+        let gizmo_has_mouse = self.gizmo.drag.is_some() || (hovered.is_some() && primary_down);
+
+        let scene = self
+            .viewport_scene(self.playback.frame())
+            .unwrap_or_else(|| duet_render::Scene::new(self.camera));
+        let meshes = self
+            .rig
+            .as_ref()
+            .map(|r| r.meshes.clone())
+            .unwrap_or_else(|| {
+                std::sync::Arc::new(viewport::MeshSet {
+                    generation: 0,
+                    meshes: Vec::new(),
+                })
+            });
+        let response = viewport::show(
+            ui,
+            &mut self.camera,
+            scene,
+            &meshes,
+            self.surface,
+            gizmo_has_mouse,
+        );
+        self.viewport_rect = Some(response.rect);
+        self.gizmo_input(&response, centre, hovered);
+        if let Some(c) = centre {
+            let color = match self.selection.who {
+                Who::A => rig::egui_color(duet_render::colors::KEY_A),
+                Who::B => rig::egui_color(duet_render::colors::KEY_B),
+                Who::Both => egui::Color32::from_rgb(120, 60, 160),
+            };
+            gizmo::paint(ui.painter(), response.rect, &self.camera, c, color, hovered);
+        }
+    }
+
+    pub(super) fn gizmo_input(
+        &mut self,
+        response: &egui::Response,
+        centre: Option<Vec3>,
+        hovered: Option<Handle>,
+    ) {
+        let rect = response.rect;
+        let size = viewport::size_of(rect);
+        let ray_at =
+            |p: egui::Pos2| gizmo::screen_ray(&self.camera, viewport::local_pixel(rect, p), size);
+        if response.drag_started_by(egui::PointerButton::Primary)
+            && let (Some(handle), Some(c), Some(key)) = (hovered, centre, self.selection.key)
+            && let Some(origin) = response.ctx.input(|i| i.pointer.press_origin())
+        {
+            let (o, d) = ray_at(origin);
+            if let Some(drag) = Drag::start(handle, c, o, d) {
+                self.doc.begin_gesture();
+                self.gizmo.drag = Some(drag);
+                let _ = key;
+            }
+        }
+        if let Some(mut drag) = self.gizmo.drag {
+            if let (Some(p), Some(key)) = (response.interact_pointer_pos(), self.selection.key) {
+                let (o, d) = ray_at(p);
+                let who = self.selection.who;
+                match drag.update(o, d) {
+                    Some(gizmo::Step::Translate(delta)) if delta != [0.0, 0.0] => {
+                        self.edit(SceneEdit::Translate { key, who, delta });
+                    }
+                    Some(gizmo::Step::Degrees(degrees)) if degrees != 0.0 => {
+                        self.edit(SceneEdit::Rotate { key, who, degrees });
+                    }
+                    _ => {}
+                }
+                self.gizmo.drag = Some(drag);
+            }
+            if response.drag_stopped() || !response.ctx.input(|i| i.pointer.primary_down()) {
+                self.gizmo.drag = None;
+                self.doc.end_gesture();
+            }
+        }
+    }
+}
