@@ -101,8 +101,8 @@ impl EditorApp {
         let last = source.frames_in_take().saturating_sub(1);
         source.frame = source.frame.min(last);
         ui.horizontal(|ui| {
-            let label = ui.label("Data frame");
-            ui.add(egui::Slider::new(&mut source.frame, 0..=last))
+            let label = ui.label(format!("Data frame {}", source.frame));
+            ui.add(egui::Slider::new(&mut source.frame, 0..=last).show_value(false))
                 .labelled_by(label.id);
         });
         if ui.button("Add from data set").clicked() {
@@ -278,7 +278,7 @@ impl EditorApp {
                 self.playback.playing = !self.playback.playing;
             }
             ui.checkbox(&mut self.playback.looping, "Loop");
-            egui::ComboBox::from_id_salt("speed")
+            egui::ComboBox::from_label("Speed")
                 .selected_text(format!("{}x", self.playback.speed))
                 .width(60.0)
                 .show_ui(ui, |ui| {
@@ -289,9 +289,13 @@ impl EditorApp {
         });
         let end = self.timeline_end() as f32;
         ui.horizontal(|ui| {
-            let label = ui.label("Playhead");
-            ui.add(egui::Slider::new(&mut self.playback.playhead, 0.0..=end).integer())
-                .labelled_by(label.id);
+            let label = ui.label(format!("Playhead {}", self.playback.frame()));
+            ui.add(
+                egui::Slider::new(&mut self.playback.playhead, 0.0..=end)
+                    .integer()
+                    .show_value(false),
+            )
+            .labelled_by(label.id);
         });
         ui.horizontal(|ui| {
             if ui

@@ -271,11 +271,12 @@ impl EditorApp {
                 .labelled_by(label.id);
         });
         ui.horizontal(|ui| {
-            let label = ui.label("Size");
-            ui.add(DragSize(&mut self.record.width))
+            let label = ui.label("Width");
+            ui.add(size_field(&mut self.record.width))
                 .labelled_by(label.id);
-            ui.label("x");
-            ui.add(DragSize(&mut self.record.height));
+            let label = ui.label("height");
+            ui.add(size_field(&mut self.record.height))
+                .labelled_by(label.id);
         });
         match self.record.progress() {
             Some((done, total)) => {
@@ -323,10 +324,6 @@ impl EditorApp {
 }
 
 /// A pixel size field (16 to 4096).
-struct DragSize<'a>(&'a mut u32);
-
-impl egui::Widget for DragSize<'_> {
-    fn ui(self, ui: &mut egui::Ui) -> egui::Response {
-        ui.add(egui::DragValue::new(self.0).range(16..=4096).speed(4.0))
-    }
+fn size_field(value: &mut u32) -> egui::DragValue<'_> {
+    egui::DragValue::new(value).range(16..=4096).speed(4.0)
 }

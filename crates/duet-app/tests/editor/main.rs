@@ -124,6 +124,9 @@ fn open_bad_checkpoint(harness: &mut Harness<'static, EditorApp>, path: &str) ->
     let field = harness.get_by_label("Checkpoint");
     field.click();
     harness.step();
+    // Replace whatever the field holds.
+    harness.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::A);
+    harness.step();
     harness.get_by_label("Checkpoint").type_text(path);
     harness.step();
     harness.get_by_label("Open checkpoint").click();
@@ -182,6 +185,12 @@ fn the_editor_matches_its_reference_image() {
     };
     step_until(&mut harness, "the first in-between", ready_and_complete);
     harness.step();
+    let update = std::env::var("UPDATE_SNAPSHOTS").is_ok_and(|v| v != "0" && v != "false");
+    if update {
+        // The README's screenshot, unmasked.
+        let docs = duet_tests::repo_root().join("docs").join("editor.png");
+        harness.render().unwrap().save(docs).unwrap();
+    }
     // The status bar carries timings; everything else is deterministic.
     if let Some(status) = harness.query_by_label_contains("first chunk") {
         let mut rect = status.rect();
@@ -195,10 +204,5 @@ fn the_editor_matches_its_reference_image() {
         .output_path(&reference)
         .threshold(2.0)
         .max_failed_pixels(4000);
-    let result = harness.try_snapshot_options("editor", &options);
-    if std::env::var("UPDATE_SNAPSHOTS").is_ok_and(|v| v != "0" && v != "false") {
-        let docs = duet_tests::repo_root().join("docs").join("editor.png");
-        std::fs::copy(reference.join("editor.png"), docs).unwrap();
-    }
-    result.unwrap();
+    harness.snapshot_options("editor", &options);
 }
