@@ -91,14 +91,17 @@ impl Headless {
             predicted_dt: dt as f32,
             ..Default::default()
         };
-        let output = self.ctx.run_ui(input, |ui| {
+        let mut output = self.ctx.run_ui(input, |ui| {
             app.frame_logic(ui.ctx());
             app.frame_ui(ui);
         });
         let device = &self.state.device;
         let queue = &self.state.queue;
         let mut renderer = self.state.renderer.write();
-        for (id, deltas) in &output.textures_delta.set {
+        // Texture deltas must be drained (epaint checks that none is dropped unapplied).
+        let set: Vec<_> = output.textures_delta.set.drain().collect();
+        let free: Vec<_> = output.textures_delta.free.drain().collect();
+        for (id, deltas) in &set {
             for delta in deltas {
                 renderer.update_texture(device, queue, *id, delta);
             }
@@ -133,7 +136,7 @@ impl Headless {
         device
             .poll(wgpu::PollType::wait_indefinitely())
             .context("the GPU did not finish the frame")?;
-        for id in &output.textures_delta.free {
+        for id in &free {
             renderer.free_texture(id);
         }
         Ok(())

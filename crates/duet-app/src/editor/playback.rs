@@ -30,7 +30,7 @@ impl Playback {
     pub fn advance(&mut self, dt: f32, fps: f32, end: usize) {
         let end = end as f32;
         self.playhead = self.playhead.clamp(0.0, end);
-        if !self.playing || !(dt.is_finite() && dt > 0.0 && fps > 0.0) || end <= 0.0 {
+        if !(self.playing && dt.is_finite() && dt > 0.0 && fps > 0.0) || end <= 0.0 {
             return;
         }
         self.playhead += dt * fps * self.speed;

@@ -133,7 +133,7 @@ impl EditorApp {
         let len = self.shown_len();
         let history = self.doc.scene().history.clone();
         (0..=len)
-            .filter_map(|t| {
+            .map(|t| {
                 let frames: [Vec<_>; 2] = if t == 0 {
                     [0, 1].map(|c| {
                         history[c]
@@ -150,7 +150,7 @@ impl EditorApp {
                     trajectories: trajectories.clone(),
                     at_keypose: key_frames.contains(&t),
                 };
-                Some(rig::build_scene(rig, camera, &content))
+                rig::build_scene(rig, camera, &content)
             })
             .collect()
     }
