@@ -103,12 +103,35 @@ fn bad_input_is_an_error_not_a_panic() {
 }
 
 #[test]
-fn no_arguments_prints_help() {
-    let out = duet(&[]);
+fn help_lists_the_editor_and_its_flags() {
+    // `duet` alone opens the editor window; `--help` still prints the commands.
+    let out = duet(&["--help"]);
     assert!(out.status.success());
     let text = stdout(&out);
     assert!(
-        text.contains("inspect") && text.contains("convert"),
+        text.contains("edit") && text.contains("inspect") && text.contains("convert"),
         "{text}"
     );
+    let out = duet(&["edit", "--help"]);
+    assert!(out.status.success());
+    let text = stdout(&out);
+    for flag in ["--scene", "--checkpoint", "--data"] {
+        assert!(text.contains(flag), "{text}");
+    }
+}
+
+#[test]
+fn a_broken_scene_is_refused_before_the_window_opens() {
+    let dir = std::env::temp_dir().join(format!("duet-cli-edit-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("broken.json");
+    std::fs::write(&bad, "{ not a scene").unwrap();
+    let out = duet(&["edit", "--scene", bad.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("cannot open the scene"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    // The file is left as it was.
+    assert_eq!(std::fs::read_to_string(&bad).unwrap(), "{ not a scene");
+    let _ = std::fs::remove_dir_all(&dir);
 }
