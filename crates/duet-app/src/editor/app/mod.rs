@@ -1,0 +1,490 @@
+//! The editor's state and its frame loop: `logic` drains the worker's events into the track,
+//! `ui` lays out the panels, the viewport, the timeline and the plots. Every edit goes through
+//! [`EditorApp::edit`] (one undo step, a new revision) and a changed revision becomes a new
+//! request to the worker at the end of the frame.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use duet_engine::document::Document;
+use duet_engine::scene::{SceneDoc, SceneEdit, Who};
+use duet_engine::storage::Autosave;
+use duet_engine::track::Track;
+use duet_engine::worker::{ModelSource, Worker};
+use duet_motion::features::JointFeature;
+use duet_render::OrbitCamera;
+
+use super::Startup;
+
+mod generation;
+mod view;
+use super::dataset::DatasetSource;
+use super::gizmo::{Drag, Handle};
+use super::playback::Playback;
+use super::plots::{self, PlotData};
+use super::record::RecordPanel;
+use super::rig::ModelRig;
+use super::timeline::{self, TimelineState, TimelineView};
+use super::viewport::SurfaceInfo;
+
+/// How often an unsaved scene is autosaved.
+const AUTOSAVE_INTERVAL: Duration = Duration::from_secs(5);
+
+/// A line for the status bar.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Status {
+    pub text: String,
+    pub error: bool,
+}
+
+/// The user's model settings, sent with every request.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModelSettings {
+    pub use_refiner: bool,
+    /// Sample the latent z (a different motion per seed) instead of its mean.
+    pub sample_z: bool,
+    pub seed: u64,
+}
+
+/// The text fields of the panel.
+#[derive(Clone, Debug, Default)]
+pub struct Fields {
+    pub checkpoint: String,
+    pub scene: String,
+}
+
+/// The selected keypose and which character the gizmo and fields act on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Selection {
+    pub key: Option<usize>,
+    pub who: Who,
+}
+
+/// The gizmo's hover and drag.
+#[derive(Clone, Copy, Debug, Default)]
+struct GizmoState {
+    hovered: Option<Handle>,
+    drag: Option<Drag>,
+}
+
+#[derive(Debug)]
+pub struct EditorApp {
+    pub(super) doc: Document,
+    worker: Worker,
+    /// The model in use, and one asked for that has not answered yet.
+    model_source: ModelSource,
+    pending_source: Option<ModelSource>,
+    pub(super) rig: Option<ModelRig>,
+    mesh_generation: u64,
+    /// The motion of the latest request, and the last one that had frames, drawn where the
+    /// latest has none yet (so a drag does not blank the viewport).
+    pub(super) track: Track,
+    previous: Option<Track>,
+    request_serial: u64,
+    /// The document revision and settings the latest request was built from.
+    requested: Option<(u64, ModelSettings)>,
+    request_sent_at: Option<Instant>,
+    pub(super) first_chunk_latency: Option<Duration>,
+    pub(super) selection: Selection,
+    pub(super) playback: Playback,
+    camera: OrbitCamera,
+    camera_fitted: bool,
+    gizmo: GizmoState,
+    viewport_rect: Option<egui::Rect>,
+    surface: Option<SurfaceInfo>,
+    pub(super) status: Status,
+    /// The worker's state of the latest request, for the status bar ("interpolation fallback").
+    pub(super) generation_note: Option<String>,
+    pub(super) settings: ModelSettings,
+    pub(super) fields: Fields,
+    pub(super) scene_path: Option<PathBuf>,
+    autosave: Option<Autosave>,
+    pub(super) dataset: Option<DatasetSource>,
+    timeline: TimelineState,
+    plots: PlotData,
+    pub(super) record: RecordPanel,
+    last_time: Option<f64>,
+}
+
+impl EditorApp {
+    /// The editor on `startup`, drawing with the wgpu render state eframe (or a test harness)
+    /// created.
+    pub fn new(cc: &eframe::CreationContext<'_>, startup: Startup) -> Self {
+        let surface = cc
+            .wgpu_render_state
+            .as_ref()
+            .map(SurfaceInfo::from_render_state);
+        Self::with_surface(surface, startup)
+    }
+
+    /// The editor without a window (`surface` None draws no 3D view).
+    pub fn with_surface(surface: Option<SurfaceInfo>, startup: Startup) -> Self {
+        let model_source = match &startup.checkpoint {
+            Some(path) => ModelSource::File(path.clone()),
+            None => ModelSource::Embedded,
+        };
+        let worker = Worker::spawn(model_source.clone());
+        let autosave = startup
+            .autosave
+            .then(|| Autosave::new(startup.scene_path.as_deref(), AUTOSAVE_INTERVAL));
+        let status = match &startup.notice {
+            Some(text) => Status {
+                text: text.clone(),
+                error: false,
+            },
+            None => Status {
+                text: "loading the model...".to_owned(),
+                error: false,
+            },
+        };
+        let selection = Selection {
+            key: (!startup.scene.keyposes.is_empty()).then_some(0),
+            who: Who::A,
+        };
+        Self {
+            doc: Document::new(startup.scene),
+            worker,
+            pending_source: Some(model_source.clone()),
+            model_source,
+            rig: None,
+            mesh_generation: 0,
+            track: Track::new(0),
+            previous: None,
+            request_serial: 0,
+            requested: None,
+            request_sent_at: None,
+            first_chunk_latency: None,
+            selection,
+            playback: Playback::default(),
+            camera: OrbitCamera {
+                yaw: 0.6,
+                pitch: 0.35,
+                ..Default::default()
+            },
+            camera_fitted: false,
+            gizmo: GizmoState::default(),
+            viewport_rect: None,
+            surface,
+            status,
+            generation_note: None,
+            settings: ModelSettings {
+                use_refiner: true,
+                sample_z: false,
+                seed: 1,
+            },
+            fields: Fields {
+                checkpoint: startup
+                    .checkpoint
+                    .as_ref()
+                    .map(|p| p.display().to_string())
+                    .unwrap_or_default(),
+                scene: startup
+                    .scene_path
+                    .as_ref()
+                    .map(|p| p.display().to_string())
+                    .unwrap_or_default(),
+            },
+            scene_path: startup.scene_path,
+            autosave,
+            dataset: startup.dataset,
+            timeline: TimelineState::default(),
+            plots: PlotData::default(),
+            record: RecordPanel::default(),
+            last_time: None,
+        }
+    }
+
+    // ----- read access, for the panels and the tests -----
+
+    pub fn document(&self) -> &Document {
+        &self.doc
+    }
+
+    pub fn track(&self) -> &Track {
+        &self.track
+    }
+
+    pub fn status(&self) -> &Status {
+        &self.status
+    }
+
+    /// The model in use, once the worker has loaded one.
+    pub fn model_label(&self) -> Option<&str> {
+        self.rig.as_ref().map(|r| r.label.as_str())
+    }
+
+    /// The revision of the document the latest request was built from.
+    pub fn requested_revision(&self) -> Option<u64> {
+        self.requested.map(|(r, _)| r)
+    }
+
+    /// Time from the latest request to its first chunk, once it arrived.
+    pub fn first_chunk_latency(&self) -> Option<Duration> {
+        self.first_chunk_latency
+    }
+
+    /// Whether the latest request is still streaming.
+    pub fn is_generating(&self) -> bool {
+        self.requested.is_some() && !self.track.is_complete()
+    }
+
+    // ----- edits -----
+
+    pub(super) fn set_error(&mut self, text: impl Into<String>) {
+        self.status = Status {
+            text: text.into(),
+            error: true,
+        };
+    }
+
+    pub(super) fn set_info(&mut self, text: impl Into<String>) {
+        self.status = Status {
+            text: text.into(),
+            error: false,
+        };
+    }
+
+    /// Applies one edit as the panel would (benchmarks and tests); false when refused.
+    pub fn apply_edit(&mut self, edit: SceneEdit) -> bool {
+        self.edit(edit)
+    }
+
+    /// Sets the playhead (frames after the history) and whether it plays.
+    pub fn set_playback(&mut self, playhead: f32, playing: bool) {
+        self.playback.playhead = playhead;
+        self.playback.playing = playing;
+    }
+
+    /// Applies one edit; a refused edit leaves the scene as it was and says why.
+    pub(super) fn edit(&mut self, edit: SceneEdit) -> bool {
+        match self.doc.apply(edit) {
+            Ok(()) => true,
+            Err(e) => {
+                self.set_error(format!("edit refused: {e}"));
+                false
+            }
+        }
+    }
+
+    pub(super) fn undo(&mut self) {
+        if !self.doc.undo() {
+            self.set_info("nothing to undo");
+        }
+        self.clamp_selection();
+    }
+
+    pub(super) fn redo(&mut self) {
+        if !self.doc.redo() {
+            self.set_info("nothing to redo");
+        }
+        self.clamp_selection();
+    }
+
+    pub(super) fn clamp_selection(&mut self) {
+        let count = self.doc.scene().keyposes.len();
+        self.selection.key = match self.selection.key {
+            _ if count == 0 => None,
+            Some(k) => Some(k.min(count - 1)),
+            None => None,
+        };
+    }
+
+    /// Replaces the scene (open), keeping the undo history so the old scene is one undo away.
+    pub(super) fn replace_scene(&mut self, scene: SceneDoc) {
+        self.doc.replace(scene);
+        self.selection.key = (!self.doc.scene().keyposes.is_empty()).then_some(0);
+        self.camera_fitted = false;
+    }
+
+    /// Asks the worker to open a checkpoint; the current model stays until it answers.
+    pub(super) fn open_checkpoint(&mut self, path: PathBuf) {
+        self.set_info(format!("opening {}...", path.display()));
+        let source = ModelSource::File(path);
+        self.pending_source = Some(source.clone());
+        self.worker
+            .open_checkpoint_for(source, self.doc.scene().joints.clone());
+    }
+
+    pub(super) fn camera(&self) -> OrbitCamera {
+        self.camera
+    }
+
+    pub(super) fn autosave_path(&self) -> Option<PathBuf> {
+        self.autosave.as_ref().map(|a| a.path().to_owned())
+    }
+
+    pub(super) fn scene_saved_to(&mut self, path: PathBuf) {
+        self.doc.mark_saved();
+        if let Some(autosave) = &mut self.autosave {
+            autosave.set_scene_path(Some(&path));
+        }
+        self.fields.scene = path.display().to_string();
+        self.scene_path = Some(path);
+    }
+
+    // ----- layout -----
+
+    fn handle_shortcuts(&mut self, ctx: &egui::Context) {
+        if ctx.text_edit_focused() {
+            return;
+        }
+        let redo = ctx.input_mut(|i| {
+            i.consume_key(
+                egui::Modifiers::COMMAND | egui::Modifiers::SHIFT,
+                egui::Key::Z,
+            )
+        });
+        let undo =
+            !redo && ctx.input_mut(|i| i.consume_key(egui::Modifiers::COMMAND, egui::Key::Z));
+        if redo {
+            self.redo();
+        } else if undo {
+            self.undo();
+        }
+        if ctx.input_mut(|i| i.consume_key(egui::Modifiers::NONE, egui::Key::Space)) {
+            self.playback.playing = !self.playback.playing;
+        }
+    }
+
+    fn timeline_ui(&mut self, ui: &mut egui::Ui) {
+        let keys: Vec<usize> = self.doc.scene().keyposes.iter().map(|k| k.frame).collect();
+        let view = TimelineView {
+            end: self.timeline_end(),
+            keys,
+            selected: self.selection.key,
+            chunk_starts: self.track.chunk_starts(),
+            generated: self.track.frames()[0].len(),
+            complete: self.track.is_complete(),
+            fallback: self.track.is_fallback(),
+        };
+        let action = timeline::show(ui, &view, &mut self.timeline, &mut self.playback.playhead);
+        if let Some(key) = action.select {
+            self.selection.key = Some(key);
+        }
+        if let Some((key, frame)) = action.retime {
+            self.edit(SceneEdit::SetFrame { key, frame });
+        }
+    }
+
+    fn plots_ui(&mut self, ui: &mut egui::Ui) {
+        let computed_for = (self.request_serial, self.shown_len());
+        if self.plots.computed_for != Some(computed_for)
+            && let Some(rig) = &self.rig
+        {
+            let len = self.shown_len();
+            let frames: [Vec<Vec<JointFeature>>; 2] = [0, 1].map(|c| {
+                (0..len)
+                    .filter_map(|i| self.frame(c, i).map(<[JointFeature]>::to_vec))
+                    .collect()
+            });
+            let keys: Vec<(usize, [Vec<JointFeature>; 2])> = self
+                .doc
+                .scene()
+                .keyposes
+                .iter()
+                .map(|k| k.frame)
+                .zip(self.keypose_frames(rig))
+                .collect();
+            self.plots = PlotData {
+                computed_for: Some(computed_for),
+                key_distance: plots::key_distances(&frames, &keys),
+                pairs: plots::pair_distances(&frames, &rig.map.parts),
+            };
+        }
+        plots::show(ui, &self.plots, self.playback.playhead);
+    }
+
+    fn status_ui(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal(|ui| {
+            let color = if self.status.error {
+                ui.visuals().error_fg_color
+            } else {
+                ui.visuals().text_color()
+            };
+            ui.colored_label(color, &self.status.text);
+            ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
+                let generation = if let Some(note) = &self.generation_note {
+                    note.clone()
+                } else if self.track.is_fallback() {
+                    "interpolation fallback".to_owned()
+                } else if self.requested.is_none() {
+                    "waiting for the model".to_owned()
+                } else if self.track.is_complete() {
+                    format!("generated {} frames", self.track.frames()[0].len())
+                } else {
+                    format!("generating... {} frames", self.track.frames()[0].len())
+                };
+                ui.label(generation);
+                if let Some(latency) = self.first_chunk_latency {
+                    ui.label(format!("first chunk {:.1} ms", latency.as_secs_f64() * 1e3));
+                }
+                if self.doc.is_dirty() {
+                    ui.label("unsaved");
+                }
+            });
+        });
+    }
+}
+
+impl eframe::App for EditorApp {
+    fn logic(&mut self, ctx: &egui::Context, _frame: &mut eframe::Frame) {
+        self.frame_logic(ctx);
+    }
+
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.frame_ui(ui);
+    }
+}
+
+impl EditorApp {
+    /// Once per frame before the UI: the worker's events, playback, autosave, repaints.
+    pub fn frame_logic(&mut self, ctx: &egui::Context) {
+        self.poll_worker();
+        self.record.poll(&mut self.status);
+        let now = ctx.input(|i| i.time);
+        let dt = self.last_time.map_or(0.0, |t| (now - t) as f32);
+        self.last_time = Some(now);
+        let end = self.timeline_end();
+        let fps = self.doc.scene().fps;
+        self.playback.advance(dt, fps, end);
+        if let Some(autosave) = &mut self.autosave
+            && let Err(e) = autosave.tick(&self.doc, Instant::now())
+        {
+            self.status = Status {
+                text: format!("autosave failed: {e}"),
+                error: true,
+            };
+        }
+        if self.playback.playing || self.is_generating() || self.record.is_busy() {
+            ctx.request_repaint();
+        } else if self.rig.is_none() || self.pending_source.is_some() {
+            ctx.request_repaint_after(Duration::from_millis(30));
+        }
+    }
+
+    /// The whole window: panels, viewport, timeline, plots; then the frame's edits become one
+    /// request.
+    pub fn frame_ui(&mut self, ui: &mut egui::Ui) {
+        let ctx = ui.ctx().clone();
+        self.handle_shortcuts(&ctx);
+        egui::Panel::bottom("status").show(ui, |ui| self.status_ui(ui));
+        egui::Panel::left("side")
+            .resizable(true)
+            .default_size(300.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| self.side_panel(ui));
+            });
+        egui::Panel::bottom("plots")
+            .resizable(true)
+            .default_size(170.0)
+            .show(ui, |ui| self.plots_ui(ui));
+        egui::Panel::bottom("timeline")
+            .resizable(false)
+            .show(ui, |ui| self.timeline_ui(ui));
+        egui::CentralPanel::default()
+            .frame(egui::Frame::NONE)
+            .show(ui, |ui| self.viewport_ui(ui));
+        // Edits made anywhere this frame become one request.
+        self.sync_request();
+    }
+}
