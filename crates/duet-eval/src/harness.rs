@@ -220,13 +220,7 @@ impl<'a> Bench<'a> {
         nets(2);
         let short = SHORT.map(|h| conditions::short(inputs.test, config.context, h, config.stride));
         let horizon = LONG[LONG.len() - 1];
-        let long = conditions::long(
-            inputs.test,
-            config.context,
-            horizon,
-            config.stride,
-            config.seed,
-        );
+        let long = long_conditions(inputs, config);
         if short.iter().any(Vec::is_empty) || long.is_empty() {
             return Err(EvalError::Input(format!(
                 "the test takes ({}) are too short: a {}-frame evaluation needs {} frames",
@@ -493,6 +487,17 @@ impl<'a> Bench<'a> {
     }
 }
 
+/// The long (200-frame) conditions of the test takes.
+fn long_conditions(inputs: &Inputs<'_>, config: &EvalConfig) -> Vec<Condition> {
+    conditions::long(
+        inputs.test,
+        config.context,
+        LONG[LONG.len() - 1],
+        config.stride,
+        config.seed,
+    )
+}
+
 /// Evaluates every method on the same conditions. The metric networks are loaded from the cache
 /// or trained first.
 pub fn evaluate(
@@ -520,14 +525,7 @@ pub fn example(
     method: Method<'_>,
     config: &EvalConfig,
 ) -> Result<Example, EvalError> {
-    let horizon = LONG[LONG.len() - 1];
-    let long = conditions::long(
-        inputs.test,
-        config.context,
-        horizon,
-        config.stride,
-        config.seed,
-    );
+    let long = long_conditions(inputs, config);
     let cond = long
         .get(long.len() / 2)
         .ok_or_else(|| EvalError::Input("no long condition in the test takes".into()))?;

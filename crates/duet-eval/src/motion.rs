@@ -19,14 +19,7 @@ pub struct PairMotion {
 
 impl PairMotion {
     pub fn from_take(take: &Take, map: &JointMap) -> Self {
-        let frames = take.clips().map(|clip| {
-            (0..clip.frame_count())
-                .map(|f| {
-                    let all = pose_features(&clip.skeleton, &clip.poses[f], &Transform::IDENTITY);
-                    map.indices.iter().map(|&i| all[i]).collect()
-                })
-                .collect()
-        });
+        let frames = take.clips().map(|clip| map.clip_features(clip));
         Self {
             id: take.id.clone(),
             frames,
@@ -59,15 +52,7 @@ pub fn rotations(frames: &[Frame]) -> Vec<Vec<Quat>> {
         .collect()
 }
 
-/// Mean joint distance between two frames.
-pub fn mean_distance(a: &Frame, b: &Frame) -> f32 {
-    let n = a.len().min(b.len()).max(1);
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| x.position.distance(y.position))
-        .sum::<f32>()
-        / n as f32
-}
+pub use duet_nn::infer::mean_distance;
 
 /// Frames as the editor draws them and BVH export writes them: each joint's rotation from its
 /// features, the root's position, every bone at the skeleton's length. A network predicts each

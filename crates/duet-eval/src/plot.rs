@@ -4,6 +4,8 @@
 use std::path::Path;
 
 use glam::Vec3;
+use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf32;
 use plotters::prelude::*;
 
 use crate::EvalError;
@@ -27,6 +29,55 @@ fn register_font() -> Result<(), EvalError> {
     } else {
         Err(EvalError::Plot("cannot load the embedded font".into()))
     }
+}
+
+type Chart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf32, RangedCoordf32>>;
+
+/// A white 900x540 chart of `frames` by `0..top` with a caption and labelled axes.
+fn chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    title: &str,
+    frames: usize,
+    top: f32,
+    (x_desc, y_desc): (&str, &str),
+) -> Result<Chart<'a, 'b>, EvalError> {
+    root.fill(&WHITE).map_err(plot_error)?;
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, (FONT, 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0f32..frames as f32, 0f32..top * 1.05)
+        .map_err(plot_error)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style((FONT, 14))
+        .draw()
+        .map_err(plot_error)?;
+    Ok(chart)
+}
+
+/// Draws the legend and writes the file.
+fn finish<'a, 'b: 'a>(
+    mut chart: Chart<'a, 'b>,
+    root: &DrawingArea<BitMapBackend<'b>, Shift>,
+) -> Result<(), EvalError> {
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 14))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(plot_error)?;
+    root.present().map_err(plot_error)
+}
+
+/// A legend entry: a short line in the series' colour.
+fn legend(colour: RGBColor) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2))
 }
 
 const COLOURS: [RGBColor; 8] = [
@@ -56,24 +107,12 @@ pub fn error_against_horizon(report: &Report, path: &Path) -> Result<(), EvalErr
         .filter(|v| v.is_finite())
         .fold(0.01f32, f32::max);
     let root = BitMapBackend::new(path, (900, 540)).into_drawing_area();
-    root.fill(&WHITE).map_err(plot_error)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("{}: error against horizon", report.dataset),
-            (FONT, 22),
-        )
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0f32..frames as f32, 0f32..top * 1.05)
-        .map_err(plot_error)?;
-    chart
-        .configure_mesh()
-        .x_desc("generated frame (keyposes every 50-70 frames)")
-        .y_desc("mean joint position error (m)")
-        .label_style((FONT, 14))
-        .draw()
-        .map_err(plot_error)?;
+    let title = format!("{}: error against horizon", report.dataset);
+    let axes = (
+        "generated frame (keyposes every 50-70 frames)",
+        "mean joint position error (m)",
+    );
+    let mut chart = chart(&root, &title, frames, top, axes)?;
     for (i, m) in rows.iter().enumerate() {
         let colour = COLOURS[i % COLOURS.len()];
         chart
@@ -86,16 +125,9 @@ pub fn error_against_horizon(report: &Report, path: &Path) -> Result<(), EvalErr
             ))
             .map_err(plot_error)?
             .label(m.label.clone())
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2)));
+            .legend(legend(colour));
     }
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 14))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(plot_error)?;
-    root.present().map_err(plot_error)
+    finish(chart, &root)
 }
 
 /// A named pair of joints, one on each character.
@@ -137,38 +169,21 @@ pub fn pair_distances(
         .filter(|v| v.is_finite())
         .fold(0.1f32, f32::max);
     let root = BitMapBackend::new(path, (900, 540)).into_drawing_area();
-    root.fill(&WHITE).map_err(plot_error)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, (FONT, 22))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0f32..frames as f32, 0f32..top * 1.05)
-        .map_err(plot_error)?;
-    chart
-        .configure_mesh()
-        .x_desc("generated frame")
-        .y_desc("distance (m): truth solid, generated dashed")
-        .label_style((FONT, 14))
-        .draw()
-        .map_err(plot_error)?;
+    let axes = (
+        "generated frame",
+        "distance (m): truth solid, generated dashed",
+    );
+    let mut chart = chart(&root, title, frames, top, axes)?;
     for (i, (p, (t, g))) in pairs.iter().zip(lines).enumerate() {
         let colour = COLOURS[i % COLOURS.len()];
         chart
             .draw_series(LineSeries::new(t, colour.stroke_width(2)))
             .map_err(plot_error)?
             .label(p.label.clone())
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2)));
+            .legend(legend(colour));
         chart
             .draw_series(DashedLineSeries::new(g, 6, 4, colour.stroke_width(2)))
             .map_err(plot_error)?;
     }
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 14))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(plot_error)?;
-    root.present().map_err(plot_error)
+    finish(chart, &root)
 }

@@ -129,7 +129,8 @@ fn normal_samples(rng: &mut SplitMix64, n: usize) -> Vec<f32> {
     out
 }
 
-fn mean_distance(a: &[JointFeature], b: &[JointFeature]) -> f32 {
+/// Mean joint distance between two frames of one character (m).
+pub fn mean_distance(a: &[JointFeature], b: &[JointFeature]) -> f32 {
     let n = a.len().min(b.len()).max(1);
     a.iter()
         .zip(b)
