@@ -5,6 +5,7 @@
 //!
 //! - [`conditions`] cuts the conditions: 20 context frames, then either one keypose right after
 //!   30 or 50 frames (LaFAN1's protocol) or keyposes every 50 to 70 frames out to 200 frames;
+//! - [`linear`] fits the learned linear baseline (ridge regression in closed form);
 //! - [`methods`] generates a condition's frames with a method, chunk by chunk as the editor does;
 //! - [`nets`] trains (once, then caches) the two networks the metrics need and that must not be
 //!   the model under test: an interaction evaluator on pairwise joint distance windows and a
@@ -14,6 +15,7 @@
 
 pub mod conditions;
 pub mod harness;
+pub mod linear;
 pub mod methods;
 pub mod motion;
 pub mod nets;

@@ -6,6 +6,7 @@ use duet_nn::infer::{Frame, Inbetweener};
 
 use crate::EvalError;
 use crate::conditions::Condition;
+use crate::linear::LinearBaseline;
 use crate::motion::{PairMotion, repose};
 
 /// A way of filling in a condition.
@@ -17,6 +18,8 @@ pub enum Method<'a> {
     Interpolation,
     /// The last known pose held until the next keypose's frame.
     ZeroVelocity,
+    /// Ridge regression of the offsets from interpolation, fitted on the training takes.
+    Linear(&'a LinearBaseline),
     /// The ground truth itself (the metrics' sanity row).
     GroundTruth,
 }
@@ -46,8 +49,10 @@ pub fn generate_as(
 ) -> Result<[Vec<Frame>; 2], EvalError> {
     let frames = generate(method, motion, cond, context, noise)?;
     Ok(match (&motion.skeleton, method) {
-        (Some(skeleton), Method::Model(_) | Method::Interpolation | Method::ZeroVelocity)
-            if reposed =>
+        (
+            Some(skeleton),
+            Method::Model(_) | Method::Interpolation | Method::ZeroVelocity | Method::Linear(_),
+        ) if reposed =>
         {
             frames.map(|f| repose(skeleton, &f))
         }
@@ -85,6 +90,22 @@ pub fn generate(
                 out.extend(interpolate_features(anchor, key(k, c), between));
                 out.push(key(k, c).clone());
                 anchor = key(k, c);
+            }
+            out.truncate(cond.horizon);
+            out
+        })),
+        Method::Linear(linear) => Ok([0, 1].map(|c| {
+            let mut out: Vec<Frame> = Vec::with_capacity(cond.horizon + LONGEST_GAP);
+            let (mut before, mut last) = (
+                motion.frames[c][cond.start - 2].clone(),
+                last_context(c).clone(),
+            );
+            for &k in &cond.keys {
+                let frames = (k + 1).saturating_sub(out.len());
+                out.extend(linear.segment(&before, &last, key(k, c), frames));
+                if let [.., b, l] = out.as_slice() {
+                    (before, last) = (b.clone(), l.clone());
+                }
             }
             out.truncate(cond.horizon);
             out

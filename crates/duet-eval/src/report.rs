@@ -42,7 +42,7 @@ impl MethodScores {
             label: label.to_owned(),
             kind: match method {
                 Method::Model(_) => "model",
-                Method::Interpolation | Method::ZeroVelocity => "baseline",
+                Method::Interpolation | Method::ZeroVelocity | Method::Linear(_) => "baseline",
                 Method::GroundTruth => "ground truth",
             },
             l2p: [None; 2],

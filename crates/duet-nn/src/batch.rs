@@ -28,18 +28,6 @@ pub struct Batch {
     pub size: usize,
 }
 
-impl Batch {
-    /// The time-to-keypose input for rollout step `step` (each step advances one chunk).
-    pub fn time_to_key(&self, step: usize, chunk: usize, device: &Device) -> Result<Tensor> {
-        let values: Vec<f32> = self
-            .frames_to_key
-            .iter()
-            .map(|f| crate::inbetween::time_input(f - (step * chunk) as f32))
-            .collect();
-        Tensor::from_vec(values, (self.frames_to_key.len(), 1), device)
-    }
-}
-
 fn root(values: &[f32]) -> Transform {
     Transform::new(
         duet_motion::normalize_or_identity(Quat::from_xyzw(

@@ -44,7 +44,12 @@ pub struct TrainState {
     pub step: usize,
     pub dataset: String,
     pub train: TrainConfig,
+    /// Validation chunk MSE (normalised features) of this checkpoint.
     pub validation_loss: Option<f32>,
+    /// Validation mean joint distance as drawn (data units) of this checkpoint.
+    pub validation_drawn: Option<f32>,
+    /// The step whose weights these are (the best on validation).
+    pub best_step: Option<usize>,
     pub wall_seconds: f32,
     /// The learning rate of the last step, where a resumed run picks up its schedule.
     pub learning_rate: Option<f64>,

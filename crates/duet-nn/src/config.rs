@@ -27,6 +27,51 @@ impl Ablation {
     }
 }
 
+/// What the future frames of the window hold before the network adds its residuals.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Prior {
+    /// The last context frame repeated (zero velocity): the first models' prior, kept so their
+    /// checkpoints still load. Residuals are free at every frame.
+    Hold,
+    /// Interpolation from the last context frame to the keypose at its frame; residuals are
+    /// weighted to vanish there, so the keypose's frame is the keypose by construction.
+    #[default]
+    Interpolation,
+}
+
+impl Prior {
+    /// The prior of checkpoints written before the field existed.
+    fn legacy() -> Self {
+        Prior::Hold
+    }
+}
+
+/// The nonlinearity of the encoders, decoder, refiner and FiLM.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Activation {
+    /// What the first models used; its CPU kernel costs an `erf` per element.
+    Gelu,
+    /// A quarter of GELU's cost per element on the CPU, with no measurable loss of quality
+    /// (docs/RESULTS.md).
+    #[default]
+    Relu,
+}
+
+impl Activation {
+    fn legacy() -> Self {
+        Activation::Gelu
+    }
+
+    pub fn apply(self, x: &candle_core::Tensor) -> candle_core::Result<candle_core::Tensor> {
+        match self {
+            Activation::Gelu => x.gelu(),
+            Activation::Relu => x.relu(),
+        }
+    }
+}
+
 /// Sizes of the networks. `joints` and the skeleton edges come from the data set.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -57,6 +102,15 @@ pub struct ModelConfig {
     /// Per-joint width of the motion refiner.
     pub refiner_hidden: usize,
     pub ablation: Ablation,
+    /// Checkpoints without the field are the first models: zero-velocity prior.
+    #[serde(default = "Prior::legacy")]
+    pub prior: Prior,
+    #[serde(default = "Activation::legacy")]
+    pub activation: Activation,
+    /// DCT coefficients of the window the encoders read and the heads write (the lowest ones);
+    /// 0 keeps all of them (the first models).
+    #[serde(default)]
+    pub coefficients: usize,
 }
 
 impl Default for ModelConfig {
@@ -76,6 +130,9 @@ impl Default for ModelConfig {
             discriminator_hidden: 32,
             refiner_hidden: 48,
             ablation: Ablation::None,
+            prior: Prior::Interpolation,
+            activation: Activation::Relu,
+            coefficients: 16,
         }
     }
 }
@@ -84,6 +141,23 @@ impl ModelConfig {
     /// Frames the networks see at once: context plus chunk, padded (20 + 10 = 30).
     pub fn window(&self) -> usize {
         self.context + self.chunk
+    }
+
+    /// DCT coefficients the encoders read and the heads write.
+    pub fn kept_coefficients(&self) -> usize {
+        match self.coefficients {
+            0 => self.window(),
+            k => k.min(self.window()),
+        }
+    }
+
+    /// Extra per-frame channels the encoders read next to the motion: the time to the keypose
+    /// (none for the first models).
+    pub fn time_channels(&self) -> usize {
+        match self.prior {
+            Prior::Hold => 0,
+            Prior::Interpolation => 1,
+        }
     }
 
     /// Frames of PJD dynamics judged by the discriminator (P x l = 30).
@@ -110,11 +184,25 @@ pub struct TrainConfig {
     pub lambda_coarse: f64,
     pub lambda_kl: f64,
     pub lambda_adv: f64,
-    /// Probability of feeding back the model's own output grows linearly to this.
+    /// Weight of the joint positions as drawn (forward kinematics from the predicted rotations),
+    /// over the squared position scale of the data.
+    pub lambda_drawn: f64,
+    /// Weight of the drawn feet's speed on the frames where the data's feet are planted.
+    pub lambda_foot: f64,
+    /// The adversarial weight grows linearly from 0 to `lambda_adv` over these steps, so the
+    /// discriminator judges motion that is already near the data.
+    pub adversarial_warmup: usize,
+    /// Probability of feeding back the model's own output, drawn per window, grows linearly to
+    /// this (1: training ends fully free-running, as inference is).
     pub scheduled_sampling_max: f64,
     /// Steps of periodic-autoencoder pre-training on ground-truth PJD.
     pub pae_steps: usize,
     pub checkpoint_every: usize,
+    /// Steps between validations (0: once per pass over the training windows). The checkpoint
+    /// at `--out` is the one with the best validation error as drawn.
+    pub validate_every: usize,
+    /// At most this many validation windows, evenly spread (0: all).
+    pub validation_windows: usize,
     pub seed: u64,
 }
 
@@ -130,9 +218,14 @@ impl Default for TrainConfig {
             lambda_coarse: 0.5,
             lambda_kl: 1e-3,
             lambda_adv: 0.05,
+            lambda_drawn: 1.0,
+            lambda_foot: 0.5,
+            adversarial_warmup: 0,
             scheduled_sampling_max: 0.5,
             pae_steps: 300,
             checkpoint_every: 250,
+            validate_every: 0,
+            validation_windows: 0,
             seed: 0,
         }
     }

@@ -5,15 +5,15 @@
 use candle_core::{Result, Tensor};
 use candle_nn::{Linear, VarBuilder, linear};
 
-use crate::config::ModelConfig;
+use crate::config::{Activation, ModelConfig};
 use crate::layers::{Conv1d, Dct, GraphBlock};
 
 /// Channels per joint of a pose feature (position, forward, up).
 pub const C: usize = duet_motion::features::CHANNELS;
 
-/// Enc: (B, T, J, C) motion and (B, J, C + 1) keypose with the time left to reach it -> (B, J, F)
-/// joint features, plus the motion's
-/// DCT coefficients (B, J, C, T) that heads add their residuals to.
+/// Enc: (B, T, J, c) motion (with any per-frame channels riding along) and (B, J, C + 1) keypose
+/// with the time left to reach it -> (B, J, F) joint features. The convolutions run over the
+/// motion's lowest DCT coefficients.
 #[derive(Debug, Clone)]
 pub struct MotionEncoder {
     conv1: Conv1d,
@@ -22,14 +22,15 @@ pub struct MotionEncoder {
     joint_embedding: Tensor,
     blocks: Vec<GraphBlock>,
     joints: usize,
+    activation: Activation,
 }
 
 impl MotionEncoder {
-    /// `motion_channels` is C for one character's motion, 2C when two motions ride together.
+    /// `motion_channels` counts every per-frame channel the encoder reads: C for one character's
+    /// motion, 2C when two motions ride together, plus [`ModelConfig::time_channels`].
     pub fn new(vb: VarBuilder, config: &ModelConfig, motion_channels: usize) -> Result<Self> {
-        let window = config.window();
         let ch = config.conv_channels;
-        let after_stride = window.div_ceil(2);
+        let after_stride = config.kept_coefficients().div_ceil(2);
         let blocks = graph_blocks(&vb, config, config.gcn_blocks, config.hidden)?;
         Ok(Self {
             // The keypose's own features ride along every coefficient as extra channels.
@@ -46,19 +47,21 @@ impl MotionEncoder {
             )?,
             blocks,
             joints: config.joints,
+            activation: config.activation,
         })
     }
 
-    /// Returns (features (B, J, F), coefficients (B, J, C, T)).
+    /// Joint features (B, J, F) of `motion` (B, T, J, c).
     pub fn forward(
         &self,
         motion: &Tensor,
         keypose: &Tensor,
         dct: &Dct,
         train: bool,
-    ) -> Result<(Tensor, Tensor)> {
-        let (b, t, j, c) = motion.dims4()?;
-        let coefficients = dct.forward(&motion.permute((0, 2, 3, 1))?.contiguous()?)?; // (B, J, c, T)
+    ) -> Result<Tensor> {
+        let (b, _, j, c) = motion.dims4()?;
+        let coefficients = dct.forward(&motion.permute((0, 2, 3, 1))?.contiguous()?)?; // (B, J, c, K)
+        let t = dct.kept();
         // Channels last for the convolutions: (B*J, T, c + C), the keypose riding along every
         // coefficient.
         let kc = keypose.dim(2)?;
@@ -67,36 +70,37 @@ impl MotionEncoder {
             .broadcast_as((b, j, t, kc))?;
         let x =
             Tensor::cat(&[&coefficients.transpose(2, 3)?, &key], 3)?.reshape((b * j, t, c + kc))?;
-        let x = self.conv1.forward(&x)?.gelu()?;
-        let x = self.conv2.forward(&x)?.gelu()?; // (B*J, T/2, ch)
+        let act = self.activation;
+        let x = act.apply(&self.conv1.forward(&x)?)?;
+        let x = act.apply(&self.conv2.forward(&x)?)?; // (B*J, K/2, ch)
         let x = crate::layers::dense(&self.project, &x.flatten_from(1)?)?.reshape((b, j, ()))?; // (B, J, F)
         let mut h = x.broadcast_add(&self.joint_embedding.unsqueeze(0)?)?;
         for block in &self.blocks {
             h = block.forward(&h, train)?;
         }
         debug_assert_eq!(j, self.joints);
-        Ok((h, coefficients))
+        Ok(h)
     }
 }
 
-/// A head: joint features (B, J, F) -> DCT residuals (B, J, C, T).
+/// A head: joint features (B, J, F) -> DCT residuals (B, J, C, K) of the kept coefficients.
 #[derive(Debug, Clone)]
 pub struct CoefficientHead {
     out: Linear,
-    window: usize,
+    coefficients: usize,
 }
 
 impl CoefficientHead {
     pub fn new(vb: VarBuilder, config: &ModelConfig) -> Result<Self> {
-        let window = config.window();
-        // Start near zero: a fresh head predicts "no change", a good first guess.
-        let out = small_linear(vb.pp("out"), config.hidden, C * window)?;
-        Ok(Self { out, window })
+        let coefficients = config.kept_coefficients();
+        // Start near zero: a fresh head predicts "no change" from the prior.
+        let out = small_linear(vb.pp("out"), config.hidden, C * coefficients)?;
+        Ok(Self { out, coefficients })
     }
 
     pub fn forward(&self, h: &Tensor) -> Result<Tensor> {
         let (b, j, _) = h.dims3()?;
-        crate::layers::dense(&self.out, h)?.reshape((b, j, C, self.window))
+        crate::layers::dense(&self.out, h)?.reshape((b, j, C, self.coefficients))
     }
 }
 
@@ -125,7 +129,7 @@ impl MotionDecoder {
     }
 }
 
-/// Coefficients (B, J, C, T) back to motion (B, T, J, C).
+/// Coefficients (B, J, C, K) back to motion (B, T, J, C).
 pub fn to_motion(coefficients: &Tensor, dct: &Dct) -> Result<Tensor> {
     dct.inverse(coefficients)?
         .permute((0, 3, 1, 2))?
@@ -161,6 +165,7 @@ pub fn graph_blocks(
                 &config.parents,
                 width,
                 config.dropout,
+                config.activation,
             )
         })
         .collect()

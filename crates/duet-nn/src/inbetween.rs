@@ -3,10 +3,10 @@
 //! latent and FiLM. One set of weights serves both characters: they ride in one batch, rows
 //! `0..B` character a and `B..2B` character b, so the partner of row `i` is row `(i + B) % 2B`.
 
-use candle_core::{D, Result, Tensor};
+use candle_core::{D, Device, Result, Tensor};
 use candle_nn::{Linear, VarBuilder, linear};
 
-use crate::config::{Ablation, ModelConfig};
+use crate::config::{Ablation, ModelConfig, Prior};
 use crate::encoder::{C, CoefficientHead, MotionDecoder, MotionEncoder, to_motion};
 use crate::layers::Dct;
 use crate::normalise::Normaliser;
@@ -24,8 +24,9 @@ pub struct StepInput {
     pub keypose_raw: Tensor,
     /// Own keypose space -> partner's keypose space, per row.
     pub to_partner: Rigid,
-    /// (2B, 1): frames from the first predicted frame to the keypose, over [`TIME_SCALE`].
-    pub time_to_key: Tensor,
+    /// Per row: the keypose's frame counted from the first predicted frame (0: the first
+    /// predicted frame is the keypose; negative: the keypose lies behind, and the chunk holds it).
+    pub frames_to_key: Vec<f32>,
 }
 
 /// Frames of time-to-keypose that map to 1.0 at the network's input.
@@ -34,6 +35,77 @@ pub const TIME_SCALE: f32 = 60.0;
 /// The time-to-keypose input for `frames` frames left.
 pub fn time_input(frames: f32) -> f32 {
     (frames / TIME_SCALE).clamp(0.0, 2.0)
+}
+
+/// Frames over which the residual weight falls from 1 to 0 before the keypose's frame.
+pub const ARRIVAL_FRAMES: f32 = 10.0;
+
+/// The weight of the network's residual at predicted frame `i` (0-based) for a keypose at
+/// `frames_to_key`: 1 until [`ARRIVAL_FRAMES`] before the keypose, then a quarter sine down to
+/// exactly 0 at its frame and after it.
+pub fn residual_weight(i: f32, frames_to_key: f32) -> f32 {
+    let left = frames_to_key - i;
+    if left <= 0.0 {
+        0.0
+    } else {
+        (std::f32::consts::FRAC_PI_2 * (left / ARRIVAL_FRAMES).min(1.0)).sin()
+    }
+}
+
+/// The interpolation prior's blend at predicted frame `i`: the share of the last context
+/// frame's offset left (1 at the last context frame, 0 at the keypose and after it).
+pub fn prior_blend(i: f32, frames_to_key: f32) -> f32 {
+    if i >= frames_to_key {
+        0.0
+    } else {
+        (frames_to_key - i) / (frames_to_key + 1.0)
+    }
+}
+
+/// The per-row timing of one step as tensors.
+#[derive(Debug, Clone)]
+struct Timing {
+    /// (2B, 1): the time-to-keypose scalar that rides with the keypose.
+    scalar: Tensor,
+    /// (2B, chunk, 1, 1): [`prior_blend`] of each predicted frame.
+    blend: Tensor,
+    /// (2B, window, 1, 1): the residual weight, 1 on context frames.
+    weight: Tensor,
+    /// (2B, window, 1, 1): frames to the keypose of every window frame, over [`TIME_SCALE`].
+    frames: Tensor,
+}
+
+impl Timing {
+    fn new(config: &ModelConfig, frames_to_key: &[f32], device: &Device) -> Result<Self> {
+        let rows = frames_to_key.len();
+        let (context, chunk, window) = (config.context, config.chunk, config.window());
+        let hold = config.prior == Prior::Hold;
+        let (mut blend, mut weight, mut frames) = (
+            Vec::with_capacity(rows * chunk),
+            Vec::with_capacity(rows * window),
+            Vec::with_capacity(rows * window),
+        );
+        for &d in frames_to_key {
+            for t in 0..window {
+                // Predicted-frame index: negative on the context.
+                let i = t as f32 - context as f32;
+                frames.push(((d - i) / TIME_SCALE).clamp(-1.0, 3.0));
+                weight.push(if hold || t < context {
+                    1.0
+                } else {
+                    residual_weight(i, d)
+                });
+            }
+            blend.extend((0..chunk).map(|i| prior_blend(i as f32, d)));
+        }
+        let scalar: Vec<f32> = frames_to_key.iter().map(|&d| time_input(d)).collect();
+        Ok(Self {
+            scalar: Tensor::from_vec(scalar, (rows, 1), device)?,
+            blend: Tensor::from_vec(blend, (rows, chunk, 1, 1), device)?,
+            weight: Tensor::from_vec(weight, (rows, window, 1, 1), device)?,
+            frames: Tensor::from_vec(frames, (rows, window, 1, 1), device)?,
+        })
+    }
 }
 
 /// What one step gives back.
@@ -45,6 +117,11 @@ pub struct StepOutput {
     pub refined_window: Tensor,
     /// The new chunk, (2B, chunk, J, C): the last `chunk` frames of the window.
     pub chunk: Tensor,
+    /// The prior the residuals were added to, (2B, chunk, J, C).
+    pub prior: Tensor,
+    /// The residual weight of the chunk's frames, (2B, chunk, 1, 1): what the refiner's
+    /// correction is scaled by.
+    pub weight: Tensor,
     pub mu: Tensor,
     pub logvar: Tensor,
 }
@@ -69,17 +146,25 @@ impl CrossSpaceInbetweener {
     pub fn new(vb: VarBuilder, config: &ModelConfig) -> Result<Self> {
         let f = config.hidden;
         Ok(Self {
-            encoder: MotionEncoder::new(vb.pp("enc"), config, C)?,
+            encoder: MotionEncoder::new(vb.pp("enc"), config, C + config.time_channels())?,
             coarse_head: CoefficientHead::new(vb.pp("coarse_head"), config)?,
             // Sees this character in the partner's space next to the partner in its own.
-            relative_encoder: MotionEncoder::new(vb.pp("rel_enc"), config, 2 * C)?,
+            relative_encoder: MotionEncoder::new(
+                vb.pp("rel_enc"),
+                config,
+                2 * C + config.time_channels(),
+            )?,
             mu: linear(f, config.latent, vb.pp("mu"))?,
             logvar: linear(f, config.latent, vb.pp("logvar"))?,
             film_hidden: linear(config.latent, f, vb.pp("film.0"))?,
             film_out: linear(f, 2 * f, vb.pp("film.1"))?,
-            modulated_encoder: MotionEncoder::new(vb.pp("mod_enc"), config, C)?,
+            modulated_encoder: MotionEncoder::new(
+                vb.pp("mod_enc"),
+                config,
+                C + config.time_channels(),
+            )?,
             decoder: MotionDecoder::new(vb.pp("dec"), config)?,
-            dct: Dct::new(config.window(), vb.device())?,
+            dct: Dct::truncated(config.window(), config.kept_coefficients(), vb.device())?,
             config: config.clone(),
         })
     }
@@ -88,13 +173,29 @@ impl CrossSpaceInbetweener {
         &self.config
     }
 
-    /// Pads the context to the window by repeating its last frame.
-    fn pad(&self, context: &Tensor) -> Result<Tensor> {
+    /// The window the residuals are added to: the context, then the prior's future frames.
+    /// Returns (window, prior chunk).
+    fn prior(&self, context: &Tensor, timing: &Timing) -> Result<(Tensor, Tensor)> {
         let (_, t, _, _) = context.dims4()?;
         let last = context.narrow(1, t - 1, 1)?;
-        let repeats = self.config.window() - t;
-        let tail = last.repeat((1, repeats, 1, 1))?;
-        Tensor::cat(&[context, &tail], 1)
+        let future = match self.config.prior {
+            // The last frame repeated.
+            Prior::Hold => last.repeat((1, self.config.window() - t, 1, 1))?,
+            // Offsets from the keypose shrink linearly to 0 at its frame: positions move on a
+            // straight line and forward and up vectors blend (normalised when drawn).
+            Prior::Interpolation => last.broadcast_mul(&timing.blend)?,
+        };
+        Ok((Tensor::cat(&[context, &future], 1)?, future))
+    }
+
+    /// `motion` (N, window, J, c) with the per-frame time channels appended.
+    fn with_time(&self, motion: &Tensor, timing: &Timing) -> Result<Tensor> {
+        if self.config.time_channels() == 0 {
+            return Ok(motion.clone());
+        }
+        let (n, t, j, _) = motion.dims4()?;
+        let time = timing.frames.broadcast_as((n, t, j, 1))?;
+        Tensor::cat(&[motion, &time], 3)
     }
 
     /// One autoregressive step. `noise`, when given, samples z = mu + eps sigma (training, or
@@ -106,20 +207,27 @@ impl CrossSpaceInbetweener {
         noise: Option<&Tensor>,
         train: bool,
     ) -> Result<StepOutput> {
-        let x = self.pad(&input.context)?;
+        let device = input.context.device();
+        let timing = Timing::new(&self.config, &input.frames_to_key, device)?;
+        let (x, prior) = self.prior(&input.context, &timing)?;
+        let residual = |coefficients: &Tensor| -> Result<Tensor> {
+            to_motion(coefficients, &self.dct)?.broadcast_mul(&timing.weight)
+        };
         // The keypose and how long is left to reach it ride along every coefficient.
         let (rows, j, _) = input.keypose.dims3()?;
-        let time = input
-            .time_to_key
-            .reshape((rows, 1, 1))?
-            .broadcast_as((rows, j, 1))?;
+        let time = timing.scalar.reshape((rows, 1, 1))?.broadcast_as((rows, j, 1))?;
         let keypose = Tensor::cat(&[&input.keypose, &time], 2)?;
-        let (h, coefficients) = self.encoder.forward(&x, &keypose, &self.dct, train)?;
-        let coarse = to_motion(&(coefficients + self.coarse_head.forward(&h)?)?, &self.dct)?;
+        let h = self
+            .encoder
+            .forward(&self.with_time(&x, &timing)?, &keypose, &self.dct, train)?;
+        let coarse = (&x + residual(&self.coarse_head.forward(&h)?)?)?;
 
-        let (modulated_features, coarse_coefficients) = self
-            .modulated_encoder
-            .forward(&coarse, &keypose, &self.dct, train)?;
+        let modulated_features = self.modulated_encoder.forward(
+            &self.with_time(&coarse, &timing)?,
+            &keypose,
+            &self.dct,
+            train,
+        )?;
         let rows = coarse.dim(0)?;
         let half = rows / 2;
         let partner = |t: &Tensor| -> Result<Tensor> {
@@ -143,9 +251,12 @@ impl CrossSpaceInbetweener {
             // The ablation sees only the character itself: no counterpart, no cross-space.
             (Tensor::cat(&[&coarse, &coarse], 3)?, keypose.clone())
         };
-        let (hr, _) = self
-            .relative_encoder
-            .forward(&relative, &relative_key, &self.dct, train)?;
+        let hr = self.relative_encoder.forward(
+            &self.with_time(&relative, &timing)?,
+            &relative_key,
+            &self.dct,
+            train,
+        )?;
         let pooled = hr.mean(1)?; // (2B, F)
         let mu = crate::layers::dense(&self.mu, &pooled)?;
         let logvar = crate::layers::dense(&self.logvar, &pooled)?.clamp(-8.0, 8.0)?;
@@ -155,7 +266,10 @@ impl CrossSpaceInbetweener {
         };
         let film = crate::layers::dense(
             &self.film_out,
-            &crate::layers::dense(&self.film_hidden, &z)?.gelu()?,
+            &self
+                .config
+                .activation
+                .apply(&crate::layers::dense(&self.film_hidden, &z)?)?,
         )?; // (2B, 2F)
         let f = self.config.hidden;
         let gamma = film.narrow(D::Minus1, 0, f)?.unsqueeze(1)?;
@@ -168,15 +282,14 @@ impl CrossSpaceInbetweener {
         } else {
             modulated_features.broadcast_add(&beta)?
         };
-        let refined_window = to_motion(
-            &(coarse_coefficients + self.decoder.forward(&modulated, train)?)?,
-            &self.dct,
-        )?;
-        let chunk = refined_window.narrow(1, self.config.context, self.config.chunk)?;
+        let refined_window = (&coarse + residual(&self.decoder.forward(&modulated, train)?)?)?;
+        let (context, chunk) = (self.config.context, self.config.chunk);
         Ok(StepOutput {
+            chunk: refined_window.narrow(1, context, chunk)?,
+            weight: timing.weight.narrow(1, context, chunk)?,
             coarse,
             refined_window,
-            chunk,
+            prior,
             mu,
             logvar,
         })

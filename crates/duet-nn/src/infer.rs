@@ -254,18 +254,16 @@ impl Inbetweener {
             keypose: self.norm.normalise_keypose(&keypose_raw)?,
             keypose_raw: keypose_raw.clone(),
             to_partner: Rigid::new(rot, trans, &self.device)?,
-            time_to_key: Tensor::from_vec(
-                vec![crate::inbetween::time_input(frames_to_key as f32); 2],
-                (2, 1),
-                &self.device,
-            )?,
+            frames_to_key: vec![frames_to_key as f32; 2],
         };
         let out = self
             .model
             .generator
             .step(&input, &self.norm, noise, false)?;
         let chunk = if self.use_refiner {
-            self.model.refiner.forward(&out.chunk, false)?
+            self.model
+                .refiner
+                .forward(&out.chunk, Some(&out.weight), false)?
         } else {
             out.chunk
         };

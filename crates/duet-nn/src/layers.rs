@@ -5,6 +5,8 @@ use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::{Dropout, Linear, VarBuilder, linear};
 use duet_motion::dct::DctMatrix;
 
+use crate::config::Activation;
+
 /// The adjacency a graph starts from: self loops and skeleton edges, symmetrically normalised
 /// (D^-1/2 A D^-1/2).
 pub fn skeleton_adjacency(parents: &[Option<usize>]) -> Vec<f32> {
@@ -30,7 +32,7 @@ pub fn skeleton_adjacency(parents: &[Option<usize>]) -> Vec<f32> {
     a
 }
 
-/// One residual block: `h + dropout(gelu(norm(A h W)))`, A learnable (J x J).
+/// One residual block: `h + dropout(act(norm(A h W)))`, A learnable (J x J).
 #[derive(Debug, Clone)]
 pub struct GraphBlock {
     skeleton: Tensor,
@@ -38,6 +40,7 @@ pub struct GraphBlock {
     weight: Linear,
     norm: Norm,
     dropout: Dropout,
+    activation: Activation,
 }
 
 impl GraphBlock {
@@ -46,6 +49,7 @@ impl GraphBlock {
         parents: &[Option<usize>],
         width: usize,
         dropout: f32,
+        activation: Activation,
     ) -> Result<Self> {
         let n = parents.len();
         let init = Tensor::from_vec(skeleton_adjacency(parents), (n, n), vb.device())?;
@@ -59,6 +63,7 @@ impl GraphBlock {
             weight: linear(width, width, vb.pp("w"))?,
             norm: Norm::new(vb.pp("norm"), width)?,
             dropout: Dropout::new(dropout),
+            activation,
         })
     }
 
@@ -74,30 +79,45 @@ impl GraphBlock {
             .reshape((j, b, f))?
             .transpose(0, 1)?
             .contiguous()?; // (B, J, F)
-        let out = self.norm.forward(&dense(&self.weight, &mixed)?)?.gelu()?;
+        let out = self
+            .activation
+            .apply(&self.norm.forward(&dense(&self.weight, &mixed)?)?)?;
         h + self.dropout.forward(&out, train)?
     }
 }
 
-/// Orthonormal DCT-II of length `n` and its inverse as constant tensors.
+/// Orthonormal DCT-II of length `n`, truncated to its `keep` lowest coefficients, and its
+/// inverse, as constant tensors. With `keep == n` the pair is exact; with fewer, the inverse
+/// of a truncated spectrum is the band-limited signal (smooth by construction).
 #[derive(Debug, Clone)]
 pub struct Dct {
-    /// (n, n), rows are basis vectors: `coefficients = signal @ forward_t`.
+    /// (n, keep), columns are basis vectors: `coefficients = signal @ forward_t`.
     forward_t: Tensor,
-    /// (n, n): `signal = coefficients @ inverse_t`.
+    /// (keep, n): `signal = coefficients @ inverse_t`.
     inverse_t: Tensor,
     n: usize,
 }
 
 impl Dct {
     pub fn new(n: usize, device: &Device) -> Result<Self> {
+        Self::truncated(n, n, device)
+    }
+
+    /// The `keep` lowest coefficients of a length-`n` DCT (`keep` is clamped to 1..=n).
+    pub fn truncated(n: usize, keep: usize, device: &Device) -> Result<Self> {
         let d = DctMatrix::new(n);
-        let forward = Tensor::from_vec(d.forward().to_vec(), (n, n), device)?;
+        let keep = keep.clamp(1, n.max(1));
+        let forward = Tensor::from_vec(d.forward().to_vec(), (n, n), device)?.narrow(0, 0, keep)?;
         Ok(Self {
             forward_t: forward.t()?.contiguous()?,
-            inverse_t: forward,
+            inverse_t: forward.contiguous()?,
             n,
         })
+    }
+
+    /// Coefficients kept.
+    pub fn kept(&self) -> usize {
+        self.inverse_t.dims().first().copied().unwrap_or(0)
     }
 
     /// DCT along the last axis (length n).

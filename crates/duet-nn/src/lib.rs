@@ -12,6 +12,7 @@ pub mod config;
 pub mod encoder;
 pub mod inbetween;
 pub mod infer;
+pub mod kinematics;
 pub mod layers;
 pub mod losses;
 pub mod model;
@@ -21,5 +22,5 @@ pub mod refiner;
 pub mod space;
 pub mod train;
 
-pub use config::{Ablation, ModelConfig, TrainConfig};
+pub use config::{Ablation, Activation, ModelConfig, Prior, TrainConfig};
 pub use model::Model;

@@ -20,6 +20,33 @@ pub struct NormalisationStats {
     pub pjd_std: f32,
 }
 
+impl NormalisationStats {
+    /// The statistics a model with `prior` needs. The interpolation prior's offsets are scaled
+    /// but not centred (each column divided by its root mean square), so the keypose itself is
+    /// exactly 0 and a zero residual means "arrive at the keypose".
+    pub fn for_prior(mut self, prior: crate::config::Prior) -> Self {
+        if prior == crate::config::Prior::Interpolation {
+            for (mean, std) in self.offset_mean.iter_mut().zip(&mut self.offset_std) {
+                *std = (*std * *std + *mean * *mean).sqrt().max(STD_FLOOR);
+                *mean = 0.0;
+            }
+        }
+        self
+    }
+
+    /// The typical size of a position offset from the keypose: the mean scale of the position
+    /// channels, what drawn-position losses are divided by.
+    pub fn position_scale(&self) -> f32 {
+        let c = crate::encoder::C;
+        let scales: Vec<f32> = self
+            .offset_std
+            .chunks_exact(c)
+            .flat_map(|joint| joint[..3].iter().copied())
+            .collect();
+        (scales.iter().sum::<f32>() / scales.len().max(1) as f32).max(STD_FLOOR)
+    }
+}
+
 /// The statistics as tensors shaped (1, 1, J, C) for broadcasting over (N, T, J, C).
 #[derive(Debug, Clone)]
 pub struct Normaliser {

@@ -16,6 +16,7 @@ pub struct MotionRefiner {
     blocks: Vec<GraphBlock>,
     decode: Linear,
     chunk: usize,
+    activation: crate::config::Activation,
 }
 
 impl MotionRefiner {
@@ -36,15 +37,19 @@ impl MotionRefiner {
             blocks: crate::encoder::graph_blocks(&vb, config, 2, h)?,
             decode,
             chunk: config.chunk,
+            activation: config.activation,
         })
     }
 
-    /// Chunk (N, chunk, J, C) -> refined chunk, a residual correction.
-    pub fn forward(&self, chunk: &Tensor, train: bool) -> Result<Tensor> {
+    /// Chunk (N, chunk, J, C) -> refined chunk, a residual correction scaled frame by frame by
+    /// `weight` (N, chunk, 1, 1) when given: the generator's residual weight, zero at the
+    /// keypose's frame, so the refiner cannot move a keypose either.
+    pub fn forward(&self, chunk: &Tensor, weight: Option<&Tensor>, train: bool) -> Result<Tensor> {
         let (n, t, j, c) = chunk.dims4()?;
         let per_joint = chunk.permute((0, 2, 1, 3))?.reshape((n, j, t * c))?;
-        let mut h = crate::layers::dense(&self.encode, &per_joint)?
-            .gelu()?
+        let mut h = self
+            .activation
+            .apply(&crate::layers::dense(&self.encode, &per_joint)?)?
             .broadcast_add(&self.joint_embedding.unsqueeze(0)?)?;
         for block in &self.blocks {
             h = block.forward(&h, train)?;
@@ -52,6 +57,9 @@ impl MotionRefiner {
         let correction = crate::layers::dense(&self.decode, &h)?
             .reshape((n, j, self.chunk, c))?
             .permute((0, 2, 1, 3))?;
-        chunk + correction
+        match weight {
+            Some(w) => chunk + correction.broadcast_mul(w)?,
+            None => chunk + correction,
+        }
     }
 }

@@ -18,6 +18,7 @@ use duet_data::windows::Windows;
 use crate::batch::{Batch, make_batch};
 use crate::checkpoint::{self, CheckpointError, CheckpointMeta, TrainState};
 use crate::config::{Ablation, TrainConfig};
+use crate::kinematics::DrawnSkeleton;
 use crate::layers::kl_divergence;
 use crate::losses::phase_signal;
 use crate::model::Model;
@@ -56,14 +57,18 @@ pub struct StepReport {
     pub sampling: f64,
     pub samples_per_second: f32,
     pub validation: Option<f32>,
+    /// Validation joint distance as drawn (data units).
+    pub validation_drawn: Option<f32>,
+    pub drawn: f32,
+    pub foot: f32,
 }
 
 impl StepReport {
-    pub const CSV_HEADER: &'static str = "step,loss,mse,coarse,kl,adversarial,discriminator,refiner,learning_rate,scheduled_sampling,samples_per_second,validation";
+    pub const CSV_HEADER: &'static str = "step,loss,mse,coarse,kl,adversarial,discriminator,refiner,learning_rate,scheduled_sampling,samples_per_second,validation,drawn,foot,validation_drawn";
 
     pub fn csv(&self) -> String {
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.step,
             self.loss,
             self.mse,
@@ -75,7 +80,11 @@ impl StepReport {
             self.learning_rate,
             self.sampling,
             self.samples_per_second,
-            self.validation.map_or(String::new(), |v| v.to_string())
+            self.validation.map_or(String::new(), |v| v.to_string()),
+            self.drawn,
+            self.foot,
+            self.validation_drawn
+                .map_or(String::new(), |v| v.to_string())
         )
     }
 }
@@ -108,65 +117,208 @@ fn scalar(t: &Tensor) -> candle_core::Result<f32> {
     t.to_dtype(DType::F32)?.to_scalar::<f32>()
 }
 
+/// What the generator's losses need besides the batch: the skeleton the motion is drawn with
+/// and the joints that carry the feet.
+#[derive(Debug, Clone)]
+pub struct Objective {
+    pub drawn: Option<DrawnSkeleton>,
+    /// Foot joints, indices into the network's joints.
+    pub feet: Vec<usize>,
+    /// Divides drawn positions before squaring (the data's position offset scale).
+    pub position_scale: f32,
+    pub lambda_drawn: f64,
+    pub lambda_foot: f64,
+}
+
+/// A foot moving less than this share of the position scale per frame in the data is planted.
+const PLANTED_SPEED: f32 = 0.02;
+
+impl Objective {
+    pub fn new(meta: &CheckpointMeta, config: &TrainConfig) -> candle_core::Result<Self> {
+        let reduced = meta.joint_map.reduced_skeleton(&meta.skeleton);
+        let need_drawn = config.lambda_drawn > 0.0 || config.lambda_foot > 0.0;
+        Ok(Self {
+            drawn: if need_drawn && reduced.len() == meta.config.joints {
+                Some(DrawnSkeleton::new(&reduced, &Device::Cpu)?)
+            } else {
+                None
+            },
+            feet: meta.joint_map.parts.feet.clone(),
+            position_scale: meta.stats.position_scale(),
+            lambda_drawn: config.lambda_drawn,
+            lambda_foot: config.lambda_foot,
+        })
+    }
+}
+
+/// Mean of `(a - b)^2` over the entries where `mask` (broadcast to the shape) is 1.
+fn masked_mse(a: &Tensor, b: &Tensor, mask: &Tensor) -> candle_core::Result<Tensor> {
+    let per_frame = a.dims().iter().skip(2).product::<usize>().max(1) as f64;
+    let sq = (a - b)?.sqr()?.broadcast_mul(mask)?.sum_all()?;
+    let count = (mask.sum_all()? * per_frame)?.maximum(1.0)?;
+    sq.div(&count)
+}
+
+/// The losses of one rollout step, each a scalar tensor.
+#[derive(Debug)]
+struct StepLosses {
+    features: Tensor,
+    coarse: Tensor,
+    drawn: Option<Tensor>,
+    foot: Option<Tensor>,
+    /// Mean drawn joint distance over the scored frames (data units), for validation.
+    drawn_distance: Option<Tensor>,
+}
+
 /// Rolls the generator out for `steps` chunks from the batch's context. `sampling` is the
-/// probability of feeding back its own chunk instead of the ground truth (1 at validation).
+/// probability, drawn per window, of feeding back its own chunk instead of the ground truth (1
+/// at validation). Frames past a window's keypose are in no loss: the keypose is reached there,
+/// and what follows it belongs to the next keypose.
 pub fn rollout(
     model: &Model,
     batch: &Batch,
     norm: &Normaliser,
+    objective: &Objective,
     steps: usize,
     sampling: f64,
     rng: &mut SplitMix64,
     train: bool,
 ) -> candle_core::Result<Rollout> {
     let config = &model.config;
+    let device = batch.context.device().clone();
+    let chunk = config.chunk;
+    let rows = 2 * batch.size;
     let mut context = batch.context.clone();
     let mut chunks = Vec::with_capacity(steps);
-    let (mut mse_sum, mut coarse_sum, mut kl_sum) =
-        (None::<Tensor>, None::<Tensor>, None::<Tensor>);
-    let add = |acc: Option<Tensor>, x: Tensor| -> candle_core::Result<Option<Tensor>> {
-        Ok(Some(match acc {
-            Some(a) => (a + x)?,
-            None => x,
-        }))
-    };
+    let mut losses: Vec<StepLosses> = Vec::with_capacity(steps);
+    let mut kl_sum = None::<Tensor>;
+    let mut previous_drawn: Option<(Tensor, Tensor)> = None;
     for p in 0..steps {
+        let frames_to_key: Vec<f32> = batch
+            .frames_to_key
+            .iter()
+            .map(|f| f - (p * chunk) as f32)
+            .collect();
+        // Scored frames: up to and including the keypose's.
+        let scored: Vec<f32> = frames_to_key
+            .iter()
+            .flat_map(|&d| (0..chunk).map(move |i| f32::from(u8::from(i as f32 <= d))))
+            .collect();
+        let mask = Tensor::from_vec(scored, (rows, chunk, 1, 1), &device)?;
         let input = crate::inbetween::StepInput {
             context: context.clone(),
             keypose: batch.keypose.clone(),
             keypose_raw: batch.keypose_raw.clone(),
             to_partner: batch.to_partner.clone(),
-            time_to_key: batch.time_to_key(p, model.config.chunk, batch.context.device())?,
+            frames_to_key,
         };
         let noise = if train {
-            Some(Tensor::randn(
-                0f32,
-                1.0,
-                (context.dim(0)?, config.latent),
-                context.device(),
-            )?)
+            Some(Tensor::randn(0f32, 1.0, (rows, config.latent), &device)?)
         } else {
             None
         };
         let out = model.generator.step(&input, norm, noise.as_ref(), train)?;
-        let truth = batch.target.narrow(1, p * config.chunk, config.chunk)?;
-        mse_sum = add(mse_sum, mse(&out.chunk, &truth)?)?;
+        let truth = batch.target.narrow(1, p * chunk, chunk)?;
         let coarse_truth = Tensor::cat(&[&context, &truth], 1)?;
-        coarse_sum = add(coarse_sum, mse(&out.coarse, &coarse_truth)?)?;
-        kl_sum = add(kl_sum, kl_divergence(&out.mu, &out.logvar)?)?;
-        let own = (rng.unit() as f64) < sampling;
-        let next = if own { out.chunk.detach() } else { truth };
-        let keep = context.dim(1)? - config.chunk;
-        context = Tensor::cat(&[&context.narrow(1, config.chunk, keep)?, &next], 1)?;
-        chunks.push(out.chunk);
+        let context_mask = Tensor::ones((rows, config.context, 1, 1), DType::F32, &device)?;
+        let coarse_mask = Tensor::cat(&[&context_mask, &mask], 1)?;
+        let mut step = StepLosses {
+            features: masked_mse(&out.chunk, &truth, &mask)?,
+            coarse: masked_mse(&out.coarse, &coarse_truth, &coarse_mask)?,
+            drawn: None,
+            foot: None,
+            drawn_distance: None,
+        };
+        if let Some(drawn) = &objective.drawn {
+            let scale = f64::from(objective.position_scale);
+            let predicted = drawn.positions(&norm.offsets_to_absolute(&out.chunk, &batch.keypose_raw)?)?;
+            let actual = norm
+                .offsets_to_absolute(&truth, &batch.keypose_raw)?
+                .narrow(3, 0, 3)?;
+            step.drawn = Some(masked_mse(&(&predicted / scale)?, &(&actual / scale)?, &mask)?);
+            let distance = (&predicted - &actual)?
+                .sqr()?
+                .sum_keepdim(3)?
+                .sqrt()?
+                .broadcast_mul(&mask)?
+                .sum_all()?;
+            let count = (mask.sum_all()? * predicted.dim(2)? as f64)?.maximum(1.0)?;
+            step.drawn_distance = Some(distance.div(&count)?);
+            if objective.lambda_foot > 0.0 && !objective.feet.is_empty() {
+                let ids: Vec<u32> = objective.feet.iter().map(|&f| f as u32).collect();
+                let ids = Tensor::from_vec(ids.clone(), ids.len(), &device)?;
+                let (pf, af) = (
+                    predicted.contiguous()?.index_select(&ids, 2)?,
+                    actual.contiguous()?.index_select(&ids, 2)?,
+                );
+                // Speeds from the frame before the chunk (the last context frame, or the
+                // previous chunk) through the chunk.
+                let (pp, ap) = match &previous_drawn {
+                    Some((pp, ap)) => (pp.clone(), ap.clone()),
+                    None => {
+                        let last = context.narrow(1, config.context - 1, 1)?;
+                        let abs = norm.offsets_to_absolute(&last, &batch.keypose_raw)?;
+                        let first = abs.narrow(3, 0, 3)?.contiguous()?.index_select(&ids, 2)?;
+                        (first.clone(), first)
+                    }
+                };
+                let pv = (&pf - Tensor::cat(&[&pp, &pf.narrow(1, 0, chunk - 1)?], 1)?)?;
+                let av = (&af - Tensor::cat(&[&ap, &af.narrow(1, 0, chunk - 1)?], 1)?)?;
+                let planted = av
+                    .sqr()?
+                    .sum_keepdim(3)?
+                    .sqrt()?
+                    .lt(PLANTED_SPEED * objective.position_scale)?
+                    .to_dtype(DType::F32)?
+                    .broadcast_mul(&mask)?;
+                step.foot = Some(masked_mse(
+                    &(&pv / scale)?,
+                    &pv.zeros_like()?,
+                    &planted.detach(),
+                )?);
+                previous_drawn = Some((pf.narrow(1, chunk - 1, 1)?, af.narrow(1, chunk - 1, 1)?));
+            }
+        }
+        losses.push(step);
+        kl_sum = Some(match kl_sum {
+            Some(k) => (k + kl_divergence(&out.mu, &out.logvar)?)?,
+            None => kl_divergence(&out.mu, &out.logvar)?,
+        });
+        // Scheduled sampling, one coin per window: both characters of a window feed back the
+        // same kind of frames, so their interaction stays consistent.
+        let coins: Vec<f32> = (0..batch.size)
+            .map(|_| f32::from(u8::from(f64::from(rng.unit()) < sampling)))
+            .collect();
+        let own = Tensor::from_vec([coins.clone(), coins].concat(), (rows, 1, 1, 1), &device)?;
+        let next = (out.chunk.detach().broadcast_mul(&own)?
+            + truth.broadcast_mul(&own.affine(-1.0, 1.0)?)?)?;
+        let keep = context.dim(1)? - chunk;
+        context = Tensor::cat(&[&context.narrow(1, chunk, keep)?, &next], 1)?;
+        chunks.push((out.chunk, out.weight));
     }
     let n = steps.max(1) as f64;
-    let zero = || Tensor::zeros((), DType::F32, batch.context.device());
+    let mean = |pick: &dyn Fn(&StepLosses) -> Option<&Tensor>| -> candle_core::Result<Option<Tensor>> {
+        let picked: Vec<&Tensor> = losses.iter().filter_map(pick).collect();
+        if picked.is_empty() {
+            return Ok(None);
+        }
+        let mut sum = picked[0].clone();
+        for t in &picked[1..] {
+            sum = (sum + *t)?;
+        }
+        Ok(Some((sum / picked.len() as f64)?))
+    };
+    let zero = || Tensor::zeros((), DType::F32, &device);
+    let (frames, weights): (Vec<Tensor>, Vec<Tensor>) = chunks.into_iter().unzip();
     Ok(Rollout {
-        frames: Tensor::cat(&chunks, 1)?,
-        mse: (mse_sum.map_or_else(zero, Ok)? / n)?,
-        coarse: (coarse_sum.map_or_else(zero, Ok)? / n)?,
+        frames: Tensor::cat(&frames, 1)?,
+        weights: Tensor::cat(&weights, 1)?,
+        mse: mean(&|l| Some(&l.features))?.map_or_else(zero, Ok)?,
+        coarse: mean(&|l| Some(&l.coarse))?.map_or_else(zero, Ok)?,
         kl: (kl_sum.map_or_else(zero, Ok)? / n)?,
+        drawn: mean(&|l| l.drawn.as_ref())?,
+        foot: mean(&|l| l.foot.as_ref())?,
+        drawn_distance: mean(&|l| l.drawn_distance.as_ref())?,
     })
 }
 
@@ -175,9 +327,17 @@ pub fn rollout(
 pub struct Rollout {
     /// (2B, steps * chunk, J, C).
     pub frames: Tensor,
+    /// (2B, steps * chunk, 1, 1): the residual weight of every generated frame.
+    pub weights: Tensor,
     pub mse: Tensor,
     pub coarse: Tensor,
     pub kl: Tensor,
+    /// Drawn joint positions against the data, over the squared position scale.
+    pub drawn: Option<Tensor>,
+    /// Drawn feet's squared speed where the data's are planted, over the squared scale.
+    pub foot: Option<Tensor>,
+    /// Mean drawn joint distance (data units).
+    pub drawn_distance: Option<Tensor>,
 }
 
 fn sample_indices(rng: &mut SplitMix64, n: usize, batch: usize) -> Vec<usize> {
@@ -224,28 +384,74 @@ pub fn train_pae(
     Ok(last)
 }
 
-/// Mean chunk MSE of a full rollout on the validation windows, feeding back the model's own
-/// output as at inference.
+/// Validation figures of a full free-running rollout, as at inference.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Validation {
+    /// Chunk MSE of the normalised features.
+    pub mse: f32,
+    /// Mean joint distance as drawn (data units), where the data has a skeleton.
+    pub drawn: Option<f32>,
+}
+
+impl Validation {
+    /// What checkpoints are chosen by: the drawn distance, else the feature MSE.
+    pub fn score(&self) -> f32 {
+        self.drawn.unwrap_or(self.mse)
+    }
+}
+
+/// At most `n` of the windows' indices, evenly spread (all of them for `n == 0`).
+fn spread(len: usize, n: usize) -> Vec<usize> {
+    if n == 0 || len <= n {
+        (0..len).collect()
+    } else {
+        (0..n).map(|i| i * len / n).collect()
+    }
+}
+
+/// A full rollout on the validation windows, feeding back the model's own output as at
+/// inference.
 pub fn validate(
     model: &Model,
     windows: &Windows,
     norm: &Normaliser,
+    objective: &Objective,
     config: &TrainConfig,
-) -> Result<f32, TrainError> {
+) -> Result<Validation, TrainError> {
     let mut rng = SplitMix64::new(config.seed ^ 0x5eed);
-    let mut total = 0.0;
-    let mut count = 0;
-    for start in (0..windows.len()).step_by(config.batch.max(1)) {
-        let indices: Vec<usize> = (start..(start + config.batch).min(windows.len())).collect();
-        let batch = make_batch(windows, &indices, norm, &Device::Cpu)?;
-        let out = rollout(model, &batch, norm, config.rollout, 1.0, &mut rng, false)?;
-        total += scalar(&out.mse)? * indices.len() as f32;
+    let (mut mse, mut drawn, mut count) = (0.0, 0.0, 0usize);
+    let mut has_drawn = false;
+    let chosen = spread(windows.len(), config.validation_windows);
+    for indices in chosen.chunks(config.batch.max(1)) {
+        let batch = make_batch(windows, indices, norm, &Device::Cpu)?;
+        let out = rollout(
+            model,
+            &batch,
+            norm,
+            objective,
+            config.rollout,
+            1.0,
+            &mut rng,
+            false,
+        )?;
+        mse += scalar(&out.mse)? * indices.len() as f32;
+        if let Some(d) = &out.drawn_distance {
+            drawn += scalar(d)? * indices.len() as f32;
+            has_drawn = true;
+        }
         count += indices.len();
     }
+    let n = count.max(1) as f32;
     Ok(if count > 0 {
-        total / count as f32
+        Validation {
+            mse: mse / n,
+            drawn: has_drawn.then_some(drawn / n),
+        }
     } else {
-        f32::NAN
+        Validation {
+            mse: f32::NAN,
+            drawn: None,
+        }
     })
 }
 
@@ -296,6 +502,13 @@ pub fn train(
     let epoch = (run.train.len() / config.batch.max(1)).max(1);
     let mut state = run.meta.state.clone();
     let earlier_seconds = state.wall_seconds;
+    let objective = Objective::new(&run.meta, &config)?;
+    // A resumed run must beat the checkpoint it resumed from.
+    let mut best: Option<f32> = if start_step > 0 {
+        state.validation_drawn.or(state.validation_loss)
+    } else {
+        None
+    };
     // A fresh run decays from `learning_rate`; a resumed one from where its checkpoint stopped,
     // so resuming never jumps the rate back up. Both end at `final_learning_rate`.
     let first_lr = match state.learning_rate {
@@ -326,6 +539,7 @@ pub fn train(
             model,
             &batch,
             &norm,
+            &objective,
             config.rollout,
             sampling,
             &mut rng,
@@ -333,41 +547,67 @@ pub fn train(
         )?;
         let mut loss = ((&out.mse * config.lambda_mse)? + (&out.coarse * config.lambda_coarse)?)?;
         loss = (loss + (&out.kl * config.lambda_kl)?)?;
+        if let Some(drawn) = &out.drawn {
+            loss = (loss + (drawn * config.lambda_drawn)?)?;
+        }
+        if let Some(foot) = &out.foot {
+            loss = (loss + (foot * config.lambda_foot)?)?;
+        }
         let (mut adv_value, mut disc_value) = (0.0, 0.0);
         let judged = model.pae.frames().min(out.frames.dim(1)?);
-        if use_gan && judged == model.pae.frames() {
+        let gan = use_gan && judged == model.pae.frames();
+        let lambda_adv = config.lambda_adv
+            * match config.adversarial_warmup {
+                0 => 1.0,
+                w => (step as f64 / w as f64).min(1.0),
+            };
+        let fake = if gan {
             let fake = phase_signal(model, &batch, &out.frames.narrow(1, 0, judged)?, &norm)?;
             let ones = Tensor::ones((batch.size, 1), DType::F32, &device)?;
             let adversarial = bce_with_logits(&model.discriminator.forward(&fake)?, &ones)?;
             adv_value = scalar(&adversarial)?;
-            loss = (loss + (adversarial * config.lambda_adv)?)?;
-            let real =
-                phase_signal(model, &batch, &batch.target.narrow(1, 0, judged)?, &norm)?.detach();
-            let zeros = Tensor::zeros((batch.size, 1), DType::F32, &device)?;
-            let d_real = bce_with_logits(&model.discriminator.forward(&real)?, &ones)?;
-            let d_fake = bce_with_logits(&model.discriminator.forward(&fake.detach())?, &zeros)?;
-            let d_loss = ((d_real + d_fake)? * 0.5)?;
-            disc_value = scalar(&d_loss)?;
-            disc_opt.backward_step(&d_loss)?;
-        }
+            loss = (loss + (adversarial * lambda_adv)?)?;
+            Some(fake.detach())
+        } else {
+            None
+        };
         let loss_value = scalar(&loss)?;
         if !loss_value.is_finite() {
             return Err(TrainError::Diverged(step));
         }
+        // The generator first: its gradients must see the discriminator it was judged by.
         gen_opt.backward_step(&loss)?;
-        // The refiner learns to correct the generator's own chunks.
+        if let Some(fake) = fake {
+            let real =
+                phase_signal(model, &batch, &batch.target.narrow(1, 0, judged)?, &norm)?.detach();
+            let ones = Tensor::ones((batch.size, 1), DType::F32, &device)?;
+            let zeros = Tensor::zeros((batch.size, 1), DType::F32, &device)?;
+            let d_real = bce_with_logits(&model.discriminator.forward(&real)?, &ones)?;
+            let d_fake = bce_with_logits(&model.discriminator.forward(&fake)?, &zeros)?;
+            let d_loss = ((d_real + d_fake)? * 0.5)?;
+            disc_value = scalar(&d_loss)?;
+            disc_opt.backward_step(&d_loss)?;
+        }
+        // The refiner learns to correct the generator's own chunks, where it may move them.
         let chunk = model.config.chunk;
         let mut ref_loss_sum = 0.0;
         for p in 0..config.rollout {
             let generated = out.frames.narrow(1, p * chunk, chunk)?.detach();
+            let weight = out.weights.narrow(1, p * chunk, chunk)?;
             let truth = batch.target.narrow(1, p * chunk, chunk)?;
-            let ref_loss = mse(&model.refiner.forward(&generated, true)?, &truth)?;
+            let free = weight.gt(0f32)?.to_dtype(DType::F32)?;
+            let refined = model.refiner.forward(&generated, Some(&weight), true)?;
+            let ref_loss = masked_mse(&refined, &truth, &free)?;
             ref_loss_sum += scalar(&ref_loss)?;
             ref_opt.backward_step(&ref_loss)?;
         }
         let elapsed = tick.elapsed().as_secs_f32().max(1e-6);
-        let validation = if step % epoch == 0 || step == total {
-            Some(validate(model, run.validation, &norm, &config)?)
+        let every = match config.validate_every {
+            0 => epoch,
+            n => n,
+        };
+        let validation = if step % every == 0 || step == total {
+            Some(validate(model, run.validation, &norm, &objective, &config)?)
         } else {
             None
         };
@@ -384,7 +624,10 @@ pub fn train(
             learning_rate: lr,
             sampling,
             samples_per_second: config.batch as f32 / elapsed,
-            validation,
+            validation: validation.map(|v| v.mse),
+            validation_drawn: validation.and_then(|v| v.drawn),
+            drawn: out.drawn.as_ref().map(scalar).transpose()?.unwrap_or(0.0),
+            foot: out.foot.as_ref().map(scalar).transpose()?.unwrap_or(0.0),
         };
         report(&figures);
         if let Some((file, path)) = &mut csv {
@@ -393,16 +636,21 @@ pub fn train(
                 source,
             })?;
         }
-        if validation.is_some() {
-            state.validation_loss = validation;
-        }
         state.step = step;
         state.wall_seconds = earlier_seconds + started.elapsed().as_secs_f32();
         state.train = config.clone();
         state.learning_rate = Some(lr);
-        if step % config.checkpoint_every.max(1) == 0 || step == total {
+        // `--out` holds the best model on validation; a run that never validates keeps the last.
+        let improved = validation.is_some_and(|v| best.is_none_or(|b| v.score() < b));
+        if let Some(v) = validation.filter(|_| improved) {
+            best = Some(v.score());
+            state.validation_loss = Some(v.mse);
+            state.validation_drawn = v.drawn;
+            state.best_step = Some(step);
             run.meta.state = state.clone();
             checkpoint::save(run.out, model, &run.meta)?;
+        }
+        if step % config.checkpoint_every.max(1) == 0 || step == total {
             if let Some((file, path)) = &mut csv {
                 file.flush().map_err(|source| TrainError::Io {
                     path: path.clone(),

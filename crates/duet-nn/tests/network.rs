@@ -12,7 +12,7 @@ use duet_nn::batch::make_batch;
 use duet_nn::checkpoint::{self, CheckpointError, CheckpointMeta, TrainState};
 use duet_nn::infer::Inbetweener;
 use duet_nn::normalise::{NormalisationStats, Normaliser};
-use duet_nn::train::{TrainRun, rollout, train};
+use duet_nn::train::{Objective, TrainRun, rollout, train};
 use duet_nn::{Ablation, Model, ModelConfig, TrainConfig};
 
 fn temp(name: &str) -> PathBuf {
@@ -52,7 +52,8 @@ fn meta(dataset: &PairDataset, windows: &Windows, config: &ModelConfig) -> Check
         config: config.clone(),
         joint_map: dataset.joint_map.clone(),
         skeleton: dataset.takes[0].a.skeleton.clone(),
-        stats: NormalisationStats::from_windows(windows, &config.key_joints),
+        stats: NormalisationStats::from_windows(windows, &config.key_joints)
+            .for_prior(config.prior),
         state: TrainState::default(),
     }
 }
@@ -67,7 +68,8 @@ fn shapes_gradients_and_checkpoints() {
     let j = config.joints;
     assert_eq!(batch.context.dims(), &[6, 20, j, 9]);
     let mut rng = duet_data::rng::SplitMix64::new(1);
-    let out = rollout(&model, &batch, &norm, 3, 0.0, &mut rng, true).unwrap();
+    let objective = Objective::new(&meta, &TrainConfig::default()).unwrap();
+    let out = rollout(&model, &batch, &norm, &objective, 3, 0.0, &mut rng, true).unwrap();
     assert_eq!(out.frames.dims(), &[6, 30, j, 9]);
     let signal = duet_nn::losses::phase_signal(&model, &batch, &out.frames, &norm).unwrap();
     assert_eq!(signal.dims(), &[3, config.phase_channels, 30]);
@@ -75,13 +77,15 @@ fn shapes_gradients_and_checkpoints() {
     assert_eq!(logits.dims(), &[3, 1]);
     let refined = model
         .refiner
-        .forward(&out.frames.narrow(1, 0, 10).unwrap(), false)
+        .forward(&out.frames.narrow(1, 0, 10).unwrap(), None, false)
         .unwrap();
     assert_eq!(refined.dims(), &[6, 10, j, 9]);
 
     // Gradients reach every generator parameter, finite.
     let adversarial = logits.mean_all().unwrap();
+    let drawn = (out.drawn.unwrap() + out.foot.unwrap()).unwrap();
     let loss = ((out.mse + out.coarse).unwrap() + (out.kl + adversarial).unwrap()).unwrap();
+    let loss = (loss + drawn).unwrap();
     let grads = loss.backward().unwrap();
     for (name, var) in model.vars[0].data().lock().unwrap().iter() {
         let g = grads
@@ -216,5 +220,150 @@ fn ablations_keep_the_parameter_count() {
         let n = Model::new(&c, &Device::Cpu).unwrap().inference_parameters();
         let ratio = n as f64 / full as f64;
         assert!((0.9..=1.1).contains(&ratio), "{ablation:?}: {n} vs {full}");
+    }
+}
+
+/// Sets every variable of `model` whose name contains one of `parts` to `value(shape)`.
+fn set_vars(model: &Model, parts: &[&str], value: impl Fn(&[usize]) -> Tensor) {
+    for vars in &model.vars {
+        for (name, var) in vars.data().lock().unwrap().iter() {
+            if parts.iter().any(|p| name.contains(p)) {
+                var.set(&value(var.dims())).unwrap();
+            }
+        }
+    }
+}
+
+/// The residual heads of the generator and the refiner's correction.
+const OUTPUT_LAYERS: [&str; 3] = ["coarse_head.out", "dec.head.out", "refiner.decode"];
+
+#[test]
+fn zero_output_weights_reproduce_interpolation() {
+    let (dataset, windows, config) = fixture("prior");
+    let model = Model::new(&config, &Device::Cpu).unwrap();
+    set_vars(&model, &OUTPUT_LAYERS, |dims| {
+        Tensor::zeros(dims, candle_core::DType::F32, &Device::Cpu).unwrap()
+    });
+    let meta = meta(&dataset, &windows, &config);
+    let net = Inbetweener::new(model, meta).unwrap();
+    let (wa, wb) = (world_history(&dataset, 0), world_history(&dataset, 1));
+    for gap in [3usize, 9, 25] {
+        let key = [wa[40 + gap].clone(), wb[40 + gap].clone()];
+        let out = net
+            .step([&wa[20..40], &wb[20..40]], [&key[0], &key[1]], gap, None)
+            .unwrap();
+        for (c, (history, frames)) in [(&wa, &out[0]), (&wb, &out[1])].into_iter().enumerate() {
+            let last = &history[39];
+            for (i, frame) in frames.iter().enumerate() {
+                // Linear from the last history frame to the keypose at frame `gap`, then held.
+                let s = ((i + 1) as f32 / (gap + 1) as f32).min(1.0);
+                for (j, f) in frame.iter().enumerate() {
+                    let (a, b) = (last[j], key[c][j]);
+                    let expected = [
+                        a.position.lerp(b.position, s),
+                        a.forward.lerp(b.forward, s),
+                        a.up.lerp(b.up, s),
+                    ];
+                    let got = [f.position, f.forward, f.up];
+                    for (e, g) in expected.iter().zip(&got) {
+                        assert!(
+                            e.distance(*g) < 1e-4,
+                            "gap {gap} character {c} frame {i} joint {j}: {g} vs {e}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A model whose residuals are large: the heads' weights five times their initial size.
+fn loud_model(config: &ModelConfig) -> Model {
+    let model = Model::new(config, &Device::Cpu).unwrap();
+    set_vars(&model, &OUTPUT_LAYERS, |dims| {
+        Tensor::randn(0f32, 0.05, dims, &Device::Cpu).unwrap()
+    });
+    model
+}
+
+#[test]
+fn every_keypose_lands_on_its_frame_in_features_and_as_drawn() {
+    let (dataset, windows, config) = fixture("arrival");
+    let meta = meta(&dataset, &windows, &config);
+    let net = Inbetweener::new(loud_model(&config), meta.clone()).unwrap();
+    let (wa, wb) = (world_history(&dataset, 0), world_history(&dataset, 1));
+    let history = [wa[..20].to_vec(), wb[..20].to_vec()];
+    // Gaps from one frame to past the trained range, each keypose reached in turn.
+    let gaps = [1usize, 7, 30, 45, 12];
+    let mut due = 19;
+    let keys: Vec<_> = gaps
+        .iter()
+        .map(|&g| {
+            due += g;
+            ([wa[due].clone(), wb[due].clone()], g)
+        })
+        .collect();
+    let out = net
+        .inbetween(history, &keys, &duet_nn::infer::ReachOptions::default())
+        .unwrap();
+    let reduced = meta.joint_map.reduced_skeleton(&meta.skeleton);
+    let mut frame = 0;
+    for (k, ((key, gap), reached)) in keys.iter().zip(&out.reached).enumerate() {
+        frame += gap;
+        assert_eq!(reached.0, frame, "keypose {k} declared at the wrong frame");
+        for c in 0..2 {
+            let got = &out.frames[c][frame - 1];
+            let features = duet_nn::infer::mean_distance(got, &key[c]);
+            assert!(features < 1e-4, "keypose {k} character {c}: {features} m off");
+            // As drawn: rotations through the skeleton, bones at their lengths.
+            let drawn = |f: &[duet_motion::features::JointFeature]| {
+                let pose = duet_motion::features::features_to_pose(
+                    &reduced,
+                    f,
+                    &duet_motion::Transform::IDENTITY,
+                );
+                reduced.world_positions(&pose)
+            };
+            let worst = drawn(got)
+                .iter()
+                .zip(drawn(&key[c]))
+                .map(|(a, b)| a.distance(b))
+                .fold(0f32, f32::max);
+            assert!(worst < 1e-3, "keypose {k} character {c} as drawn: {worst} m off");
+        }
+    }
+    // The loud residuals did move the in-between off the straight line between keyposes 2 and
+    // 3 (frames 8 and 38), so the arrival above is the residual weight's doing.
+    let (from, to) = (&out.frames[0][7], &keys[3].0[0]);
+    let straight: Vec<_> = from
+        .iter()
+        .zip(to)
+        .map(|(a, b)| duet_motion::features::JointFeature {
+            position: a.position.lerp(b.position, 0.5),
+            ..*a
+        })
+        .collect();
+    let off = duet_nn::infer::mean_distance(&out.frames[0][22], &straight);
+    assert!(off > 1e-2, "{off}");
+}
+
+#[test]
+fn gaps_past_the_trained_range_stay_finite_and_near() {
+    let (dataset, windows, config) = fixture("far");
+    let net = Inbetweener::new(loud_model(&config), meta(&dataset, &windows, &config)).unwrap();
+    let (wa, wb) = (world_history(&dataset, 0), world_history(&dataset, 1));
+    for gap in [0usize, 1, 119, 400, 5000] {
+        let key = [wa[60].clone(), wb[60].clone()];
+        let out = net
+            .step([&wa[..20], &wb[..20]], [&key[0], &key[1]], gap, None)
+            .unwrap();
+        for (c, frames) in out.iter().enumerate() {
+            for f in frames {
+                assert!(f.iter().all(|j| j.is_finite()), "gap {gap}");
+                // Never further from the last history frame than a few metres.
+                let d = duet_nn::infer::mean_distance(f, &[&wa, &wb][c][19]);
+                assert!(d < 20.0, "gap {gap} character {c}: {d} m");
+            }
+        }
     }
 }

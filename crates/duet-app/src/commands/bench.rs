@@ -1,9 +1,10 @@
 //! `duet bench`: performance figures, each against a baseline measured in the same run.
-//! `--checkpoint F` times the network, `--render` the offscreen renderer, `--editor` the editor.
+//! `--checkpoint F` times the network, `--render` the offscreen renderer, `--editor` the editor,
+//! `--train --data DIR` training throughput.
 
 use anyhow::{Result, bail};
 
-use super::{bench_editor, bench_network, bench_render};
+use super::{bench_editor, bench_network, bench_render, bench_train};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -13,9 +14,17 @@ pub struct Args {
     render: bench_render::RenderArgs,
     #[command(flatten)]
     editor: bench_editor::EditorArgs,
+    #[command(flatten)]
+    train: bench_train::TrainArgs,
 }
 
 pub fn run(args: &Args) -> Result<()> {
+    if args.train.train {
+        if args.network.checkpoint.is_some() || args.render.render || args.editor.editor {
+            bail!("measure one thing at a time: --checkpoint F, --render, --editor or --train");
+        }
+        return bench_train::run(&args.train);
+    }
     if args.editor.editor {
         if args.network.checkpoint.is_some() || args.render.render {
             bail!("measure one thing at a time: --checkpoint F, --render or --editor");
@@ -29,8 +38,9 @@ pub fn run(args: &Args) -> Result<()> {
         (Some(_), true) => bail!("measure one thing at a time: --checkpoint F or --render"),
         (None, false) => {
             bail!(
-                "say what to measure: --checkpoint F (the network), --render (the renderer) or \
-                 --editor (edit latency and editor frames per second)"
+                "say what to measure: --checkpoint F (the network), --render (the renderer), \
+                 --editor (edit latency and editor frames per second) or --train --data DIR \
+                 (training samples per second)"
             )
         }
     }

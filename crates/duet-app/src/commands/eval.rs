@@ -156,6 +156,16 @@ pub fn run(args: &Args) -> Result<()> {
     if let Some(cache) = &args.cache {
         config.cache_dir = cache.clone();
     }
+    let linear = if args.baselines {
+        eprintln!("fitting the linear baseline on the training takes");
+        Some(duet_eval::linear::LinearBaseline::fit(
+            &train,
+            &dataset.joint_map.body,
+            args.seed,
+        )?)
+    } else {
+        None
+    };
     let mut methods: Vec<(String, Method<'_>)> = models
         .iter()
         .map(|(name, model)| (name.clone(), Method::Model(model)))
@@ -163,6 +173,9 @@ pub fn run(args: &Args) -> Result<()> {
     if args.baselines {
         methods.push(("zero velocity".into(), Method::ZeroVelocity));
         methods.push(("interpolation".into(), Method::Interpolation));
+        if let Some(linear) = &linear {
+            methods.push(("linear".into(), Method::Linear(linear)));
+        }
         methods.push(("ground truth".into(), Method::GroundTruth));
     }
     let report = duet_eval::evaluate(&inputs, &methods, &config, &mut progress_printer())?;

@@ -1,6 +1,11 @@
 //! `duet inbetween --checkpoint F --data DIR --take ID --start FRAME --keys F,F,... --out DIR`:
 //! in-betweens a take from its own context and keyposes, and writes the result next to the
 //! truth as BVH pairs on the full skeleton at 30 fps.
+//!
+//! `duet inbetween --scene SCENE.json [--checkpoint F] [--no-refiner] [--seed N] --out DIR`:
+//! in-betweens an editor scene headless, through the editor's own inference worker and request
+//! (edited keyposes at their frames), and writes `a.bvh` and `b.bvh`: the history, then the
+//! in-between, so keypose `frame` f is BVH frame H - 1 + f for H history frames.
 
 use std::path::PathBuf;
 
@@ -12,18 +17,28 @@ use duet_nn::infer::{Frame, Inbetweener, ReachOptions};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    #[arg(long)]
-    checkpoint: PathBuf,
-    #[arg(long)]
-    data: PathBuf,
+    /// The model (with --scene, the embedded default when left out).
+    #[arg(long, required_unless_present = "scene")]
+    checkpoint: Option<PathBuf>,
+    /// An editor scene to in-between instead of a take.
+    #[arg(long, conflicts_with_all = ["data", "take", "start", "keys"])]
+    scene: Option<PathBuf>,
+    /// With --scene: leave the motion refiner out, as the editor's "refiner" box does.
+    #[arg(long, requires = "scene")]
+    no_refiner: bool,
+    /// With --scene: sample the interaction latent from this seed, as the editor's "sample z".
+    #[arg(long, requires = "scene")]
+    seed: Option<u64>,
+    #[arg(long, required_unless_present = "scene")]
+    data: Option<PathBuf>,
     /// The take, as the data set names it (e.g. `07` for CMU salsa 60_07/61_07).
-    #[arg(long)]
-    take: String,
+    #[arg(long, required_unless_present = "scene")]
+    take: Option<String>,
     /// First generated frame; the 20 frames before it are the context (30 fps timeline).
-    #[arg(long)]
-    start: usize,
+    #[arg(long, required_unless_present = "scene")]
+    start: Option<usize>,
     /// Frames whose ground-truth poses are the keyposes, in order.
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', required_unless_present = "scene")]
     keys: Vec<usize>,
     #[arg(long)]
     out: PathBuf,
@@ -33,26 +48,34 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> Result<()> {
-    let model = Inbetweener::load(&args.checkpoint)
-        .with_context(|| format!("cannot load {}", args.checkpoint.display()))?;
-    let dataset = PairDataset::open(&args.data)
-        .with_context(|| format!("cannot open {}", args.data.display()))?;
-    checkpoint::check_skeleton(&args.checkpoint, model.meta(), &dataset.joint_map.names)?;
-    let take = dataset.take(&args.take).with_context(|| {
+    if let Some(scene) = &args.scene {
+        return run_scene(args, scene);
+    }
+    let (Some(checkpoint_path), Some(data), Some(take_id), Some(start)) =
+        (&args.checkpoint, &args.data, &args.take, args.start)
+    else {
+        bail!("give --checkpoint, --data, --take, --start and --keys, or --scene");
+    };
+    let model = Inbetweener::load(checkpoint_path)
+        .with_context(|| format!("cannot load {}", checkpoint_path.display()))?;
+    let dataset =
+        PairDataset::open(data).with_context(|| format!("cannot open {}", data.display()))?;
+    checkpoint::check_skeleton(checkpoint_path, model.meta(), &dataset.joint_map.names)?;
+    let take = dataset.take(take_id).with_context(|| {
         format!(
             "no take '{}' in {} (takes: {})",
-            args.take,
-            args.data.display(),
+            take_id,
+            data.display(),
             dataset.take_ids().join(", ")
         )
     })?;
     let context = model.model().config.context;
-    if args.start < context {
+    if start < context {
         bail!("--start must leave {context} frames of context before it");
     }
     if args.keys.is_empty()
         || args.keys.windows(2).any(|w| w[1] <= w[0])
-        || args.keys[0] <= args.start
+        || args.keys[0] <= start
     {
         bail!("--keys must be increasing frames after --start");
     }
@@ -65,9 +88,9 @@ pub fn run(args: &Args) -> Result<()> {
     }
     let map = &dataset.joint_map;
     let features = take.clips().map(|c| map.clip_features(c));
-    let history = [0, 1].map(|c| features[c][args.start - context..args.start].to_vec());
+    let history = [0, 1].map(|c| features[c][start - context..start].to_vec());
     // Each keypose is due at its own frame: the network is told how many frames are left.
-    let mut previous = args.start - 1;
+    let mut previous = start - 1;
     let keys: Vec<([Frame; 2], usize)> = args
         .keys
         .iter()
@@ -86,10 +109,10 @@ pub fn run(args: &Args) -> Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let frames = generated.frames[0].len();
-    let span = (args.start - context)..(args.start + frames).min(take.frame_count());
+    let span = (start - context)..(start + frames).min(take.frame_count());
     for (c, name) in ["a", "b"].iter().enumerate() {
         let clip = take.clips()[c];
-        let mut poses: Vec<Pose> = clip.poses[args.start - context..args.start].to_vec();
+        let mut poses: Vec<Pose> = clip.poses[start - context..start].to_vec();
         poses.extend(
             generated.frames[c]
                 .iter()
@@ -114,6 +137,114 @@ pub fn run(args: &Args) -> Result<()> {
     }
     println!(
         "wrote {frames} generated frames (+{context} context) to {}",
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// How long a headless scene run waits for the worker's next event before giving up.
+const WORKER_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(300);
+
+fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
+    use duet_engine::{Event, ModelSource, Request, Worker};
+
+    let scene = duet_engine::storage::load(scene_path)
+        .with_context(|| format!("cannot open the scene {}", scene_path.display()))?;
+    let source = args
+        .checkpoint
+        .clone()
+        .map_or(ModelSource::Embedded, ModelSource::File);
+    let label = source.label();
+    let mut worker = Worker::spawn(source);
+    let mut next = || {
+        worker
+            .wait_event(WORKER_TIMEOUT)
+            .with_context(|| format!("the inference worker did not answer in {WORKER_TIMEOUT:?}"))
+    };
+    let (map, skeleton) = loop {
+        match next()? {
+            Event::ModelReady {
+                joint_map,
+                skeleton,
+                ..
+            } => break (joint_map, skeleton),
+            Event::ModelFailed { message, .. } => bail!("cannot load {label}: {message}"),
+            _ => {}
+        }
+    };
+    if map.names != scene.joints {
+        bail!(
+            "{label} was trained for another skeleton: it has {} joints ({}...), the scene {} ({}...)",
+            map.names.len(),
+            map.names.iter().take(3).cloned().collect::<Vec<_>>().join(", "),
+            scene.joints.len(),
+            scene.joints.iter().take(3).cloned().collect::<Vec<_>>().join(", ")
+        );
+    }
+    let request = Request::from_scene(&scene, 1, &map.body, !args.no_refiner, args.seed);
+    let wanted = request.frames();
+    worker.submit(request);
+    let mut generated: [Vec<Frame>; 2] = Default::default();
+    let mut reached = Vec::new();
+    loop {
+        match next()? {
+            Event::Chunk { start, frames, .. } => {
+                for (c, frames) in frames.into_iter().enumerate() {
+                    generated[c].truncate(start);
+                    generated[c].extend(frames);
+                }
+            }
+            Event::Reached {
+                keypose,
+                frame,
+                distances,
+                ..
+            } => reached.push((keypose, frame, distances)),
+            Event::Finished { .. } => break,
+            Event::Failed { message, .. } => bail!("in-betweening {} failed: {message}", scene_path.display()),
+            Event::ModelFailed { message, .. } => bail!("the model failed: {message}"),
+            Event::Restarted { message } => bail!("the inference worker stopped: {message}"),
+            Event::ModelReady { .. } => {}
+        }
+    }
+    drop(worker);
+
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let history = scene.history_frames();
+    for (c, name) in ["a", "b"].iter().enumerate() {
+        let poses: Vec<Pose> = history[c]
+            .iter()
+            .chain(&generated[c])
+            .map(|f| map.full_pose(&skeleton, f))
+            .collect();
+        let clip = Clip {
+            skeleton: skeleton.clone(),
+            fps: scene.fps,
+            poses,
+            source: duet_motion::SourceInfo {
+                fps: scene.fps,
+                up: duet_motion::UpAxis::Y,
+                unit_scale: 1.0,
+            },
+        };
+        let path = args.out.join(format!("{name}.bvh"));
+        bvh::write_file(&path, &clip).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    let h = history[0].len();
+    for (keypose, frame, distances) in &reached {
+        let due = scene.keyposes.get(*keypose).map_or(0, |k| k.frame);
+        println!(
+            "keypose {keypose} (frame {due}, BVH frame {}): reached at generated frame {frame}, mean joint distance a {:.4} m, b {:.4} m",
+            h + due - 1,
+            distances[0],
+            distances[1]
+        );
+    }
+    println!(
+        "wrote {} history and {} generated frames ({wanted} asked for) with {label} to {}",
+        h,
+        generated[0].len(),
         args.out.display()
     );
     Ok(())

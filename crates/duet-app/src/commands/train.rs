@@ -131,7 +131,8 @@ pub fn run(args: &Args) -> Result<()> {
         let step = meta.state.step;
         (model, meta, step)
     } else {
-        let stats = NormalisationStats::from_windows(&train_windows, &model_config.key_joints);
+        let stats = NormalisationStats::from_windows(&train_windows, &model_config.key_joints)
+            .for_prior(model_config.prior);
         let meta = CheckpointMeta {
             config: model_config.clone(),
             joint_map: dataset.joint_map.clone(),
@@ -177,20 +178,25 @@ pub fn run(args: &Args) -> Result<()> {
         let rate = done as f32 / started.elapsed().as_secs_f32().max(1e-3);
         let eta = (r.total_steps - r.step) as f32 / rate.max(1e-6);
         let line = format!(
-            "step {}/{} loss {:.4} (mse {:.4} coarse {:.4} kl {:.3} adv {:.3} disc {:.3} refiner {:.4}) {:.0} samples/s ETA {:.0} s{}",
+            "step {}/{} loss {:.4} (mse {:.4} coarse {:.4} drawn {:.4} foot {:.4} kl {:.3} adv {:.3} disc {:.3} refiner {:.4}) {:.0} samples/s ETA {:.0} s{}",
             r.step,
             r.total_steps,
             r.loss,
             r.mse,
             r.coarse,
+            r.drawn,
+            r.foot,
             r.kl,
             r.adversarial,
             r.discriminator,
             r.refiner,
             r.samples_per_second,
             eta,
-            r.validation
-                .map_or(String::new(), |v| format!(" | validation {v:.4}"))
+            r.validation.map_or(String::new(), |v| format!(
+                " | validation {v:.4}{}",
+                r.validation_drawn
+                    .map_or(String::new(), |d| format!(", as drawn {d:.4}"))
+            ))
         );
         if terminal {
             eprint!("\r\x1b[2K{line}");
@@ -204,13 +210,18 @@ pub fn run(args: &Args) -> Result<()> {
     };
     let state = train(&model, &mut run, start, &mut report)?;
     eprintln!();
+    let best = checkpoint::read(&args.out)
+        .map(|(meta, _)| meta.state)
+        .unwrap_or_else(|_| state.clone());
     println!(
-        "wrote {} at step {} after {:.0} s; validation chunk MSE {}; losses in {}",
-        args.out.display(),
+        "trained to step {} in {:.0} s; {} holds step {} (the best on validation: chunk MSE {}, {} as drawn); losses in {}",
         state.step,
         state.wall_seconds,
-        state
-            .validation_loss
+        args.out.display(),
+        best.best_step.unwrap_or(best.step),
+        best.validation_loss
+            .map_or("n/a".to_owned(), |v| format!("{v:.4}")),
+        best.validation_drawn
             .map_or("n/a".to_owned(), |v| format!("{v:.4}")),
         csv.display()
     );

@@ -1,0 +1,133 @@
+//! `duet bench --train --data DIR [--train-steps 30]`: training samples per second of the
+//! first models' network and objective (zero-velocity prior, GELU, every DCT coefficient, no
+//! drawn or foot loss) against today's, side by side on the same windows in one run, one
+//! compute thread each.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use duet_data::PairDataset;
+use duet_data::windows::{self, WindowConfig};
+use duet_nn::checkpoint::{CheckpointMeta, TrainState};
+use duet_nn::normalise::NormalisationStats;
+use duet_nn::train::{TrainRun, train};
+use duet_nn::{Activation, Model, ModelConfig, Prior, TrainConfig};
+
+#[derive(Debug, clap::Args)]
+pub struct TrainArgs {
+    /// Time training steps on this data set.
+    #[arg(long)]
+    pub train: bool,
+    #[arg(long, requires = "train")]
+    pub data: Option<PathBuf>,
+    /// Steps timed per configuration (the median step is reported).
+    #[arg(long, default_value_t = 30, requires = "train")]
+    pub train_steps: usize,
+}
+
+/// The median samples per second of `steps` training steps of `model_config`.
+fn samples_per_second(
+    dataset: &PairDataset,
+    windows: &windows::Windows,
+    model_config: &ModelConfig,
+    train_config: &TrainConfig,
+) -> Result<f64> {
+    let stats = NormalisationStats::from_windows(windows, &model_config.key_joints)
+        .for_prior(model_config.prior);
+    let meta = CheckpointMeta {
+        config: model_config.clone(),
+        joint_map: dataset.joint_map.clone(),
+        skeleton: dataset.takes[0].a.skeleton.clone(),
+        stats,
+        state: TrainState::default(),
+    };
+    let dir = std::env::temp_dir().join(format!("duet-bench-train-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let out = dir.join("bench.safetensors");
+    let model = Model::new(model_config, &candle_core::Device::Cpu)?;
+    let mut run = TrainRun {
+        train: windows,
+        validation: windows,
+        config: train_config,
+        meta,
+        out: &out,
+        csv: None,
+    };
+    let mut rates = Vec::new();
+    train(&model, &mut run, 0, &mut |r| {
+        rates.push(f64::from(r.samples_per_second))
+    })?;
+    let _ = std::fs::remove_dir_all(&dir);
+    // The first steps warm the allocator up.
+    let mut timed: Vec<f64> = rates.into_iter().skip(3).collect();
+    if timed.is_empty() {
+        bail!("--train-steps must be at least 4");
+    }
+    timed.sort_by(f64::total_cmp);
+    Ok(timed[timed.len() / 2])
+}
+
+pub fn run(args: &TrainArgs) -> Result<()> {
+    let Some(data) = &args.data else {
+        bail!("--train needs --data DIR");
+    };
+    let dataset =
+        PairDataset::open(data).with_context(|| format!("cannot open {}", data.display()))?;
+    let ids: Vec<String> = dataset.take_ids().into_iter().take(2).collect();
+    let window_config = WindowConfig {
+        key_min: 25,
+        key_max: 140,
+        stride: 20,
+        ..WindowConfig::default()
+    };
+    let windows = windows::sample(&dataset, &ids, &window_config)?;
+    if windows.is_empty() {
+        bail!("{} has no take long enough for a training window", data.display());
+    }
+    let today = ModelConfig::for_joint_map(&dataset.joint_map);
+    let first = ModelConfig {
+        prior: Prior::Hold,
+        activation: Activation::Gelu,
+        coefficients: 0,
+        ..today.clone()
+    };
+    let steps = args.train_steps.max(4);
+    let base = TrainConfig {
+        steps,
+        batch: 16,
+        pae_steps: 0,
+        validate_every: steps + 1,
+        validation_windows: 16,
+        checkpoint_every: steps + 1,
+        ..TrainConfig::default()
+    };
+    let first_train = TrainConfig {
+        lambda_drawn: 0.0,
+        lambda_foot: 0.0,
+        ..base.clone()
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .context("cannot start a one-thread pool")?;
+    let (old, new) = pool.install(|| -> Result<(f64, f64)> {
+        Ok((
+            samples_per_second(&dataset, &windows, &first, &first_train)?,
+            samples_per_second(&dataset, &windows, &today, &base)?,
+        ))
+    })?;
+    println!(
+        "training on {} ({} joints, {} windows, batch 16, 3 rollout steps, one thread), median of {} steps:",
+        dataset.name,
+        dataset.joint_map.len(),
+        windows.len(),
+        steps - 3
+    );
+    println!("  first models (hold prior, GELU, 30 DCT coefficients): {old:.1} samples/s");
+    println!(
+        "  today (interpolation prior, ReLU, {} coefficients, drawn and foot losses): {new:.1} samples/s ({:.2}x)",
+        today.kept_coefficients(),
+        new / old.max(1e-9)
+    );
+    Ok(())
+}
