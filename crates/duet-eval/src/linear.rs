@@ -12,8 +12,8 @@
 use candle_core::{DType, Device, Tensor};
 use duet_data::rng::SplitMix64;
 use duet_motion::Transform;
-use duet_motion::root::BodyJoints;
 use duet_motion::features::{CHANNELS, JointFeature, change_frame};
+use duet_motion::root::BodyJoints;
 use duet_motion::root::character_root;
 use duet_nn::infer::Frame;
 
@@ -24,10 +24,11 @@ use crate::motion::PairMotion;
 pub const BASIS: usize = 8;
 /// Keypose gaps the fit samples (frames from the last known frame to the keypose).
 pub const GAPS: (usize, usize) = (5, 120);
-/// Frames between the starts of consecutive training segments.
-const STRIDE: usize = 7;
-/// Ridge penalty on standardised inputs, per training segment.
-const RIDGE: f64 = 1e-2;
+/// At most this many training segments (starts are spread evenly over the takes' frames).
+const MAX_SEGMENTS: usize = 12_000;
+/// Ridge penalties tried, per training segment, on standardised inputs; the one with the least
+/// error on every tenth segment (held out of that fit) is refitted on all of them.
+const RIDGE: [f64; 4] = [1e-3, 1e-2, 1e-1, 1.0];
 /// Frames that map the gap length to 1.0 among the inputs.
 const GAP_SCALE: f64 = 60.0;
 
@@ -45,6 +46,19 @@ pub struct LinearBaseline {
     body: BodyJoints,
     /// Segments it was fitted on.
     pub segments: usize,
+    /// The penalty chosen on the held-out segments (per segment, standardised inputs).
+    pub ridge: f64,
+}
+
+/// Ridge weights `(X^T X + ridge n I)^-1 X^T Y` for `X` (n, d) and `Y` (n, o), in f64.
+fn solve(x: &Tensor, y: &Tensor, ridge: f64) -> candle_core::Result<Tensor> {
+    let (rows, n) = x.dims2()?;
+    let xt = x.t()?.contiguous()?;
+    let mut a: Vec<f64> = xt.matmul(x)?.flatten_all()?.to_vec1()?;
+    for i in 0..n {
+        a[i * n + i] += ridge * rows as f64;
+    }
+    Tensor::from_vec(invert(&a, n)?, (n, n), &Device::Cpu)?.matmul(&xt.matmul(y)?)
 }
 
 /// Features of `frame` in frame `to` (a transform to world), flattened.
@@ -71,7 +85,13 @@ struct Segment {
 }
 
 impl Segment {
-    fn new(before: &[JointFeature], last: &[JointFeature], key: &[JointFeature], frames: usize, body: &BodyJoints) -> Self {
+    fn new(
+        before: &[JointFeature],
+        last: &[JointFeature],
+        key: &[JointFeature],
+        frames: usize,
+        body: &BodyJoints,
+    ) -> Self {
         let positions: Vec<glam::Vec3> = key.iter().map(|f| f.position).collect();
         let root = character_root(&positions, body);
         let (b, l, k) = (flat(before, &root), flat(last, &root), flat(key, &root));
@@ -101,7 +121,10 @@ impl Segment {
     /// The straight line at frame `i`, in the keypose's frame.
     fn line(&self, i: usize) -> impl Iterator<Item = f64> + '_ {
         let s = self.time(i);
-        self.key.iter().zip(&self.last).map(move |(k, o)| k + (1.0 - s) * o)
+        self.key
+            .iter()
+            .zip(&self.last)
+            .map(move |(k, o)| k + (1.0 - s) * o)
     }
 }
 
@@ -124,7 +147,8 @@ fn project(residuals: &[Vec<f64>], segment: &Segment) -> Vec<f64> {
     for (p, row) in gram.iter_mut().enumerate() {
         row[p] += 1e-6;
     }
-    let inverse = invert(&gram.iter().flatten().copied().collect::<Vec<_>>(), BASIS);
+    let inverse = invert(&gram.iter().flatten().copied().collect::<Vec<_>>(), BASIS)
+        .unwrap_or_else(|_| vec![0.0; BASIS * BASIS]);
     let mut out = vec![0f64; BASIS * width];
     for w in 0..width {
         for p in 0..BASIS {
@@ -135,7 +159,7 @@ fn project(residuals: &[Vec<f64>], segment: &Segment) -> Vec<f64> {
 }
 
 /// Inverse of a symmetric positive definite matrix (n x n, row-major) by Cholesky.
-fn invert(a: &[f64], n: usize) -> Vec<f64> {
+fn invert(a: &[f64], n: usize) -> candle_core::Result<Vec<f64>> {
     let mut l = vec![0f64; n * n];
     for i in 0..n {
         for j in 0..=i {
@@ -156,16 +180,9 @@ fn invert(a: &[f64], n: usize) -> Vec<f64> {
             li[i * n + c] = (e - s) / l[i * n + i];
         }
     }
-    // A^-1 = L^-T L^-1.
-    let mut inv = vec![0f64; n * n];
-    for i in 0..n {
-        for j in 0..=i {
-            let s: f64 = (i.max(j)..n).map(|k| li[k * n + i] * li[k * n + j]).sum();
-            inv[i * n + j] = s;
-            inv[j * n + i] = s;
-        }
-    }
-    inv
+    // A^-1 = L^-T L^-1, as one product.
+    let li = Tensor::from_vec(li, (n, n), &Device::Cpu)?;
+    li.t()?.contiguous()?.matmul(&li)?.flatten_all()?.to_vec1()
 }
 
 impl LinearBaseline {
@@ -180,6 +197,8 @@ impl LinearBaseline {
         let width = joints * CHANNELS;
         let (mut xs, mut ys) = (Vec::new(), Vec::new());
         let mut rows = 0;
+        let total: usize = train.iter().map(|m| 2 * m.len()).sum();
+        let stride = total.div_ceil(MAX_SEGMENTS).max(1);
         for motion in train {
             for frames in &motion.frames {
                 let mut start = 2;
@@ -189,7 +208,13 @@ impl LinearBaseline {
                     if key >= frames.len() {
                         break;
                     }
-                    let segment = Segment::new(&frames[start - 2], &frames[start - 1], &frames[key], gap, body);
+                    let segment = Segment::new(
+                        &frames[start - 2],
+                        &frames[start - 1],
+                        &frames[key],
+                        gap,
+                        body,
+                    );
                     let residuals: Vec<Vec<f64>> = (0..gap)
                         .map(|i| {
                             flat(&frames[start + i], &segment.root)
@@ -202,13 +227,13 @@ impl LinearBaseline {
                     xs.extend_from_slice(&segment.inputs);
                     ys.extend(project(&residuals, &segment));
                     rows += 1;
-                    start += STRIDE;
+                    start += stride;
                 }
             }
         }
         let inputs = 4 * width + 2;
         let outputs = BASIS * width;
-        if rows < 2 || joints == 0 {
+        if rows < 20 || joints == 0 {
             return Err(EvalError::Input(
                 "the training takes are too short to fit the linear baseline".into(),
             ));
@@ -235,19 +260,32 @@ impl LinearBaseline {
                 *v = (*v - m) / s;
             }
         }
-        // Append a constant input (not penalised much, standardised inputs have mean 0).
+        // A constant input (standardised inputs have mean 0, so it is barely penalised).
         let x = Tensor::from_vec(xs, (rows, inputs), &Device::Cpu)?;
-        let x = Tensor::cat(&[&x, &Tensor::ones((rows, 1), DType::F64, &Device::Cpu)?], 1)?;
+        let x = Tensor::cat(
+            &[&x, &Tensor::ones((rows, 1), DType::F64, &Device::Cpu)?],
+            1,
+        )?;
         let y = Tensor::from_vec(ys, (rows, outputs), &Device::Cpu)?;
-        let xt = x.t()?.contiguous()?;
-        let gram: Vec<f64> = xt.matmul(&x)?.flatten_all()?.to_vec1()?;
-        let n = inputs + 1;
-        let mut a = gram;
-        for i in 0..n {
-            a[i * n + i] += RIDGE * rows as f64;
+        let held: Vec<u32> = (0..rows as u32).filter(|r| r % 10 == 9).collect();
+        let kept: Vec<u32> = (0..rows as u32).filter(|r| r % 10 != 9).collect();
+        let pick = |t: &Tensor, ids: &[u32]| -> candle_core::Result<Tensor> {
+            t.index_select(&Tensor::from_vec(ids.to_vec(), ids.len(), &Device::Cpu)?, 0)
+        };
+        let (x_fit, y_fit) = (pick(&x, &kept)?, pick(&y, &kept)?);
+        let (x_held, y_held) = (pick(&x, &held)?, pick(&y, &held)?);
+        let mut best = (f64::INFINITY, RIDGE[0]);
+        for ridge in RIDGE {
+            let w = solve(&x_fit, &y_fit, ridge)?;
+            let error: f64 = (x_held.matmul(&w)? - &y_held)?
+                .sqr()?
+                .sum_all()?
+                .to_scalar()?;
+            if error < best.0 {
+                best = (error, ridge);
+            }
         }
-        let inverse = Tensor::from_vec(invert(&a, n), (n, n), &Device::Cpu)?;
-        let weights: Vec<f64> = inverse.matmul(&xt.matmul(&y)?)?.flatten_all()?.to_vec1()?;
+        let weights: Vec<f64> = solve(&x, &y, best.1)?.flatten_all()?.to_vec1()?;
         Ok(Self {
             weights,
             input_mean,
@@ -257,6 +295,7 @@ impl LinearBaseline {
             joints,
             body: *body,
             segments: rows,
+            ridge: best.1,
         })
     }
 
@@ -266,7 +305,13 @@ impl LinearBaseline {
 
     /// `frames` frames from the last known frame (`last`, with `before` the one before it) to
     /// `key`, the keypose itself last.
-    pub fn segment(&self, before: &[JointFeature], last: &[JointFeature], key: &[JointFeature], frames: usize) -> Vec<Frame> {
+    pub fn segment(
+        &self,
+        before: &[JointFeature],
+        last: &[JointFeature],
+        key: &[JointFeature],
+        frames: usize,
+    ) -> Vec<Frame> {
         if frames == 0 {
             return Vec::new();
         }

@@ -52,10 +52,7 @@ pub fn generate_as(
         (
             Some(skeleton),
             Method::Model(_) | Method::Interpolation | Method::ZeroVelocity | Method::Linear(_),
-        ) if reposed =>
-        {
-            frames.map(|f| repose(skeleton, &f))
-        }
+        ) if reposed => frames.map(|f| repose(skeleton, &f)),
         _ => frames,
     })
 }

@@ -127,7 +127,9 @@ fn one_seed_gives_one_report_and_the_metric_networks_are_cached() {
     assert_eq!(json(&a), json(&b));
     let row = &a.methods[0];
     assert!(row.diversity[0].unwrap() > 0.0, "{row:?}");
-    assert!(row.keypose_frames.unwrap() >= 51.0, "{row:?}");
+    // Every keypose lands on its frame (51 generated frames for a keypose due at 51), exactly.
+    assert_eq!(row.keypose_frames, Some(51.0), "{row:?}");
+    assert!(row.keypose_m.unwrap() < 1e-3, "{row:?}");
     // A third run reuses the cache and still agrees.
     let c = evaluate(&inputs(&f), &methods, &config(cache_a.clone()), &mut |_| {}).unwrap();
     assert!(c.evaluator.net.cached && c.autoencoder.net.cached);
@@ -135,4 +137,43 @@ fn one_seed_gives_one_report_and_the_metric_networks_are_cached() {
     for dir in [cache_a, cache_b] {
         let _ = std::fs::remove_dir_all(dir);
     }
+}
+
+#[test]
+fn the_linear_baseline_lands_on_every_keypose_and_beats_the_straight_line() {
+    use duet_eval::conditions;
+    use duet_eval::linear::LinearBaseline;
+    use duet_eval::methods::{generate, truth};
+    let f = fixture();
+    let linear = LinearBaseline::fit(&f.train, &f.map.body, 3).unwrap();
+    assert!(linear.segments > 100, "{}", linear.segments);
+    let conds = conditions::short(&f.test, 20, 30, 10);
+    assert!(!conds.is_empty());
+    let (mut lin_err, mut interp_err) = (0f64, 0f64);
+    for cond in &conds {
+        let motion = &f.test[cond.take];
+        let t = truth(motion, cond);
+        let l = generate(Method::Linear(&linear), motion, cond, 20, None).unwrap();
+        let i = generate(Method::Interpolation, motion, cond, 20, None).unwrap();
+        for c in 0..2 {
+            for ((a, b), g) in l[c].iter().zip(&i[c]).zip(&t[c]) {
+                lin_err += f64::from(duet_nn::infer::mean_distance(a, g));
+                interp_err += f64::from(duet_nn::infer::mean_distance(b, g));
+            }
+            // The keypose is the frame after the horizon: generate one more to see it land.
+            let longer = conditions::Condition {
+                horizon: cond.horizon + 1,
+                ..cond.clone()
+            };
+            let l = generate(Method::Linear(&linear), motion, &longer, 20, None).unwrap();
+            let key = &motion.frames[c][cond.take_frame(cond.keys[0])];
+            let off = duet_nn::infer::mean_distance(&l[c][cond.keys[0]], key);
+            assert!(off < 1e-4, "{off} m off the keypose");
+        }
+    }
+    println!("linear {lin_err:.2} vs interpolation {interp_err:.2} (summed joint error)");
+    assert!(
+        lin_err < 0.9 * interp_err,
+        "linear {lin_err} vs interpolation {interp_err}"
+    );
 }

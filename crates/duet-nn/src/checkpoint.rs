@@ -46,9 +46,11 @@ pub struct TrainState {
     pub train: TrainConfig,
     /// Validation chunk MSE (normalised features) of this checkpoint.
     pub validation_loss: Option<f32>,
-    /// Validation mean joint distance as drawn (data units) of this checkpoint.
+    /// Validation error as drawn of this checkpoint (L2P's form on the data's offset scales).
     pub validation_drawn: Option<f32>,
-    /// The step whose weights these are (the best on validation).
+    /// The best validation score of the run so far (what checkpoints are chosen by) and the
+    /// step that reached it: the weights of the run's `--out` file.
+    pub best_score: Option<f32>,
     pub best_step: Option<usize>,
     pub wall_seconds: f32,
     /// The learning rate of the last step, where a resumed run picks up its schedule.

@@ -37,6 +37,12 @@ pub fn time_input(frames: f32) -> f32 {
     (frames / TIME_SCALE).clamp(0.0, 2.0)
 }
 
+/// The largest normalised value an encoder reads and a residual adds (50 standard deviations of
+/// the training data). The data never comes near it; a keypose placed 20 m away, or a network
+/// fed its own drifting output for thousands of frames, does, and the bound keeps every step's
+/// output finite (the modulation multiplies features, so unbounded inputs grow without limit).
+pub const INPUT_LIMIT: f32 = 50.0;
+
 /// Frames over which the residual weight falls from 1 to 0 before the keypose's frame.
 pub const ARRIVAL_FRAMES: f32 = 10.0;
 
@@ -188,14 +194,16 @@ impl CrossSpaceInbetweener {
         Ok((Tensor::cat(&[context, &future], 1)?, future))
     }
 
-    /// `motion` (N, window, J, c) with the per-frame time channels appended.
+    /// What an encoder reads of `motion` (N, window, J, c): its values within
+    /// [`INPUT_LIMIT`], with the per-frame time channels appended.
     fn with_time(&self, motion: &Tensor, timing: &Timing) -> Result<Tensor> {
+        let motion = motion.clamp(-INPUT_LIMIT, INPUT_LIMIT)?;
         if self.config.time_channels() == 0 {
-            return Ok(motion.clone());
+            return Ok(motion);
         }
         let (n, t, j, _) = motion.dims4()?;
         let time = timing.frames.broadcast_as((n, t, j, 1))?;
-        Tensor::cat(&[motion, &time], 3)
+        Tensor::cat(&[&motion, &time], 3)
     }
 
     /// One autoregressive step. `noise`, when given, samples z = mu + eps sigma (training, or
@@ -211,11 +219,16 @@ impl CrossSpaceInbetweener {
         let timing = Timing::new(&self.config, &input.frames_to_key, device)?;
         let (x, prior) = self.prior(&input.context, &timing)?;
         let residual = |coefficients: &Tensor| -> Result<Tensor> {
-            to_motion(coefficients, &self.dct)?.broadcast_mul(&timing.weight)
+            to_motion(coefficients, &self.dct)?
+                .clamp(-INPUT_LIMIT, INPUT_LIMIT)?
+                .broadcast_mul(&timing.weight)
         };
         // The keypose and how long is left to reach it ride along every coefficient.
         let (rows, j, _) = input.keypose.dims3()?;
-        let time = timing.scalar.reshape((rows, 1, 1))?.broadcast_as((rows, j, 1))?;
+        let time = timing
+            .scalar
+            .reshape((rows, 1, 1))?
+            .broadcast_as((rows, j, 1))?;
         let keypose = Tensor::cat(&[&input.keypose, &time], 2)?;
         let h = self
             .encoder

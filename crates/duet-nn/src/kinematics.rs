@@ -219,9 +219,8 @@ mod tests {
         .unwrap_or_else(|e| panic!("{e}"));
         let target = Tensor::randn(0f64, 1.0, (1, 1, s.len(), 3), &Device::Cpu)
             .unwrap_or_else(|e| panic!("{e}"));
-        let loss = |x: &Tensor| -> Result<Tensor> {
-            (drawn.positions(x)? - &target)?.sqr()?.sum_all()
-        };
+        let loss =
+            |x: &Tensor| -> Result<Tensor> { (drawn.positions(x)? - &target)?.sqr()?.sum_all() };
         let var = Var::from_tensor(&base).unwrap_or_else(|e| panic!("{e}"));
         let grads = loss(var.as_tensor())
             .and_then(|l| l.backward())

@@ -46,7 +46,12 @@ impl MotionRefiner {
     /// keypose's frame, so the refiner cannot move a keypose either.
     pub fn forward(&self, chunk: &Tensor, weight: Option<&Tensor>, train: bool) -> Result<Tensor> {
         let (n, t, j, c) = chunk.dims4()?;
-        let per_joint = chunk.permute((0, 2, 1, 3))?.reshape((n, j, t * c))?;
+        // Bounded like the generator's inputs and residuals (`inbetween::INPUT_LIMIT`).
+        let limit = crate::inbetween::INPUT_LIMIT;
+        let per_joint = chunk
+            .clamp(-limit, limit)?
+            .permute((0, 2, 1, 3))?
+            .reshape((n, j, t * c))?;
         let mut h = self
             .activation
             .apply(&crate::layers::dense(&self.encode, &per_joint)?)?
@@ -56,7 +61,8 @@ impl MotionRefiner {
         }
         let correction = crate::layers::dense(&self.decode, &h)?
             .reshape((n, j, self.chunk, c))?
-            .permute((0, 2, 1, 3))?;
+            .permute((0, 2, 1, 3))?
+            .clamp(-limit, limit)?;
         match weight {
             Some(w) => chunk + correction.broadcast_mul(w)?,
             None => chunk + correction,

@@ -57,18 +57,23 @@ pub struct StepReport {
     pub sampling: f64,
     pub samples_per_second: f32,
     pub validation: Option<f32>,
-    /// Validation joint distance as drawn (data units).
+    /// Validation L2P-like error as drawn.
     pub validation_drawn: Option<f32>,
     pub drawn: f32,
     pub foot: f32,
+    /// The interpolation prior's feature MSE and drawn loss on the same batch.
+    pub prior_mse: f32,
+    pub prior_drawn: f32,
+    /// This report is the interpolation baseline's validation before training, not a step.
+    pub baseline: bool,
 }
 
 impl StepReport {
-    pub const CSV_HEADER: &'static str = "step,loss,mse,coarse,kl,adversarial,discriminator,refiner,learning_rate,scheduled_sampling,samples_per_second,validation,drawn,foot,validation_drawn";
+    pub const CSV_HEADER: &'static str = "step,loss,mse,coarse,kl,adversarial,discriminator,refiner,learning_rate,scheduled_sampling,samples_per_second,validation,drawn,foot,validation_drawn,prior_mse,prior_drawn";
 
     pub fn csv(&self) -> String {
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.step,
             self.loss,
             self.mse,
@@ -84,7 +89,9 @@ impl StepReport {
             self.drawn,
             self.foot,
             self.validation_drawn
-                .map_or(String::new(), |v| v.to_string())
+                .map_or(String::new(), |v| v.to_string()),
+            self.prior_mse,
+            self.prior_drawn
         )
     }
 }
@@ -124,8 +131,13 @@ pub struct Objective {
     pub drawn: Option<DrawnSkeleton>,
     /// Foot joints, indices into the network's joints.
     pub feet: Vec<usize>,
-    /// Divides drawn positions before squaring (the data's position offset scale).
+    /// The data's position offset scale (foot speeds are measured in it).
     pub position_scale: f32,
+    /// (1, 1, J, 3): what each drawn joint's error is divided by on each axis before squaring:
+    /// the data's offset scale of that joint and axis, floored at a tenth of the overall scale.
+    /// Like L2P's per-joint statistics it weighs a vertical error of the hips or a foot (which
+    /// barely move up and down) far above the same error along the floor.
+    pub position_std: Tensor,
     pub lambda_drawn: f64,
     pub lambda_foot: f64,
 }
@@ -145,6 +157,18 @@ impl Objective {
             },
             feet: meta.joint_map.parts.feet.clone(),
             position_scale: meta.stats.position_scale(),
+            position_std: {
+                let floor = 0.1 * meta.stats.position_scale();
+                let c = crate::encoder::C;
+                let std: Vec<f32> = meta
+                    .stats
+                    .offset_std
+                    .chunks_exact(c)
+                    .flat_map(|joint| joint[..3].iter().map(|s| s.max(floor)))
+                    .collect();
+                let joints = std.len() / 3;
+                Tensor::from_vec(std, (1, 1, joints, 3), &Device::Cpu)?
+            },
             lambda_drawn: config.lambda_drawn,
             lambda_foot: config.lambda_foot,
         })
@@ -159,14 +183,31 @@ fn masked_mse(a: &Tensor, b: &Tensor, mask: &Tensor) -> candle_core::Result<Tens
     sq.div(&count)
 }
 
+/// How a rollout runs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Free {
+    /// Chunks generated.
+    pub steps: usize,
+    /// Probability, per window, of feeding back the model's own chunk (1: fully free-running).
+    pub sampling: f64,
+    /// Dropout on and the latent sampled (training) or not (validation).
+    pub train: bool,
+    /// Score and feed back the interpolation prior instead of the network's chunk: the
+    /// interpolation baseline on the same windows.
+    pub prior_only: bool,
+}
+
 /// The losses of one rollout step, each a scalar tensor.
 #[derive(Debug)]
 struct StepLosses {
     features: Tensor,
+    /// The same for the interpolation prior alone (no gradient).
+    prior_features: Tensor,
     coarse: Tensor,
     drawn: Option<Tensor>,
+    prior_drawn: Option<Tensor>,
     foot: Option<Tensor>,
-    /// Mean drawn joint distance over the scored frames (data units), for validation.
+    /// L2P-like error as drawn over the scored frames (see [`Rollout::drawn_distance`]).
     drawn_distance: Option<Tensor>,
 }
 
@@ -179,11 +220,15 @@ pub fn rollout(
     batch: &Batch,
     norm: &Normaliser,
     objective: &Objective,
-    steps: usize,
-    sampling: f64,
+    how: Free,
     rng: &mut SplitMix64,
-    train: bool,
 ) -> candle_core::Result<Rollout> {
+    let Free {
+        steps,
+        sampling,
+        train,
+        prior_only,
+    } = how;
     let config = &model.config;
     let device = batch.context.device().clone();
     let chunk = config.chunk;
@@ -217,33 +262,57 @@ pub fn rollout(
         } else {
             None
         };
-        let out = model.generator.step(&input, norm, noise.as_ref(), train)?;
+        let mut out = model.generator.step(&input, norm, noise.as_ref(), train)?;
+        if prior_only {
+            out.chunk = out.prior.clone();
+        }
         let truth = batch.target.narrow(1, p * chunk, chunk)?;
         let coarse_truth = Tensor::cat(&[&context, &truth], 1)?;
         let context_mask = Tensor::ones((rows, config.context, 1, 1), DType::F32, &device)?;
         let coarse_mask = Tensor::cat(&[&context_mask, &mask], 1)?;
         let mut step = StepLosses {
             features: masked_mse(&out.chunk, &truth, &mask)?,
+            prior_features: masked_mse(&out.prior, &truth, &mask)?.detach(),
             coarse: masked_mse(&out.coarse, &coarse_truth, &coarse_mask)?,
             drawn: None,
+            prior_drawn: None,
             foot: None,
             drawn_distance: None,
         };
         if let Some(drawn) = &objective.drawn {
             let scale = f64::from(objective.position_scale);
-            let predicted = drawn.positions(&norm.offsets_to_absolute(&out.chunk, &batch.keypose_raw)?)?;
+            let predicted =
+                drawn.positions(&norm.offsets_to_absolute(&out.chunk, &batch.keypose_raw)?)?;
             let actual = norm
                 .offsets_to_absolute(&truth, &batch.keypose_raw)?
                 .narrow(3, 0, 3)?;
-            step.drawn = Some(masked_mse(&(&predicted / scale)?, &(&actual / scale)?, &mask)?);
-            let distance = (&predicted - &actual)?
+            let std = &objective.position_std;
+            step.drawn = Some(masked_mse(
+                &predicted.broadcast_div(std)?,
+                &actual.broadcast_div(std)?,
+                &mask,
+            )?);
+            // The prior's figures, to tell what the network adds to interpolation.
+            let prior =
+                drawn.positions(&norm.offsets_to_absolute(&out.prior, &batch.keypose_raw)?)?;
+            step.prior_drawn = Some(
+                masked_mse(
+                    &prior.broadcast_div(std)?,
+                    &actual.broadcast_div(std)?,
+                    &mask,
+                )?
+                .detach(),
+            );
+            // L2P's form: per frame, the norm over every joint and axis of the scaled error.
+            let per_frame = (&predicted - &actual)?
+                .broadcast_div(std)?
                 .sqr()?
                 .sum_keepdim(3)?
+                .sum_keepdim(2)?
                 .sqrt()?
                 .broadcast_mul(&mask)?
                 .sum_all()?;
-            let count = (mask.sum_all()? * predicted.dim(2)? as f64)?.maximum(1.0)?;
-            step.drawn_distance = Some(distance.div(&count)?);
+            step.drawn_distance = Some(per_frame.div(&mask.sum_all()?.maximum(1.0)?)?);
             if objective.lambda_foot > 0.0 && !objective.feet.is_empty() {
                 let ids: Vec<u32> = objective.feet.iter().map(|&f| f as u32).collect();
                 let ids = Tensor::from_vec(ids.clone(), ids.len(), &device)?;
@@ -297,23 +366,26 @@ pub fn rollout(
         chunks.push((out.chunk, out.weight));
     }
     let n = steps.max(1) as f64;
-    let mean = |pick: &dyn Fn(&StepLosses) -> Option<&Tensor>| -> candle_core::Result<Option<Tensor>> {
-        let picked: Vec<&Tensor> = losses.iter().filter_map(pick).collect();
-        if picked.is_empty() {
-            return Ok(None);
-        }
-        let mut sum = picked[0].clone();
-        for t in &picked[1..] {
-            sum = (sum + *t)?;
-        }
-        Ok(Some((sum / picked.len() as f64)?))
-    };
+    let mean =
+        |pick: &dyn Fn(&StepLosses) -> Option<&Tensor>| -> candle_core::Result<Option<Tensor>> {
+            let picked: Vec<&Tensor> = losses.iter().filter_map(pick).collect();
+            if picked.is_empty() {
+                return Ok(None);
+            }
+            let mut sum = picked[0].clone();
+            for t in &picked[1..] {
+                sum = (sum + *t)?;
+            }
+            Ok(Some((sum / picked.len() as f64)?))
+        };
     let zero = || Tensor::zeros((), DType::F32, &device);
     let (frames, weights): (Vec<Tensor>, Vec<Tensor>) = chunks.into_iter().unzip();
     Ok(Rollout {
         frames: Tensor::cat(&frames, 1)?,
         weights: Tensor::cat(&weights, 1)?,
         mse: mean(&|l| Some(&l.features))?.map_or_else(zero, Ok)?,
+        prior_mse: mean(&|l| Some(&l.prior_features))?.map_or_else(zero, Ok)?,
+        prior_drawn: mean(&|l| l.prior_drawn.as_ref())?,
         coarse: mean(&|l| Some(&l.coarse))?.map_or_else(zero, Ok)?,
         kl: (kl_sum.map_or_else(zero, Ok)? / n)?,
         drawn: mean(&|l| l.drawn.as_ref())?,
@@ -330,13 +402,18 @@ pub struct Rollout {
     /// (2B, steps * chunk, 1, 1): the residual weight of every generated frame.
     pub weights: Tensor,
     pub mse: Tensor,
+    /// The feature MSE of the interpolation prior alone on the same frames.
+    pub prior_mse: Tensor,
+    /// The drawn loss of the prior alone.
+    pub prior_drawn: Option<Tensor>,
     pub coarse: Tensor,
     pub kl: Tensor,
-    /// Drawn joint positions against the data, over the squared position scale.
+    /// Drawn joint positions against the data, each joint and axis over its offset scale.
     pub drawn: Option<Tensor>,
     /// Drawn feet's squared speed where the data's are planted, over the squared scale.
     pub foot: Option<Tensor>,
-    /// Mean drawn joint distance (data units).
+    /// The error as drawn in L2P's form: per frame, the norm over all joints and axes of the
+    /// error divided by that joint and axis's offset scale; the mean over the scored frames.
     pub drawn_distance: Option<Tensor>,
 }
 
@@ -389,7 +466,8 @@ pub fn train_pae(
 pub struct Validation {
     /// Chunk MSE of the normalised features.
     pub mse: f32,
-    /// Mean joint distance as drawn (data units), where the data has a skeleton.
+    /// The L2P-like error as drawn ([`Rollout::drawn_distance`]), where the data has a
+    /// skeleton.
     pub drawn: Option<f32>,
 }
 
@@ -410,13 +488,14 @@ fn spread(len: usize, n: usize) -> Vec<usize> {
 }
 
 /// A full rollout on the validation windows, feeding back the model's own output as at
-/// inference.
+/// inference (with `prior_only`, the interpolation prior's, the baseline to beat).
 pub fn validate(
     model: &Model,
     windows: &Windows,
     norm: &Normaliser,
     objective: &Objective,
     config: &TrainConfig,
+    prior_only: bool,
 ) -> Result<Validation, TrainError> {
     let mut rng = SplitMix64::new(config.seed ^ 0x5eed);
     let (mut mse, mut drawn, mut count) = (0.0, 0.0, 0usize);
@@ -424,16 +503,13 @@ pub fn validate(
     let chosen = spread(windows.len(), config.validation_windows);
     for indices in chosen.chunks(config.batch.max(1)) {
         let batch = make_batch(windows, indices, norm, &Device::Cpu)?;
-        let out = rollout(
-            model,
-            &batch,
-            norm,
-            objective,
-            config.rollout,
-            1.0,
-            &mut rng,
-            false,
-        )?;
+        let how = Free {
+            steps: config.rollout,
+            sampling: 1.0,
+            train: false,
+            prior_only,
+        };
+        let out = rollout(model, &batch, norm, objective, how, &mut rng)?;
         mse += scalar(&out.mse)? * indices.len() as f32;
         if let Some(d) = &out.drawn_distance {
             drawn += scalar(d)? * indices.len() as f32;
@@ -453,6 +529,11 @@ pub fn validate(
             drawn: None,
         }
     })
+}
+
+/// Where a run keeps its latest checkpoint, beside the best one at `out`: `NAME.last.safetensors`.
+pub fn last_checkpoint(out: &Path) -> PathBuf {
+    out.with_extension("last.safetensors")
 }
 
 /// Trains from `model`'s current weights for `config.steps` steps after `start_step`.
@@ -503,12 +584,22 @@ pub fn train(
     let mut state = run.meta.state.clone();
     let earlier_seconds = state.wall_seconds;
     let objective = Objective::new(&run.meta, &config)?;
-    // A resumed run must beat the checkpoint it resumed from.
+    let baseline = validate(model, run.validation, &norm, &objective, &config, true)?;
+    report(&StepReport {
+        step: start_step,
+        total_steps: start_step + config.steps,
+        validation: Some(baseline.mse),
+        validation_drawn: baseline.drawn,
+        baseline: true,
+        ..StepReport::default()
+    });
+    // A resumed run must beat the best checkpoint of the run it continues.
     let mut best: Option<f32> = if start_step > 0 {
-        state.validation_drawn.or(state.validation_loss)
+        state.best_score
     } else {
         None
     };
+    let last = last_checkpoint(run.out);
     // A fresh run decays from `learning_rate`; a resumed one from where its checkpoint stopped,
     // so resuming never jumps the rate back up. Both end at `final_learning_rate`.
     let first_lr = match state.learning_rate {
@@ -535,16 +626,13 @@ pub fn train(
             &norm,
             &device,
         )?;
-        let out = rollout(
-            model,
-            &batch,
-            &norm,
-            &objective,
-            config.rollout,
+        let how = Free {
+            steps: config.rollout,
             sampling,
-            &mut rng,
-            true,
-        )?;
+            train: true,
+            prior_only: false,
+        };
+        let out = rollout(model, &batch, &norm, &objective, how, &mut rng)?;
         let mut loss = ((&out.mse * config.lambda_mse)? + (&out.coarse * config.lambda_coarse)?)?;
         loss = (loss + (&out.kl * config.lambda_kl)?)?;
         if let Some(drawn) = &out.drawn {
@@ -588,26 +676,38 @@ pub fn train(
             disc_value = scalar(&d_loss)?;
             disc_opt.backward_step(&d_loss)?;
         }
-        // The refiner learns to correct the generator's own chunks, where it may move them.
+        // The refiner learns to correct the generator's own chunks, where it may move them:
+        // every chunk of the rollout in one batch.
         let chunk = model.config.chunk;
-        let mut ref_loss_sum = 0.0;
-        for p in 0..config.rollout {
-            let generated = out.frames.narrow(1, p * chunk, chunk)?.detach();
-            let weight = out.weights.narrow(1, p * chunk, chunk)?;
-            let truth = batch.target.narrow(1, p * chunk, chunk)?;
-            let free = weight.gt(0f32)?.to_dtype(DType::F32)?;
-            let refined = model.refiner.forward(&generated, Some(&weight), true)?;
-            let ref_loss = masked_mse(&refined, &truth, &free)?;
-            ref_loss_sum += scalar(&ref_loss)?;
-            ref_opt.backward_step(&ref_loss)?;
-        }
+        let (rows, frames, j, c) = out.frames.dims4()?;
+        let steps = frames / chunk;
+        let as_chunks = |t: &Tensor, channels: usize| {
+            t.contiguous()?
+                .reshape((rows * steps, chunk, t.dim(2)?, channels))
+        };
+        let generated = as_chunks(&out.frames.detach(), c)?;
+        let weight = as_chunks(&out.weights, 1)?;
+        let truth = as_chunks(&batch.target.narrow(1, 0, steps * chunk)?, c)?;
+        debug_assert_eq!(truth.dim(2)?, j);
+        let free = weight.gt(0f32)?.to_dtype(DType::F32)?;
+        let refined = model.refiner.forward(&generated, Some(&weight), true)?;
+        let ref_loss = masked_mse(&refined, &truth, &free)?;
+        let ref_loss_value = scalar(&ref_loss)?;
+        ref_opt.backward_step(&ref_loss)?;
         let elapsed = tick.elapsed().as_secs_f32().max(1e-6);
         let every = match config.validate_every {
             0 => epoch,
             n => n,
         };
         let validation = if step % every == 0 || step == total {
-            Some(validate(model, run.validation, &norm, &objective, &config)?)
+            Some(validate(
+                model,
+                run.validation,
+                &norm,
+                &objective,
+                &config,
+                false,
+            )?)
         } else {
             None
         };
@@ -620,7 +720,7 @@ pub fn train(
             kl: scalar(&out.kl)?,
             adversarial: adv_value,
             discriminator: disc_value,
-            refiner: ref_loss_sum / config.rollout.max(1) as f32,
+            refiner: ref_loss_value,
             learning_rate: lr,
             sampling,
             samples_per_second: config.batch as f32 / elapsed,
@@ -628,6 +728,14 @@ pub fn train(
             validation_drawn: validation.and_then(|v| v.drawn),
             drawn: out.drawn.as_ref().map(scalar).transpose()?.unwrap_or(0.0),
             foot: out.foot.as_ref().map(scalar).transpose()?.unwrap_or(0.0),
+            prior_mse: scalar(&out.prior_mse)?,
+            prior_drawn: out
+                .prior_drawn
+                .as_ref()
+                .map(scalar)
+                .transpose()?
+                .unwrap_or(0.0),
+            baseline: false,
         };
         report(&figures);
         if let Some((file, path)) = &mut csv {
@@ -640,17 +748,22 @@ pub fn train(
         state.wall_seconds = earlier_seconds + started.elapsed().as_secs_f32();
         state.train = config.clone();
         state.learning_rate = Some(lr);
-        // `--out` holds the best model on validation; a run that never validates keeps the last.
+        if let Some(v) = validation {
+            state.validation_loss = Some(v.mse);
+            state.validation_drawn = v.drawn;
+        }
+        // `--out` holds the best model on validation, the `.last` file the latest (to resume).
         let improved = validation.is_some_and(|v| best.is_none_or(|b| v.score() < b));
         if let Some(v) = validation.filter(|_| improved) {
             best = Some(v.score());
-            state.validation_loss = Some(v.mse);
-            state.validation_drawn = v.drawn;
+            state.best_score = best;
             state.best_step = Some(step);
             run.meta.state = state.clone();
             checkpoint::save(run.out, model, &run.meta)?;
         }
         if step % config.checkpoint_every.max(1) == 0 || step == total {
+            run.meta.state = state.clone();
+            checkpoint::save(&last, model, &run.meta)?;
             if let Some((file, path)) = &mut csv {
                 file.flush().map_err(|source| TrainError::Io {
                     path: path.clone(),

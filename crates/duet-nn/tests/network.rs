@@ -12,7 +12,7 @@ use duet_nn::batch::make_batch;
 use duet_nn::checkpoint::{self, CheckpointError, CheckpointMeta, TrainState};
 use duet_nn::infer::Inbetweener;
 use duet_nn::normalise::{NormalisationStats, Normaliser};
-use duet_nn::train::{Objective, TrainRun, rollout, train};
+use duet_nn::train::{Free, Objective, TrainRun, rollout, train};
 use duet_nn::{Ablation, Model, ModelConfig, TrainConfig};
 
 fn temp(name: &str) -> PathBuf {
@@ -69,7 +69,13 @@ fn shapes_gradients_and_checkpoints() {
     assert_eq!(batch.context.dims(), &[6, 20, j, 9]);
     let mut rng = duet_data::rng::SplitMix64::new(1);
     let objective = Objective::new(&meta, &TrainConfig::default()).unwrap();
-    let out = rollout(&model, &batch, &norm, &objective, 3, 0.0, &mut rng, true).unwrap();
+    let how = Free {
+        steps: 3,
+        sampling: 0.0,
+        train: true,
+        prior_only: false,
+    };
+    let out = rollout(&model, &batch, &norm, &objective, how, &mut rng).unwrap();
     assert_eq!(out.frames.dims(), &[6, 30, j, 9]);
     let signal = duet_nn::losses::phase_signal(&model, &batch, &out.frames, &norm).unwrap();
     assert_eq!(signal.dims(), &[3, config.phase_channels, 30]);
@@ -179,7 +185,12 @@ fn a_tiny_model_overfits_a_handful_of_windows() {
         csv: None,
     };
     let mut losses = Vec::new();
-    train(&model, &mut run, 0, &mut |r| losses.push(r.mse)).unwrap();
+    train(&model, &mut run, 0, &mut |r| {
+        if !r.baseline {
+            losses.push(r.mse)
+        }
+    })
+    .unwrap();
     let first: f32 = losses[..5].iter().sum::<f32>() / 5.0;
     let last: f32 = losses[losses.len() - 5..].iter().sum::<f32>() / 5.0;
     println!("overfit: chunk MSE {first:.4} -> {last:.4}");
@@ -314,7 +325,10 @@ fn every_keypose_lands_on_its_frame_in_features_and_as_drawn() {
         for c in 0..2 {
             let got = &out.frames[c][frame - 1];
             let features = duet_nn::infer::mean_distance(got, &key[c]);
-            assert!(features < 1e-4, "keypose {k} character {c}: {features} m off");
+            assert!(
+                features < 1e-4,
+                "keypose {k} character {c}: {features} m off"
+            );
             // As drawn: rotations through the skeleton, bones at their lengths.
             let drawn = |f: &[duet_motion::features::JointFeature]| {
                 let pose = duet_motion::features::features_to_pose(
@@ -329,7 +343,10 @@ fn every_keypose_lands_on_its_frame_in_features_and_as_drawn() {
                 .zip(drawn(&key[c]))
                 .map(|(a, b)| a.distance(b))
                 .fold(0f32, f32::max);
-            assert!(worst < 1e-3, "keypose {k} character {c} as drawn: {worst} m off");
+            assert!(
+                worst < 1e-3,
+                "keypose {k} character {c} as drawn: {worst} m off"
+            );
         }
     }
     // The loud residuals did move the in-between off the straight line between keyposes 2 and
@@ -365,5 +382,29 @@ fn gaps_past_the_trained_range_stay_finite_and_near() {
                 assert!(d < 20.0, "gap {gap} character {c}: {d} m");
             }
         }
+    }
+}
+
+#[test]
+fn the_longest_gap_the_editor_allows_lands_on_time() {
+    let (dataset, windows, config) = fixture("longest");
+    let net = Inbetweener::new(loud_model(&config), meta(&dataset, &windows, &config)).unwrap();
+    let (wa, wb) = (world_history(&dataset, 0), world_history(&dataset, 1));
+    // The editor's `MAX_GAP_FRAMES`: 100 s at 30 fps, 25 times the longest trained gap.
+    let gap = 3000;
+    let key = [wa[200].clone(), wb[200].clone()];
+    let out = net
+        .inbetween(
+            [wa[..20].to_vec(), wb[..20].to_vec()],
+            &[(key.clone(), gap)],
+            &duet_nn::infer::ReachOptions::default(),
+        )
+        .unwrap();
+    assert_eq!(out.reached[0].0, gap);
+    for c in 0..2 {
+        assert_eq!(out.frames[c].len(), gap);
+        assert!(out.frames[c].iter().flatten().all(|j| j.is_finite()));
+        let off = duet_nn::infer::mean_distance(&out.frames[c][gap - 1], &key[c]);
+        assert!(off < 1e-4, "character {c}: {off} m off");
     }
 }

@@ -55,7 +55,9 @@ fn samples_per_second(
     };
     let mut rates = Vec::new();
     train(&model, &mut run, 0, &mut |r| {
-        rates.push(f64::from(r.samples_per_second))
+        if !r.baseline {
+            rates.push(f64::from(r.samples_per_second));
+        }
     })?;
     let _ = std::fs::remove_dir_all(&dir);
     // The first steps warm the allocator up.
@@ -82,7 +84,10 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     };
     let windows = windows::sample(&dataset, &ids, &window_config)?;
     if windows.is_empty() {
-        bail!("{} has no take long enough for a training window", data.display());
+        bail!(
+            "{} has no take long enough for a training window",
+            data.display()
+        );
     }
     let today = ModelConfig::for_joint_map(&dataset.joint_map);
     let first = ModelConfig {

@@ -73,10 +73,7 @@ pub fn run(args: &Args) -> Result<()> {
     if start < context {
         bail!("--start must leave {context} frames of context before it");
     }
-    if args.keys.is_empty()
-        || args.keys.windows(2).any(|w| w[1] <= w[0])
-        || args.keys[0] <= start
-    {
+    if args.keys.is_empty() || args.keys.windows(2).any(|w| w[1] <= w[0]) || args.keys[0] <= start {
         bail!("--keys must be increasing frames after --start");
     }
     let last = *args.keys.last().unwrap_or(&0);
@@ -156,13 +153,13 @@ fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
         .map_or(ModelSource::Embedded, ModelSource::File);
     let label = source.label();
     let mut worker = Worker::spawn(source);
-    let mut next = || {
+    let next = |worker: &mut Worker| {
         worker
             .wait_event(WORKER_TIMEOUT)
             .with_context(|| format!("the inference worker did not answer in {WORKER_TIMEOUT:?}"))
     };
     let (map, skeleton) = loop {
-        match next()? {
+        match next(&mut worker)? {
             Event::ModelReady {
                 joint_map,
                 skeleton,
@@ -176,9 +173,20 @@ fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
         bail!(
             "{label} was trained for another skeleton: it has {} joints ({}...), the scene {} ({}...)",
             map.names.len(),
-            map.names.iter().take(3).cloned().collect::<Vec<_>>().join(", "),
+            map.names
+                .iter()
+                .take(3)
+                .cloned()
+                .collect::<Vec<_>>()
+                .join(", "),
             scene.joints.len(),
-            scene.joints.iter().take(3).cloned().collect::<Vec<_>>().join(", ")
+            scene
+                .joints
+                .iter()
+                .take(3)
+                .cloned()
+                .collect::<Vec<_>>()
+                .join(", ")
         );
     }
     let request = Request::from_scene(&scene, 1, &map.body, !args.no_refiner, args.seed);
@@ -187,7 +195,7 @@ fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
     let mut generated: [Vec<Frame>; 2] = Default::default();
     let mut reached = Vec::new();
     loop {
-        match next()? {
+        match next(&mut worker)? {
             Event::Chunk { start, frames, .. } => {
                 for (c, frames) in frames.into_iter().enumerate() {
                     generated[c].truncate(start);
@@ -201,7 +209,9 @@ fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
                 ..
             } => reached.push((keypose, frame, distances)),
             Event::Finished { .. } => break,
-            Event::Failed { message, .. } => bail!("in-betweening {} failed: {message}", scene_path.display()),
+            Event::Failed { message, .. } => {
+                bail!("in-betweening {} failed: {message}", scene_path.display())
+            }
             Event::ModelFailed { message, .. } => bail!("the model failed: {message}"),
             Event::Restarted { message } => bail!("the inference worker stopped: {message}"),
             Event::ModelReady { .. } => {}
@@ -229,7 +239,8 @@ fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
             },
         };
         let path = args.out.join(format!("{name}.bvh"));
-        bvh::write_file(&path, &clip).with_context(|| format!("cannot write {}", path.display()))?;
+        bvh::write_file(&path, &clip)
+            .with_context(|| format!("cannot write {}", path.display()))?;
     }
     let h = history[0].len();
     for (keypose, frame, distances) in &reached {

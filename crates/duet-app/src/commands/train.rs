@@ -26,7 +26,8 @@ pub struct Args {
     /// A data set folder (CMU salsa, a manifest of BVH pairs, InterHuman, ReMoCap).
     #[arg(long)]
     data: PathBuf,
-    /// Where to write the checkpoint (also every `checkpoint_every` steps).
+    /// Where to write the best checkpoint on validation; the latest is written every
+    /// `checkpoint_every` steps beside it, as NAME.last.safetensors.
     #[arg(long)]
     out: PathBuf,
     /// JSON with optional "model" (ModelConfig) and "train" (TrainConfig) sections.
@@ -37,7 +38,8 @@ pub struct Args {
     /// Overrides the config's step count.
     #[arg(long)]
     steps: Option<usize>,
-    /// Continue from the checkpoint at --out (its weights and step count).
+    /// Continue the run of --out from its latest checkpoint (NAME.last.safetensors, or --out
+    /// itself): its weights, step count, learning rate and best validation score.
     #[arg(long)]
     resume: bool,
     /// Losses per step as CSV (default: next to the checkpoint).
@@ -124,10 +126,13 @@ pub fn run(args: &Args) -> Result<()> {
         );
     }
 
-    let (model, meta, start) = if args.resume && args.out.exists() {
-        let (model, meta) = checkpoint::load(&args.out)
-            .with_context(|| format!("cannot resume from {}", args.out.display()))?;
-        checkpoint::check_skeleton(&args.out, &meta, &dataset.joint_map.names)?;
+    // A run resumes from its latest checkpoint (`NAME.last.safetensors`), else from `--out`.
+    let latest = duet_nn::train::last_checkpoint(&args.out);
+    let resume_from = if latest.exists() { &latest } else { &args.out };
+    let (model, meta, start) = if args.resume && resume_from.exists() {
+        let (model, meta) = checkpoint::load(resume_from)
+            .with_context(|| format!("cannot resume from {}", resume_from.display()))?;
+        checkpoint::check_skeleton(resume_from, &meta, &dataset.joint_map.names)?;
         let step = meta.state.step;
         (model, meta, step)
     } else {
@@ -174,6 +179,15 @@ pub fn run(args: &Args) -> Result<()> {
     let terminal = std::io::stderr().is_terminal();
     let started = std::time::Instant::now();
     let mut report = |r: &StepReport| {
+        if r.baseline {
+            eprintln!(
+                "interpolation on the validation windows: chunk MSE {:.4}{}",
+                r.validation.unwrap_or(f32::NAN),
+                r.validation_drawn
+                    .map_or(String::new(), |d| format!(", as drawn {d:.4}"))
+            );
+            return;
+        }
         let done = r.step - start;
         let rate = done as f32 / started.elapsed().as_secs_f32().max(1e-3);
         let eta = (r.total_steps - r.step) as f32 / rate.max(1e-6);
@@ -214,7 +228,7 @@ pub fn run(args: &Args) -> Result<()> {
         .map(|(meta, _)| meta.state)
         .unwrap_or_else(|_| state.clone());
     println!(
-        "trained to step {} in {:.0} s; {} holds step {} (the best on validation: chunk MSE {}, {} as drawn); losses in {}",
+        "trained to step {} in {:.0} s; {} holds the best on validation, step {} (chunk MSE {}, {} as drawn); losses in {}",
         state.step,
         state.wall_seconds,
         args.out.display(),

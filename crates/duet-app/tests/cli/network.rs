@@ -53,7 +53,7 @@ fn train_writes_a_checkpoint_that_resumes_and_loads() {
         "--out",
         s(&out),
     ]));
-    assert!(text.contains("at step 2"), "{text}");
+    assert!(text.contains("trained to step 2"), "{text}");
     let csv = std::fs::read_to_string(out.with_extension("csv")).unwrap();
     assert_eq!(csv.lines().count(), 3, "a header and two steps:\n{csv}");
     assert!(out.with_extension("split.json").exists());
@@ -69,7 +69,7 @@ fn train_writes_a_checkpoint_that_resumes_and_loads() {
         "--steps",
         "2",
     ]));
-    assert!(text.contains("at step 4"), "{text}");
+    assert!(text.contains("trained to step 4"), "{text}");
     // Resuming continues the decayed learning rate instead of jumping back up the schedule.
     let csv = std::fs::read_to_string(out.with_extension("csv")).unwrap();
     let rates: Vec<f64> = csv
@@ -190,6 +190,7 @@ fn inbetween_and_eval_on_a_salsa_take() {
         "| salsa ",
         "| zero velocity ",
         "| interpolation ",
+        "| linear ",
         "| ground truth ",
     ] {
         assert!(table.contains(row), "{row} missing from\n{table}");
@@ -208,10 +209,89 @@ fn inbetween_and_eval_on_a_salsa_take() {
     let l2p = |label: &str| row(label)["l2p"][0].as_f64().unwrap();
     assert!(l2p("salsa") < l2p("zero velocity"), "{report}");
     assert_eq!(l2p("ground truth"), 0.0);
+    // The learned linear floor turns the joints closer to the truth than the straight line.
+    let l2q = |label: &str| row(label)["l2q"][1].as_f64().unwrap();
+    assert!(l2q("linear") < l2q("interpolation"), "{report}");
     assert!(row("salsa")["diversity"][0].as_f64().unwrap() > 0.0);
     for png in ["error_against_horizon.png", "pair_distances.png"] {
         let image = image::open(plots.join(png)).unwrap();
         assert!(image.width() >= 600, "{png}");
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn inbetween_a_scene_lands_every_keypose_in_the_bvh() {
+    use duet_engine::defaults::default_scene;
+    let dir = std::env::temp_dir().join(format!("duet-cli-scene-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // The default scene with its second keypose edited: moved and turned.
+    let mut scene = default_scene();
+    scene.keyposes[1].edits[0] = duet_engine::RootEdit {
+        translation: [0.4, -0.3],
+        yaw_degrees: 35.0,
+    };
+    let path = dir.join("scene.json");
+    duet_engine::storage::save_atomic(&path, &scene).unwrap();
+    let out = dir.join("out");
+    let text = ok(&duet(&["inbetween", "--scene", s(&path), "--out", s(&out)]));
+    assert!(text.contains("keypose 2"), "{text}");
+    let model = duet_nn::infer::Inbetweener::from_bytes(
+        duet_engine::defaults::EMBEDDED_MODEL,
+        Path::new("embedded"),
+    )
+    .unwrap();
+    let (map, skeleton) = (model.joint_map(), &model.meta().skeleton);
+    let h = scene.history[0].len();
+    let last = scene.keyposes.last().unwrap().frame;
+    for (c, name) in ["a", "b"].iter().enumerate() {
+        let clip =
+            duet_motion::bvh::read_file(out.join(format!("{name}.bvh")), &Default::default())
+                .unwrap();
+        assert_eq!(
+            clip.skeleton.len(),
+            skeleton.len(),
+            "{name}: the full skeleton"
+        );
+        assert_eq!(
+            clip.frame_count(),
+            h + last,
+            "{name}: history and in-between"
+        );
+        for k in 0..scene.keyposes.len() {
+            let frame = h - 1 + scene.keyposes[k].frame;
+            let drawn = map.select(&clip.world_positions(frame));
+            let key = scene.keypose_world(k, c, &map.body);
+            let wanted = map.select(&skeleton.world_positions(&map.full_pose(skeleton, &key)));
+            let worst = drawn
+                .iter()
+                .zip(&wanted)
+                .map(|(a, b)| a.distance(*b))
+                .fold(0f32, f32::max);
+            assert!(
+                worst < 0.01,
+                "{name} keypose {k} at BVH frame {frame}: {worst} m off"
+            );
+        }
+    }
+    // A scene for another skeleton is refused before anything is written.
+    let mut other = scene.clone();
+    other.joints[0] = "NotHips".into();
+    let path = dir.join("other.json");
+    std::fs::write(&path, serde_json::to_string(&other).unwrap()).unwrap();
+    let refused = duet(&[
+        "inbetween",
+        "--scene",
+        s(&path),
+        "--out",
+        s(&dir.join("none")),
+    ]);
+    assert!(!refused.status.success());
+    assert!(
+        String::from_utf8_lossy(&refused.stderr).contains("another skeleton"),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
+    assert!(!dir.join("none").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
