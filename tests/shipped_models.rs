@@ -45,13 +45,48 @@ fn salsa_model_loads_and_inbetweens() {
     check("salsa.safetensors", duet_data::cmu::SALSA_LIVE_JOINTS.len());
 }
 
+/// Mean joint distance of 30-frame in-betweens to the truth over `motions` (as drawn through
+/// the skeleton when `reposed`), and the largest distance of a generated keypose frame to its
+/// keypose.
+fn errors(
+    method: duet_eval::methods::Method<'_>,
+    motions: &[duet_eval::motion::PairMotion],
+    reposed: bool,
+) -> (f64, f32) {
+    use duet_eval::methods::{generate_as, truth};
+    use duet_eval::motion::mean_distance;
+    let conditions = duet_eval::conditions::short(motions, 20, 30, 10);
+    assert!(conditions.len() > 20, "{} conditions", conditions.len());
+    let (mut sum, mut n, mut worst_key) = (0f64, 0usize, 0f32);
+    for cond in &conditions {
+        let motion = &motions[cond.take];
+        // One frame more than the horizon: the last is the keypose's frame.
+        let longer = duet_eval::conditions::Condition {
+            horizon: cond.horizon + 1,
+            ..cond.clone()
+        };
+        let generated = generate_as(method, motion, &longer, 20, None, reposed).unwrap();
+        let t = truth(motion, cond);
+        for c in 0..2 {
+            for (g, t) in generated[c].iter().zip(&t[c]) {
+                sum += f64::from(mean_distance(g, t));
+                n += 1;
+            }
+            let key = &motion.frames[c][cond.take_frame(cond.keys[0])];
+            worst_key = worst_key.max(mean_distance(&generated[c][cond.horizon], key));
+        }
+    }
+    (sum / n as f64, worst_key)
+}
+
 /// On the salsa test takes (the split written when the model was trained), the shipped model's
-/// 30-frame in-betweens are closer to the capture than interpolation (mean joint distance).
+/// 30-frame in-betweens are closer to the capture than interpolation (mean joint distance of the
+/// network's joints), and every keypose is met on its frame.
 #[test]
 fn salsa_model_beats_interpolation_on_the_test_takes() {
     use duet_data::split::{Part, Split};
-    use duet_eval::methods::{Method, generate, truth};
-    use duet_eval::motion::{PairMotion, mean_distance};
+    use duet_eval::methods::Method;
+    use duet_eval::motion::PairMotion;
     let Some(dir) = duet_tests::dataset("cmu-salsa") else {
         return;
     };
@@ -67,32 +102,47 @@ fn salsa_model_beats_interpolation_on_the_test_takes() {
         .iter()
         .map(|id| PairMotion::from_take(dataset.take(id).unwrap(), &dataset.joint_map))
         .collect();
-    let conditions = duet_eval::conditions::short(&test, 20, 30, 10);
-    assert!(conditions.len() > 20, "{} conditions", conditions.len());
-    let error = |method: Method<'_>| {
-        let (mut sum, mut n) = (0f64, 0usize);
-        for cond in &conditions {
-            let motion = &test[cond.take];
-            let generated = generate(method, motion, cond, 20, None).unwrap();
-            let t = truth(motion, cond);
-            for c in 0..2 {
-                for (g, t) in generated[c].iter().zip(&t[c]) {
-                    sum += f64::from(mean_distance(g, t));
-                    n += 1;
-                }
-            }
-        }
-        sum / n as f64
-    };
-    let (m, i, z) = (
-        error(Method::Model(&model)),
-        error(Method::Interpolation),
-        error(Method::ZeroVelocity),
-    );
-    println!(
-        "{} conditions: model {m:.4} m, interpolation {i:.4} m, zero velocity {z:.4} m",
-        conditions.len()
-    );
+    let (m, key) = errors(Method::Model(&model), &test, false);
+    let (i, _) = errors(Method::Interpolation, &test, false);
+    let (z, _) = errors(Method::ZeroVelocity, &test, false);
+    println!("model {m:.4}, interpolation {i:.4}, zero velocity {z:.4}; keypose off by {key:.5}");
     assert!(m < i, "model {m} vs interpolation {i}");
     assert!(i < z, "interpolation {i} vs zero velocity {z}");
+    assert!(key < 1e-3, "a keypose missed by {key}");
+}
+
+/// On bouts of a seed it was not trained on, the shipped sparring model's 30-frame in-betweens,
+/// drawn through the skeleton as the editor draws them, are closer to the generator's motion
+/// than interpolation, and every keypose is met on its frame.
+#[test]
+fn sparring_model_beats_interpolation_on_unseen_bouts() {
+    use duet_data::sparring::{SparringConfig, generate};
+    use duet_eval::methods::Method;
+    use duet_eval::motion::PairMotion;
+    let model = Inbetweener::load(&repo_root().join("models/sparring.safetensors")).unwrap();
+    let bouts = generate(&SparringConfig {
+        seconds: 40.0,
+        seed: 5,
+        bout_seconds: 20.0,
+    })
+    .unwrap();
+    let map = model.joint_map().clone();
+    let motions: Vec<PairMotion> = bouts
+        .into_iter()
+        .map(|b| {
+            let take = duet_data::Take::new(
+                b.id.clone(),
+                b.a,
+                b.b,
+                [std::path::Path::new("a.bvh"), std::path::Path::new("b.bvh")],
+            )
+            .unwrap();
+            PairMotion::from_take(&take, &map)
+        })
+        .collect();
+    let (m, key) = errors(Method::Model(&model), &motions, true);
+    let (i, _) = errors(Method::Interpolation, &motions, true);
+    println!("model {m:.4} m, interpolation {i:.4} m as drawn; keypose off by {key:.5}");
+    assert!(m < i, "model {m} vs interpolation {i}");
+    assert!(key < 1e-3, "a keypose missed by {key}");
 }

@@ -417,7 +417,7 @@ impl<'a> Bench<'a> {
         scores: &mut MethodScores,
     ) -> Result<(), EvalError> {
         let context = self.config.context;
-        let (mut distance, mut frames) = (Vec::new(), Vec::new());
+        let (mut distance, mut frames, mut worst) = (Vec::new(), Vec::new(), None::<f32>);
         for cond in &self.short[1] {
             let motion = &self.inputs.test[cond.take];
             let history =
@@ -429,9 +429,11 @@ impl<'a> Bench<'a> {
             if let Some((frame, d)) = generated.reached.first() {
                 distance.push((d[0] + d[1]) / 2.0);
                 frames.push(*frame as f32);
+                worst = Some(worst.unwrap_or(0.0).max(d[0]).max(d[1]));
             }
         }
         scores.keypose_m = mean(&distance);
+        scores.keypose_worst_m = worst;
         scores.keypose_frames = mean(&frames);
         Ok(())
     }

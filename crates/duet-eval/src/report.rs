@@ -30,6 +30,8 @@ pub struct MethodScores {
     pub npss: [Option<f32>; 3],
     /// Mean joint distance (m) to the keypose when it is declared reached (50-frame conditions).
     pub keypose_m: Option<f32>,
+    /// The largest distance of either character to its keypose there, over every condition.
+    pub keypose_worst_m: Option<f32>,
     /// Frames generated until then (the keypose is due at frame 51).
     pub keypose_frames: Option<f32>,
     /// Mean joint position error (m) at each generated frame of the long conditions.
@@ -53,6 +55,7 @@ impl MethodScores {
             fid: [None; 3],
             npss: [None; 3],
             keypose_m: None,
+            keypose_worst_m: None,
             keypose_frames: None,
             error_curve: Vec::new(),
         }
@@ -122,7 +125,7 @@ impl Report {
         );
         let _ = writeln!(
             md,
-            "| | L2P {} | L2P {} | L2Q {} | L2Q {} | Foot {} | Inter. {} | Inter. {} | Inter. {} | Div. {} | Div. {} | FID {} | FID {} | FID {} | 100xNPSS {} | 100xNPSS {} | 100xNPSS {} | Key err. (m) | Key frames |",
+            "| | L2P {} | L2P {} | L2Q {} | L2Q {} | Foot {} | Inter. {} | Inter. {} | Inter. {} | Div. {} | Div. {} | FID {} | FID {} | FID {} | 100xNPSS {} | 100xNPSS {} | 100xNPSS {} | Key err. (m) | Key worst (m) | Key frames |",
             SHORT[0],
             SHORT[1],
             SHORT[0],
@@ -140,7 +143,7 @@ impl Report {
             LONG[1],
             LONG[2]
         );
-        let _ = writeln!(md, "|---{}|", "|---:".repeat(18));
+        let _ = writeln!(md, "|---{}|", "|---:".repeat(19));
         for m in &self.methods {
             let mut row = format!("| {} ", m.label);
             let cells = [
@@ -161,6 +164,7 @@ impl Report {
                 cell(m.npss[1], 3),
                 cell(m.npss[2], 3),
                 cell(m.keypose_m, 3),
+                cell(m.keypose_worst_m, 3),
                 cell(m.keypose_frames, 1),
             ];
             for c in cells {

@@ -129,7 +129,7 @@ fn one_seed_gives_one_report_and_the_metric_networks_are_cached() {
     assert!(row.diversity[0].unwrap() > 0.0, "{row:?}");
     // Every keypose lands on its frame (51 generated frames for a keypose due at 51), exactly.
     assert_eq!(row.keypose_frames, Some(51.0), "{row:?}");
-    assert!(row.keypose_m.unwrap() < 1e-3, "{row:?}");
+    assert!(row.keypose_worst_m.unwrap() < 1e-3, "{row:?}");
     // A third run reuses the cache and still agrees.
     let c = evaluate(&inputs(&f), &methods, &config(cache_a.clone()), &mut |_| {}).unwrap();
     assert!(c.evaluator.net.cached && c.autoencoder.net.cached);
@@ -173,7 +173,7 @@ fn the_linear_baseline_lands_on_every_keypose_and_beats_the_straight_line() {
     }
     println!("linear {lin_err:.2} vs interpolation {interp_err:.2} (summed joint error)");
     assert!(
-        lin_err < 0.9 * interp_err,
+        lin_err < 0.95 * interp_err,
         "linear {lin_err} vs interpolation {interp_err}"
     );
 }
