@@ -81,6 +81,20 @@ pub struct Clip {
 }
 
 impl Clip {
+    /// A clip made by duet rather than read from a file: Y up, in metres, at `fps`.
+    pub fn generated(skeleton: Skeleton, fps: f32, poses: Vec<Pose>) -> Self {
+        Self {
+            skeleton,
+            fps,
+            poses,
+            source: SourceInfo {
+                fps,
+                up: UpAxis::Y,
+                unit_scale: 1.0,
+            },
+        }
+    }
+
     pub fn frame_count(&self) -> usize {
         self.poses.len()
     }

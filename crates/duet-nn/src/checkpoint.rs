@@ -242,27 +242,29 @@ pub fn check_skeleton(
     meta: &CheckpointMeta,
     names: &[String],
 ) -> Result<(), CheckpointError> {
-    if meta.joint_map.names == names {
+    check_joint_names(path, &meta.joint_map.names, names)
+}
+
+/// Refuses a model whose joint names (`model`) are not the scene's (`names`), naming the first
+/// difference. `path` names the model in the message.
+pub fn check_joint_names(
+    path: &Path,
+    model: &[String],
+    names: &[String],
+) -> Result<(), CheckpointError> {
+    if model == names {
         return Ok(());
     }
-    let first_difference = meta
-        .joint_map
-        .names
+    let first_difference = model
         .iter()
         .zip(names)
         .position(|(a, b)| a != b)
         .map_or_else(
-            || {
-                format!(
-                    "it has {} joints, the scene {}",
-                    meta.joint_map.len(),
-                    names.len()
-                )
-            },
+            || format!("it has {} joints, the scene {}", model.len(), names.len()),
             |i| {
                 format!(
                     "joint {i} is '{}' in the checkpoint and '{}' in the scene",
-                    meta.joint_map.names[i], names[i]
+                    model[i], names[i]
                 )
             },
         );

@@ -169,26 +169,7 @@ fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
             _ => {}
         }
     };
-    if map.names != scene.joints {
-        bail!(
-            "{label} was trained for another skeleton: it has {} joints ({}...), the scene {} ({}...)",
-            map.names.len(),
-            map.names
-                .iter()
-                .take(3)
-                .cloned()
-                .collect::<Vec<_>>()
-                .join(", "),
-            scene.joints.len(),
-            scene
-                .joints
-                .iter()
-                .take(3)
-                .cloned()
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
-    }
+    checkpoint::check_joint_names(std::path::Path::new(&label), &map.names, &scene.joints)?;
     let request = Request::from_scene(&scene, 1, &map.body, !args.no_refiner, args.seed);
     let wanted = request.frames();
     worker.submit(request);
@@ -228,16 +209,7 @@ fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
             .chain(&generated[c])
             .map(|f| map.full_pose(&skeleton, f))
             .collect();
-        let clip = Clip {
-            skeleton: skeleton.clone(),
-            fps: scene.fps,
-            poses,
-            source: duet_motion::SourceInfo {
-                fps: scene.fps,
-                up: duet_motion::UpAxis::Y,
-                unit_scale: 1.0,
-            },
-        };
+        let clip = Clip::generated(skeleton.clone(), scene.fps, poses);
         let path = args.out.join(format!("{name}.bvh"));
         bvh::write_file(&path, &clip)
             .with_context(|| format!("cannot write {}", path.display()))?;

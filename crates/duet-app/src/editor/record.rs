@@ -208,16 +208,7 @@ impl EditorApp {
                 .map(|f| rig.pose(&duet_engine::scene::to_frame(f)))
                 .collect();
             poses.extend((0..len).filter_map(|i| self.frame(c, i).map(|f| rig.pose(f))));
-            Clip {
-                skeleton: rig.skeleton.clone(),
-                fps: scene.fps,
-                poses,
-                source: duet_motion::SourceInfo {
-                    fps: scene.fps,
-                    up: duet_motion::UpAxis::Y,
-                    unit_scale: 1.0,
-                },
-            }
+            Clip::generated(rig.skeleton.clone(), scene.fps, poses)
         }))
     }
 
