@@ -81,8 +81,9 @@ pub struct Clip {
 }
 
 impl Clip {
-    /// A clip made by duet rather than read from a file: Y up, in metres, at `fps`.
-    pub fn generated(skeleton: Skeleton, fps: f32, poses: Vec<Pose>) -> Self {
+    /// A clip in duet's conventions (Y up, metres) at `fps`, its source saying the same: one
+    /// duet made, or a file already converted.
+    pub fn new(skeleton: Skeleton, fps: f32, poses: Vec<Pose>) -> Self {
         Self {
             skeleton,
             fps,
@@ -219,16 +220,7 @@ mod tests {
                 rotations: vec![Quat::from_rotation_y(0.1 * f as f32), Quat::IDENTITY],
             })
             .collect();
-        Clip {
-            skeleton,
-            fps,
-            poses,
-            source: SourceInfo {
-                fps,
-                up: UpAxis::Y,
-                unit_scale: 1.0,
-            },
-        }
+        Clip::new(skeleton, fps, poses)
     }
 
     #[test]

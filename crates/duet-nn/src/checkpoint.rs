@@ -67,6 +67,31 @@ pub struct CheckpointMeta {
     pub state: TrainState,
 }
 
+impl CheckpointMeta {
+    /// The metadata a fresh training run starts from: the model's sizes, the data set's joints
+    /// and skeleton, and normalisation statistics of its training windows as `config`'s prior
+    /// needs them.
+    pub fn for_training(
+        config: &ModelConfig,
+        joint_map: &JointMap,
+        skeleton: &Skeleton,
+        windows: &duet_data::windows::Windows,
+        dataset: &str,
+    ) -> Self {
+        Self {
+            config: config.clone(),
+            joint_map: joint_map.clone(),
+            skeleton: skeleton.clone(),
+            stats: NormalisationStats::from_windows(windows, &config.key_joints)
+                .for_prior(config.prior),
+            state: TrainState {
+                dataset: dataset.to_owned(),
+                ..TrainState::default()
+            },
+        }
+    }
+}
+
 /// Writes the model and its metadata, through a temporary file and a rename, so that a reader
 /// (the editor watching a training run) never sees half a file.
 pub fn save(path: &Path, model: &Model, meta: &CheckpointMeta) -> Result<(), CheckpointError> {

@@ -9,9 +9,9 @@ use duet_data::PairDataset;
 use duet_data::sparring::{self, SparringConfig};
 use duet_data::windows::{self, WindowConfig, Windows};
 use duet_nn::batch::make_batch;
-use duet_nn::checkpoint::{self, CheckpointError, CheckpointMeta, TrainState};
+use duet_nn::checkpoint::{self, CheckpointError, CheckpointMeta};
 use duet_nn::infer::Inbetweener;
-use duet_nn::normalise::{NormalisationStats, Normaliser};
+use duet_nn::normalise::Normaliser;
 use duet_nn::train::{Free, Objective, TrainRun, rollout, train};
 use duet_nn::{Ablation, Model, ModelConfig, TrainConfig};
 
@@ -48,14 +48,13 @@ fn fixture(name: &str) -> (PairDataset, Windows, ModelConfig) {
 }
 
 fn meta(dataset: &PairDataset, windows: &Windows, config: &ModelConfig) -> CheckpointMeta {
-    CheckpointMeta {
-        config: config.clone(),
-        joint_map: dataset.joint_map.clone(),
-        skeleton: dataset.takes[0].a.skeleton.clone(),
-        stats: NormalisationStats::from_windows(windows, &config.key_joints)
-            .for_prior(config.prior),
-        state: TrainState::default(),
-    }
+    CheckpointMeta::for_training(
+        config,
+        &dataset.joint_map,
+        &dataset.takes[0].a.skeleton,
+        windows,
+        &dataset.name,
+    )
 }
 
 #[test]

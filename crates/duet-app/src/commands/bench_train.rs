@@ -8,8 +8,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use duet_data::PairDataset;
 use duet_data::windows::{self, WindowConfig};
-use duet_nn::checkpoint::{CheckpointMeta, TrainState};
-use duet_nn::normalise::NormalisationStats;
+use duet_nn::checkpoint::CheckpointMeta;
 use duet_nn::train::{TrainRun, train};
 use duet_nn::{Activation, Model, ModelConfig, Prior, TrainConfig};
 
@@ -32,15 +31,13 @@ fn samples_per_second(
     model_config: &ModelConfig,
     train_config: &TrainConfig,
 ) -> Result<f64> {
-    let stats = NormalisationStats::from_windows(windows, &model_config.key_joints)
-        .for_prior(model_config.prior);
-    let meta = CheckpointMeta {
-        config: model_config.clone(),
-        joint_map: dataset.joint_map.clone(),
-        skeleton: dataset.takes[0].a.skeleton.clone(),
-        stats,
-        state: TrainState::default(),
-    };
+    let meta = CheckpointMeta::for_training(
+        model_config,
+        &dataset.joint_map,
+        &dataset.takes[0].a.skeleton,
+        windows,
+        &dataset.name,
+    );
     let dir = std::env::temp_dir().join(format!("duet-bench-train-{}", std::process::id()));
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let out = dir.join("bench.safetensors");

@@ -209,7 +209,7 @@ fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
             .chain(&generated[c])
             .map(|f| map.full_pose(&skeleton, f))
             .collect();
-        let clip = Clip::generated(skeleton.clone(), scene.fps, poses);
+        let clip = Clip::new(skeleton.clone(), scene.fps, poses);
         let path = args.out.join(format!("{name}.bvh"));
         bvh::write_file(&path, &clip)
             .with_context(|| format!("cannot write {}", path.display()))?;

@@ -7,8 +7,7 @@ use anyhow::{Context, Result, bail};
 use duet_data::PairDataset;
 use duet_data::split::{Part, Split};
 use duet_data::windows::{self, WindowConfig};
-use duet_nn::checkpoint::{self, CheckpointMeta, TrainState};
-use duet_nn::normalise::NormalisationStats;
+use duet_nn::checkpoint::{self, CheckpointMeta};
 use duet_nn::train::{StepReport, TrainRun, train};
 use duet_nn::{Ablation, Model, ModelConfig, TrainConfig};
 use serde::Deserialize;
@@ -136,18 +135,13 @@ pub fn run(args: &Args) -> Result<()> {
         let step = meta.state.step;
         (model, meta, step)
     } else {
-        let stats = NormalisationStats::from_windows(&train_windows, &model_config.key_joints)
-            .for_prior(model_config.prior);
-        let meta = CheckpointMeta {
-            config: model_config.clone(),
-            joint_map: dataset.joint_map.clone(),
-            skeleton: dataset.takes[0].a.skeleton.clone(),
-            stats,
-            state: TrainState {
-                dataset: dataset.name.clone(),
-                ..TrainState::default()
-            },
-        };
+        let meta = CheckpointMeta::for_training(
+            &model_config,
+            &dataset.joint_map,
+            &dataset.takes[0].a.skeleton,
+            &train_windows,
+            &dataset.name,
+        );
         (
             Model::new(&model_config, &candle_core::Device::Cpu)?,
             meta,

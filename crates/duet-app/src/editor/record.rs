@@ -208,7 +208,7 @@ impl EditorApp {
                 .map(|f| rig.pose(&duet_engine::scene::to_frame(f)))
                 .collect();
             poses.extend((0..len).filter_map(|i| self.frame(c, i).map(|f| rig.pose(f))));
-            Clip::generated(rig.skeleton.clone(), scene.fps, poses)
+            Clip::new(rig.skeleton.clone(), scene.fps, poses)
         }))
     }
 

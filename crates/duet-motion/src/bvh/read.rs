@@ -4,7 +4,7 @@ use glam::Vec3;
 
 use super::euler::compose;
 use super::{BvhError, SyntaxError};
-use crate::pose::{Clip, Pose, SourceInfo, UpAxis};
+use crate::pose::{Clip, Pose};
 use crate::skeleton::{Channel, Joint, Skeleton};
 
 /// A parsed BVH file, before any conversion: the skeleton with its channel layout, the frame time
@@ -64,17 +64,7 @@ impl BvhFile {
                 pose
             })
             .collect::<Vec<Pose>>();
-        let fps = self.fps();
-        Clip {
-            skeleton: self.skeleton.clone(),
-            fps,
-            poses,
-            source: SourceInfo {
-                fps,
-                up: UpAxis::Y,
-                unit_scale: 1.0,
-            },
-        }
+        Clip::new(self.skeleton.clone(), self.fps(), poses)
     }
 }
 
