@@ -4,7 +4,7 @@
 
 use duet_motion::Transform;
 use duet_motion::features::pose_features;
-use duet_nn::infer::{Frame, Inbetweener};
+use duet_nn::infer::{Frame, Inbetweener, mean_distance};
 use duet_tests::repo_root;
 use glam::{Quat, Vec3};
 
@@ -28,11 +28,33 @@ fn check(name: &str, joints: usize) {
     };
     let history = [vec![place(-0.5, 1.57); 20], vec![place(0.5, -1.57); 20]];
     let keys = [place(-0.3, 1.3), place(0.6, -1.8)];
-    let chunk = model
-        .step([&history[0], &history[1]], [&keys[0], &keys[1]], 29, None)
-        .unwrap();
-    assert_eq!(chunk[0].len(), 10);
-    assert!(chunk.iter().flatten().flatten().all(|f| f.is_finite()));
+    for frames_to_key in [29, 9] {
+        let chunk = model
+            .step(
+                [&history[0], &history[1]],
+                [&keys[0], &keys[1]],
+                frames_to_key,
+                None,
+            )
+            .unwrap();
+        assert_eq!(chunk[0].len(), 10);
+        assert!(chunk.iter().flatten().flatten().all(|f| f.is_finite()));
+        for c in 0..2 {
+            // It carries on from the history without a jump (a held rest pose is far from
+            // either data set: the salsa model moves 9 cm on its first frame) and lands on a
+            // keypose due inside the chunk. Quality is the business of the tests below.
+            let mut previous = &history[c][19];
+            for (i, frame) in chunk[c].iter().enumerate() {
+                let jump = mean_distance(previous, frame);
+                assert!(jump < 0.15, "{name}: character {c} jumps {jump} m at frame {i}");
+                previous = frame;
+            }
+            let end = mean_distance(&chunk[c][9], &keys[c]);
+            if frames_to_key == 9 {
+                assert!(end < 1e-3, "{name}: the keypose due on frame 10 is {end} m off");
+            }
+        }
+    }
 }
 
 #[test]

@@ -409,8 +409,8 @@ impl<'a> Bench<'a> {
         Ok(scores)
     }
 
-    /// Distance to the keypose when the model declares it reached, and the frames it took, on
-    /// the 50-frame conditions.
+    /// Distance to the keypose on the frame it is due, and the frames the model took to declare
+    /// it reached (or give up), on the 50-frame conditions.
     fn keypose_error(
         &self,
         model: &duet_nn::infer::Inbetweener,
@@ -425,11 +425,19 @@ impl<'a> Bench<'a> {
             let key_frame = cond.take_frame(cond.horizon);
             let key = [0, 1].map(|c| motion.frames[c][key_frame].clone());
             let generated =
-                model.inbetween(history, &[(key, cond.horizon + 1)], &self.config.reach)?;
-            if let Some((frame, d)) = generated.reached.first() {
-                distance.push((d[0] + d[1]) / 2.0);
+                model.inbetween(history, &[(key.clone(), cond.horizon + 1)], &self.config.reach)?;
+            // Measured on the keypose's own frame, whether or not the model declares it
+            // reached there (a model that gives up later is charged for its miss).
+            let due = cond.horizon;
+            let d = [0, 1].map(|c| {
+                generated.frames[c]
+                    .get(due)
+                    .map_or(f32::INFINITY, |f| mean_distance(f, &key[c]))
+            });
+            distance.push((d[0] + d[1]) / 2.0);
+            worst = Some(worst.unwrap_or(0.0).max(d[0]).max(d[1]));
+            if let Some((frame, _)) = generated.reached.first() {
                 frames.push(*frame as f32);
-                worst = Some(worst.unwrap_or(0.0).max(d[0]).max(d[1]));
             }
         }
         scores.keypose_m = mean(&distance);

@@ -48,11 +48,9 @@ pub fn generate_as(
     reposed: bool,
 ) -> Result<[Vec<Frame>; 2], EvalError> {
     let frames = generate(method, motion, cond, context, noise)?;
-    Ok(match (&motion.skeleton, method) {
-        (
-            Some(skeleton),
-            Method::Model(_) | Method::Interpolation | Method::ZeroVelocity | Method::Linear(_),
-        ) if reposed => frames.map(|f| repose(skeleton, &f)),
+    // Every method, the ground truth too: its row then checks the re-posing itself.
+    Ok(match &motion.skeleton {
+        Some(skeleton) if reposed => frames.map(|f| repose(skeleton, &f)),
         _ => frames,
     })
 }

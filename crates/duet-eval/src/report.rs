@@ -28,11 +28,11 @@ pub struct MethodScores {
     pub fid: [Option<f32>; 3],
     /// 100 x NPSS at 100, 150, 200 frames.
     pub npss: [Option<f32>; 3],
-    /// Mean joint distance (m) to the keypose when it is declared reached (50-frame conditions).
+    /// Mean joint distance (m) to the keypose on the frame it is due (50-frame conditions).
     pub keypose_m: Option<f32>,
     /// The largest distance of either character to its keypose there, over every condition.
     pub keypose_worst_m: Option<f32>,
-    /// Frames generated until then (the keypose is due at frame 51).
+    /// Frames generated until the reach loop declared it reached or gave up (due at frame 51).
     pub keypose_frames: Option<f32>,
     /// Mean joint position error (m) at each generated frame of the long conditions.
     pub error_curve: Vec<f32>,

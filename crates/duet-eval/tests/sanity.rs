@@ -87,22 +87,33 @@ fn ground_truth_is_zero_against_itself_and_the_evaluator_prefers_it() {
     let methods = [
         ("ground truth".to_owned(), Method::GroundTruth),
         ("interpolation".to_owned(), Method::Interpolation),
+        ("zero velocity".to_owned(), Method::ZeroVelocity),
     ];
     let report = evaluate(&inputs(&f), &methods, &config(cache.clone()), &mut |_| {}).unwrap();
     let truth = report.method("ground truth").unwrap();
+    // The truth is re-posed through the skeleton like every other row: what is left is the
+    // round-off of forward kinematics, so a re-posing that bends a bone shows here.
     for v in truth.l2p.iter().chain(&truth.l2q) {
-        assert_eq!(*v, Some(0.0), "{truth:?}");
+        assert!(v.unwrap().abs() < 1e-3, "{truth:?}");
     }
     // NPSS sums cumulative spectra: identical inputs leave round-off only.
     for v in &truth.npss {
-        assert!(v.unwrap().abs() < 1e-9, "{truth:?}");
+        assert!(v.unwrap().abs() < 1e-3, "{truth:?}");
     }
     for v in &truth.fid {
         assert!(v.unwrap().abs() < 1e-3, "{truth:?}");
     }
+    // The field's ordering on motion that moves: interpolation lies between the truth and the
+    // held pose, and its error grows with the gap.
     let interp = report.method("interpolation").unwrap();
-    assert!(interp.l2p[0].unwrap() > 0.01, "{interp:?}");
-    assert!(interp.fid[2].unwrap() > 1e-3, "{interp:?}");
+    let zero = report.method("zero velocity").unwrap();
+    for h in 0..2 {
+        let (i, z) = (interp.l2p[h].unwrap(), zero.l2p[h].unwrap());
+        assert!(0.1 < i && i < 0.8 * z, "L2P[{h}] interpolation {i} vs zero velocity {z}");
+        let (i, z) = (interp.l2q[h].unwrap(), zero.l2q[h].unwrap());
+        assert!(0.01 < i && i < 0.8 * z, "L2Q[{h}] interpolation {i} vs zero velocity {z}");
+    }
+    assert!(interp.l2p[0] < interp.l2p[1], "{interp:?}");
     // Held out (the test bout): real windows look more real than interpolated ones, by a margin.
     let [real, fake] = report.evaluator.held_out.map(Option::unwrap);
     println!("evaluator held out: truth {real:.3}, interpolation {fake:.3}");

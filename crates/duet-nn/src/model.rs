@@ -4,7 +4,7 @@
 use candle_core::{DType, Device, Result};
 use candle_nn::{VarBuilder, VarMap};
 
-use crate::config::ModelConfig;
+use crate::config::{Ablation, ModelConfig};
 use crate::inbetween::CrossSpaceInbetweener;
 use crate::periodic::{InteractionDiscriminator, PeriodicAutoencoder};
 use crate::refiner::MotionRefiner;
@@ -47,10 +47,49 @@ impl Model {
         })
     }
 
-    /// Parameters of the parts used at inference (generator and refiner), the figure the
-    /// ablations keep within 10 % of each other.
+    /// Parameters the model runs at inference, as its ablation runs it: the generator and the
+    /// refiner, less the refiner in `no-refiner` and less FiLM's scale (half of its output
+    /// layer) in `no-interaction`, which only shifts. The discriminator and the periodic
+    /// autoencoder only train.
     pub fn inference_parameters(&self) -> usize {
-        count(&self.vars[0]) + count(&self.vars[3])
+        let refiner = match self.config.ablation {
+            Ablation::NoRefiner => 0,
+            _ => count(&self.vars[3]),
+        };
+        let unused_scale = match self.config.ablation {
+            // film.1 maps hidden -> (scale, shift), each `hidden` wide, weights and bias.
+            Ablation::NoInteraction => self.config.hidden * (self.config.hidden + 1),
+            _ => 0,
+        };
+        count(&self.vars[0]) - unused_scale + refiner
+    }
+
+    /// `config` with the generator's width chosen so that its ablation runs as many parameters
+    /// at inference as the full model does (the paper compares ablations of "a similar number
+    /// of parameters"): the width whose count is nearest the full model's.
+    pub fn budget_matched(config: &ModelConfig) -> Result<ModelConfig> {
+        let count_with = |ablation, hidden| -> Result<usize> {
+            let c = ModelConfig {
+                ablation,
+                hidden,
+                ..config.clone()
+            };
+            Ok(Model::new(&c, &Device::Cpu)?.inference_parameters())
+        };
+        let full = count_with(Ablation::None, config.hidden)?;
+        let mut best = (usize::MAX, config.hidden);
+        // Wider only: every ablation runs a subset of the full model.
+        for hidden in config.hidden..=config.hidden * 4 + 64 {
+            let n = count_with(config.ablation, hidden)?;
+            best = best.min((n.abs_diff(full), hidden));
+            if n >= full {
+                break;
+            }
+        }
+        Ok(ModelConfig {
+            hidden: best.1,
+            ..config.clone()
+        })
     }
 
     pub fn parameters(&self) -> usize {

@@ -214,23 +214,40 @@ fn windows_subset(w: &Windows, n: usize) -> Windows {
 }
 
 #[test]
-fn ablations_keep_the_parameter_count() {
+fn ablations_run_as_many_parameters_at_inference_as_the_full_model() {
     let (_, _, config) = fixture("ablations");
-    let full = Model::new(&config, &Device::Cpu)
-        .unwrap()
-        .inference_parameters();
+    let full = Model::new(&config, &Device::Cpu).unwrap();
+    let refiner: usize = full.vars[3].all_vars().iter().map(|v| v.elem_count()).sum();
+    let everything = full.inference_parameters();
+    let ratio = |ablation, matched: bool| {
+        let c = ModelConfig {
+            ablation,
+            ..config.clone()
+        };
+        let c = if matched {
+            Model::budget_matched(&c).unwrap()
+        } else {
+            c
+        };
+        let n = Model::new(&c, &Device::Cpu).unwrap().inference_parameters();
+        n as f64 / everything as f64
+    };
+    // As configured, the ablations differ by what they leave out: without the refiner the count
+    // drops by the refiner's share (beyond the 10 % band), without interaction by FiLM's scale.
+    let bare = ratio(Ablation::NoRefiner, false);
+    let refiner_share = refiner as f64 / everything as f64;
+    assert!((bare - (1.0 - refiner_share)).abs() < 1e-9, "{bare}");
+    assert!(bare < 0.9, "{bare}");
+    assert!(ratio(Ablation::NoInteraction, false) < 1.0);
+    assert_eq!(ratio(Ablation::NoGan, false), 1.0);
+    // Budget-matched, each runs within 5 % of the full model's count.
     for ablation in [
         Ablation::NoInteraction,
         Ablation::NoGan,
         Ablation::NoRefiner,
     ] {
-        let c = ModelConfig {
-            ablation,
-            ..config.clone()
-        };
-        let n = Model::new(&c, &Device::Cpu).unwrap().inference_parameters();
-        let ratio = n as f64 / full as f64;
-        assert!((0.9..=1.1).contains(&ratio), "{ablation:?}: {n} vs {full}");
+        let matched = ratio(ablation, true);
+        assert!((0.95..=1.05).contains(&matched), "{ablation:?}: {matched}");
     }
 }
 

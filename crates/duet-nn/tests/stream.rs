@@ -1,6 +1,6 @@
-//! Streaming in-betweening on the shipped sparring model: chunks come out as they are made,
-//! the caller can stop it, `inbetween` is the same motion, a seed samples the latent, and the
-//! model loads from memory as from its file.
+//! Streaming in-betweening on the shipped sparring model: chunks come out as they are made and
+//! are the motion a hand-written rollout of `step` gives, the caller can stop it, a seed samples
+//! the latent, and the model loads from memory as from its file.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
 
@@ -37,12 +37,35 @@ fn inputs(model: &Inbetweener) -> ([Vec<Frame>; 2], Keys) {
     (history, keys)
 }
 
+/// The rollout `stream` promises, written out with nothing but `step`: chunks of 10 frames, each
+/// told how many frames remain to its keypose, cut at the keypose's frame, the next keypose's
+/// segment starting there. (The shipped model lands exactly, so no chunk runs past a key.)
+fn rollout_by_hand(model: &Inbetweener, history: &[Vec<Frame>; 2], keys: &Keys) -> [Vec<Frame>; 2] {
+    let mut all = history.clone();
+    let mut due = history[0].len();
+    for (key, gap) in keys {
+        due += gap;
+        while all[0].len() < due {
+            let left = due - all[0].len();
+            let chunk = model
+                .step([&all[0], &all[1]], [&key[0], &key[1]], left - 1, None)
+                .unwrap();
+            for (c, frames) in chunk.into_iter().enumerate() {
+                assert_eq!(frames.len(), 10, "a chunk is 10 frames");
+                all[c].extend(frames.into_iter().take(left.min(10)));
+            }
+        }
+    }
+    [0, 1].map(|c| all[c][history[c].len()..].to_vec())
+}
+
 #[test]
-fn stream_hands_out_the_chunks_of_inbetween() {
+fn stream_hands_out_the_chunks_of_a_rollout_of_step() {
     let model = Inbetweener::load(&model_path()).unwrap();
     let (history, keys) = inputs(&model);
     let options = ReachOptions::default();
-    let whole = model.inbetween(history.clone(), &keys, &options).unwrap();
+    let expected = rollout_by_hand(&model, &history, &keys);
+    assert_eq!(expected[0].len(), 55);
     let mut seen: [Vec<Frame>; 2] = Default::default();
     let mut starts = Vec::new();
     let mut reached = Vec::new();
@@ -54,25 +77,23 @@ fn stream_hands_out_the_chunks_of_inbetween() {
                 seen[c].extend_from_slice(chunk.frames[c]);
             }
             if let Some(r) = chunk.reached {
-                reached.push((chunk.keypose, r));
+                reached.push((chunk.keypose, r.0));
             }
             ControlFlow::Continue(())
         })
         .unwrap();
-    assert_eq!(seen, whole.frames);
-    assert_eq!(streamed.frames, whole.frames);
+    assert_eq!(seen, expected);
+    assert_eq!(streamed.frames, expected);
+    // Keyposes due 30 and 25 frames apart: chunks start every 10 frames and the one heading for
+    // the second key starts at the first key's frame; each key is reached on its frame.
+    assert_eq!(starts, [0, 10, 20, 30, 40, 50]);
+    assert_eq!(reached, [(0, 30), (1, 55)]);
     assert_eq!(
-        reached,
-        whole
-            .reached
-            .iter()
-            .copied()
-            .enumerate()
-            .collect::<Vec<_>>()
+        streamed.reached.iter().map(|r| r.0).collect::<Vec<_>>(),
+        [30, 55]
     );
-    // The first keypose is due 30 frames in: chunks of 10 land on it exactly.
-    assert_eq!(&starts[..3], [0, 10, 20]);
-    assert!(whole.frames[0].len() >= 55);
+    let whole = model.inbetween(history.clone(), &keys, &options).unwrap();
+    assert_eq!(whole.frames, expected);
 
     // Breaking after the second chunk stops there.
     let mut calls = 0;
@@ -88,7 +109,7 @@ fn stream_hands_out_the_chunks_of_inbetween() {
         .unwrap();
     assert_eq!(calls, 2);
     assert_eq!(cut.frames[0].len(), 20);
-    assert_eq!(cut.frames[0], whole.frames[0][..20]);
+    assert_eq!(cut.frames[0], expected[0][..20]);
     assert!(cut.reached.is_empty());
 }
 

@@ -89,6 +89,8 @@ pub fn run(args: &Args) -> Result<()> {
         AblationArg::NoGan => Ablation::NoGan,
         AblationArg::NoRefiner => Ablation::NoRefiner,
     };
+    // An ablation runs as many parameters at inference as the full model (a wider generator).
+    let model_config = Model::budget_matched(&model_config)?;
     let mut train_config = file.train.unwrap_or_default();
     if let Some(steps) = args.steps {
         train_config.steps = steps;
