@@ -236,25 +236,29 @@ fn a_bent_elbow_keeps_its_forearm_attached() {
     );
 }
 
-/// Mean absolute difference per channel, and the fraction of pixels off by more than 32 in any
-/// channel.
+/// Mean absolute difference per channel over the frame, and the fraction of character pixels
+/// (in either image: not floor, grid, shadow or sky) off by more than 32 in any channel.
 fn difference(a: &RgbaImage, b: &RgbaImage) -> (f64, f64) {
     let mut sum = 0u64;
-    let mut off = 0usize;
+    let (mut off, mut character) = (0usize, 0usize);
     for (p, q) in a.pixels().zip(b.pixels()) {
         let d: Vec<u8> = (0..3).map(|c| p.0[c].abs_diff(q.0[c])).collect();
         sum += d.iter().map(|&x| u64::from(x)).sum::<u64>();
-        off += usize::from(d.iter().any(|&x| x > 32));
+        if classify(p) != Class::Neutral || classify(q) != Class::Neutral {
+            character += 1;
+            off += usize::from(d.iter().any(|&x| x > 32));
+        }
     }
     let n = (a.width() * a.height()) as f64;
-    (sum as f64 / (3.0 * n), off as f64 / n)
+    (sum as f64 / (3.0 * n), off as f64 / character.max(1) as f64)
 }
 
-/// A frame matches the reference when it is close on average and few pixels are far off (the
-/// tolerance absorbs rasteriser differences at edges, not a moved limb).
+/// A frame matches the reference when it is close on average and few of the characters' pixels
+/// are far off: the tolerance absorbs rasteriser differences along edges (well under 1 %), not a
+/// forearm turned by 10 degrees (several percent; the test checks that it fails).
 fn matches(a: &RgbaImage, b: &RgbaImage) -> bool {
     let (mean, off) = difference(a, b);
-    a.dimensions() == b.dimensions() && mean < 1.5 && off < 0.004
+    a.dimensions() == b.dimensions() && mean < 1.5 && off < 0.01
 }
 
 #[test]
@@ -284,6 +288,21 @@ fn the_frame_matches_the_committed_reference() {
         !matches(&broken, &reference),
         "the comparison cannot see broken skinning: {:?}",
         difference(&broken, &reference)
+    );
+    // One forearm turned a little further is a different frame.
+    let mut moved = fixture();
+    let elbow = moved.skeleton.find("LeftForeArm").unwrap();
+    moved.poses[0].rotations[elbow] *= Quat::from_rotation_z(10f32.to_radians());
+    let moved = render(&gpu, &moved, front_camera(), false);
+    println!(
+        "difference to the reference: as rendered {:?}, one forearm 10 degrees on {:?}",
+        difference(&image, &reference),
+        difference(&moved, &reference)
+    );
+    assert!(
+        !matches(&moved, &reference),
+        "the comparison cannot see a moved forearm: {:?}",
+        difference(&moved, &reference)
     );
 }
 

@@ -46,12 +46,18 @@ fn check(name: &str, joints: usize) {
             let mut previous = &history[c][19];
             for (i, frame) in chunk[c].iter().enumerate() {
                 let jump = mean_distance(previous, frame);
-                assert!(jump < 0.15, "{name}: character {c} jumps {jump} m at frame {i}");
+                assert!(
+                    jump < 0.15,
+                    "{name}: character {c} jumps {jump} m at frame {i}"
+                );
                 previous = frame;
             }
             let end = mean_distance(&chunk[c][9], &keys[c]);
             if frames_to_key == 9 {
-                assert!(end < 1e-3, "{name}: the keypose due on frame 10 is {end} m off");
+                assert!(
+                    end < 1e-3,
+                    "{name}: the keypose due on frame 10 is {end} m off"
+                );
             }
         }
     }

@@ -424,8 +424,11 @@ impl<'a> Bench<'a> {
                 [0, 1].map(|c| motion.frames[c][cond.start - context..cond.start].to_vec());
             let key_frame = cond.take_frame(cond.horizon);
             let key = [0, 1].map(|c| motion.frames[c][key_frame].clone());
-            let generated =
-                model.inbetween(history, &[(key.clone(), cond.horizon + 1)], &self.config.reach)?;
+            let generated = model.inbetween(
+                history,
+                &[(key.clone(), cond.horizon + 1)],
+                &self.config.reach,
+            )?;
             // Measured on the keypose's own frame, whether or not the model declares it
             // reached there (a model that gives up later is charged for its miss).
             let due = cond.horizon;

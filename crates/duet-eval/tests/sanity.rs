@@ -109,9 +109,15 @@ fn ground_truth_is_zero_against_itself_and_the_evaluator_prefers_it() {
     let zero = report.method("zero velocity").unwrap();
     for h in 0..2 {
         let (i, z) = (interp.l2p[h].unwrap(), zero.l2p[h].unwrap());
-        assert!(0.1 < i && i < 0.8 * z, "L2P[{h}] interpolation {i} vs zero velocity {z}");
+        assert!(
+            0.1 < i && i < 0.8 * z,
+            "L2P[{h}] interpolation {i} vs zero velocity {z}"
+        );
         let (i, z) = (interp.l2q[h].unwrap(), zero.l2q[h].unwrap());
-        assert!(0.01 < i && i < 0.8 * z, "L2Q[{h}] interpolation {i} vs zero velocity {z}");
+        assert!(
+            0.01 < i && i < 0.8 * z,
+            "L2Q[{h}] interpolation {i} vs zero velocity {z}"
+        );
     }
     assert!(interp.l2p[0] < interp.l2p[1], "{interp:?}");
     // Held out (the test bout): real windows look more real than interpolated ones, by a margin.

@@ -208,14 +208,33 @@ fn inbetween_and_eval_on_a_salsa_take() {
     };
     let l2p = |label: &str| row(label)["l2p"][0].as_f64().unwrap();
     assert!(l2p("salsa") < l2p("zero velocity"), "{report}");
-    assert_eq!(l2p("ground truth"), 0.0);
+    // The truth is re-posed like every row: round-off only.
+    assert!(l2p("ground truth").abs() < 1e-3, "{report}");
     // The learned linear floor turns the joints closer to the truth than the straight line.
     let l2q = |label: &str| row(label)["l2q"][1].as_f64().unwrap();
     assert!(l2q("linear") < l2q("interpolation"), "{report}");
     assert!(row("salsa")["diversity"][0].as_f64().unwrap() > 0.0);
-    for png in ["error_against_horizon.png", "pair_distances.png"] {
-        let image = image::open(plots.join(png)).unwrap();
+    // Each plot draws one line per series in the plot palette's colours, in order: the error
+    // curves of the four rows other than the truth, and four joint pairs (each hand of A to B's
+    // head, B's hand to A's head, hand to hand); the fifth colour is in neither.
+    const PALETTE: [[u8; 3]; 5] = [
+        [0xd9, 0x4f, 0x3d],
+        [0x2f, 0x6f, 0xb5],
+        [0x3a, 0x9e, 0x5b],
+        [0x8e, 0x5a, 0xb3],
+        [0xe0, 0x9a, 0x2b],
+    ];
+    for (png, series) in [("error_against_horizon.png", 4), ("pair_distances.png", 4)] {
+        let image = image::open(plots.join(png)).unwrap().to_rgb8();
         assert!(image.width() >= 600, "{png}");
+        for (i, colour) in PALETTE.iter().enumerate() {
+            let n = image.pixels().filter(|p| p.0 == *colour).count();
+            if i < series {
+                assert!(n > 300, "{png}: series {i} has {n} pixels");
+            } else {
+                assert!(n < 50, "{png}: {n} pixels of a series that is not there");
+            }
+        }
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
