@@ -273,6 +273,19 @@ fn must_not_panic(text: &str) {
     }
 }
 
+/// The kind of a parse's outcome, for counting what a fuzzer reached.
+fn outcome(text: &str) -> String {
+    match bvh::parse(text) {
+        Ok(_) => "ok".into(),
+        Err(BvhError::Syntax { kind, .. }) => format!("{kind:?}")
+            .split([' ', '(', '{'])
+            .next()
+            .unwrap_or_default()
+            .to_owned(),
+        Err(e) => format!("{e}").chars().take(20).collect(),
+    }
+}
+
 #[test]
 fn random_bytes_never_panic() {
     let mut rng = SplitMix64::new(7);
@@ -283,6 +296,178 @@ fn random_bytes_never_panic() {
     }
 }
 
+const CHANNELS: [&str; 7] = [
+    "Xposition",
+    "Yposition",
+    "Zposition",
+    "Xrotation",
+    "Yrotation",
+    "Zrotation",
+    "Wrotation",
+];
+
+/// A random number, now and then one a reader must refuse or survive.
+fn number(rng: &mut SplitMix64) -> String {
+    match rng.below(400) {
+        0 => "nan".into(),
+        1 => "-1e39".into(),
+        2 => "x".into(),
+        3 => "1e308".into(),
+        _ => format!("{:.3}", (rng.unit() - 0.5) * 200.0),
+    }
+}
+
+/// One joint and its children: mostly well formed, each part sometimes wrong.
+fn random_joint(rng: &mut SplitMix64, depth: usize, out: &mut String, channels: &mut usize) {
+    out.push_str(&format!(
+        "{{\nOFFSET {} {} {}\n",
+        number(rng),
+        number(rng),
+        number(rng)
+    ));
+    let n = rng.below(7);
+    let declared = if rng.below(40) == 0 { n + 1 } else { n };
+    let list: Vec<&str> = (0..n)
+        .map(|i| {
+            if rng.below(60) == 0 {
+                CHANNELS[rng.below(7)]
+            } else {
+                CHANNELS[(i + 3) % 6]
+            }
+        })
+        .collect();
+    out.push_str(&format!("CHANNELS {declared} {}\n", list.join(" ")));
+    *channels += n;
+    let children = if depth < 6 { rng.below(3) } else { 0 };
+    for _ in 0..children {
+        // Now and then a name twice (a skeleton the reader must refuse).
+        let name = if rng.below(100) == 0 {
+            0
+        } else {
+            rng.next_u64()
+        };
+        out.push_str(&format!("JOINT j{name}\n"));
+        random_joint(rng, depth + 1, out, channels);
+    }
+    if children == 0 || rng.below(8) == 0 {
+        out.push_str("End Site\n{\nOFFSET 0 1 0\n}\n");
+    }
+    if rng.below(100) != 0 {
+        out.push_str("}\n");
+    }
+}
+
+/// A BVH file from the grammar, each part now and then malformed: the parser is exercised past
+/// the header, in the hierarchy, the channels, the frame header and the motion lines.
+fn random_bvh(rng: &mut SplitMix64) -> String {
+    let mut out = String::from("HIERARCHY\nROOT Hips\n");
+    let mut channels = 0;
+    random_joint(rng, 0, &mut out, &mut channels);
+    let frames = 1 + rng.below(4);
+    let declared = if rng.below(10) == 0 {
+        frames + 1
+    } else {
+        frames
+    };
+    let time = match rng.below(12) {
+        0 => "0",
+        1 => "-1",
+        2 => "nan",
+        _ => "0.0333333",
+    };
+    out.push_str(&format!("MOTION\nFrames: {declared}\nFrame Time: {time}\n"));
+    for _ in 0..frames {
+        let values = match rng.below(12) {
+            0 => channels + 1,
+            1 => channels.saturating_sub(1),
+            _ => channels,
+        };
+        let line: Vec<String> = (0..values).map(|_| number(rng)).collect();
+        out.push_str(&line.join(" "));
+        out.push('\n');
+    }
+    out
+}
+
+/// Grammar-built files reach every stage of the reader: a share of them parse, and the rest
+/// fail in many different ways, none by a panic.
+#[test]
+fn random_files_from_the_grammar_never_panic_and_reach_every_stage() {
+    const CASES: usize = 3000;
+    let mut rng = SplitMix64::new(11);
+    let mut seen = std::collections::BTreeMap::<String, usize>::new();
+    for _ in 0..CASES {
+        let text = random_bvh(&mut rng);
+        must_not_panic(&text);
+        *seen.entry(outcome(&text)).or_default() += 1;
+    }
+    println!("{CASES} grammar-built files: {seen:?}");
+    let parsed = seen.get("ok").copied().unwrap_or(0);
+    assert!(
+        parsed > CASES / 10,
+        "only {parsed} of {CASES} parse: {seen:?}"
+    );
+    for kind in [
+        "UnknownChannel",
+        "RepeatedChannel",
+        "ChannelCount",
+        "NotANumber",
+        "NonFinite",
+        "ValueCount",
+        "FrameCount",
+        "BadFrameTime",
+    ] {
+        assert!(seen.contains_key(kind), "no case reached {kind}: {seen:?}");
+    }
+}
+
+/// Edits by line and by token (swap, drop, duplicate, replace with an extreme value), the
+/// structure-aware mutations a broken exporter or a hand edit makes.
+fn mutate_structure(text: &str, rng: &mut SplitMix64) -> String {
+    const EXTREMES: [&str; 6] = ["1e39", "-0", "nan", "inf", "99999999999999999999", "{"];
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    for _ in 0..1 + rng.below(3) {
+        if lines.is_empty() {
+            break;
+        }
+        let i = rng.below(lines.len());
+        match rng.below(7) {
+            0 => {
+                let j = rng.below(lines.len());
+                lines.swap(i, j);
+            }
+            1 => {
+                lines.remove(i);
+            }
+            2 => {
+                let line = lines[i].clone();
+                lines.insert(rng.below(lines.len() + 1), line);
+            }
+            op => {
+                let mut tokens: Vec<String> =
+                    lines[i].split_whitespace().map(str::to_owned).collect();
+                if tokens.is_empty() {
+                    continue;
+                }
+                let t = rng.below(tokens.len());
+                match op {
+                    3 => {
+                        let u = rng.below(tokens.len());
+                        tokens.swap(t, u);
+                    }
+                    4 => {
+                        tokens.remove(t);
+                    }
+                    5 => tokens.insert(t, tokens[t].clone()),
+                    _ => tokens[t] = EXTREMES[rng.below(EXTREMES.len())].to_owned(),
+                }
+                lines[i] = tokens.join(" ");
+            }
+        }
+    }
+    lines.join("\n")
+}
+
 #[test]
 fn random_mutations_of_real_files_never_panic() {
     let mut rng = SplitMix64::new(2024);
@@ -290,9 +475,12 @@ fn random_mutations_of_real_files_never_panic() {
     for _ in 0..3000 {
         must_not_panic(&mutate(&fixture, &mut rng));
     }
-    // A real file, cut to its first frames to keep the test quick.
+    // A real salsa take (43 joints), cut to its first 40 frames to keep each parse quick.
+    const REAL_CASES: usize = 1500;
     let Some(files) = salsa_files() else { return };
     let text = std::fs::read_to_string(&files[0]).unwrap();
+    let whole = bvh::parse(&text).unwrap();
+    assert_eq!(whole.skeleton.len(), 43);
     let header_lines = text
         .lines()
         .position(|l| l.starts_with("Frame Time"))
@@ -300,12 +488,28 @@ fn random_mutations_of_real_files_never_panic() {
         + 1;
     let short: String = text
         .lines()
-        .take(header_lines + 12)
+        .take(header_lines + 40)
+        .map(|l| {
+            if l.starts_with("Frames:") {
+                "Frames: 40"
+            } else {
+                l
+            }
+        })
         .collect::<Vec<_>>()
-        .join("\n")
-        .replace("Frames: 2242", "Frames: 12");
-    bvh::parse(&short).expect("the shortened file is valid");
-    for _ in 0..400 {
-        must_not_panic(&mutate(&short, &mut rng));
+        .join("\n");
+    assert_eq!(bvh::parse(&short).unwrap().frames, 40);
+    let mut seen = std::collections::BTreeMap::<String, usize>::new();
+    for _ in 0..REAL_CASES {
+        let text = mutate_structure(&short, &mut rng);
+        must_not_panic(&text);
+        *seen.entry(outcome(&text)).or_default() += 1;
     }
+    println!("{REAL_CASES} mutations of a 43-joint take: {seen:?}");
+    // Both kinds of mutant occur: ones the reader must accept and ones it must refuse.
+    assert!(
+        seen.get("ok").copied().unwrap_or(0) > REAL_CASES / 20,
+        "{seen:?}"
+    );
+    assert!(seen.len() >= 6, "{seen:?}");
 }

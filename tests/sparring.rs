@@ -113,6 +113,60 @@ fn fists_reach_the_partner_and_bodies_never_overlap() {
     );
 }
 
+/// Closest distance between segments `a0-a1` and `b0-b1`, by sampling both densely (written here
+/// rather than taken from the generator, whose own geometry it checks).
+fn sampled_segment_distance(a: (Vec3, Vec3), b: (Vec3, Vec3)) -> f32 {
+    const N: usize = 12;
+    let mut best = f32::INFINITY;
+    for i in 0..=N {
+        let p = a.0.lerp(a.1, i as f32 / N as f32);
+        for j in 0..=N {
+            best = best.min(p.distance(b.0.lerp(b.1, j as f32 / N as f32)));
+        }
+    }
+    best
+}
+
+/// Independently of the generator's capsule rig: the two skeletons' bones (every joint to its
+/// parent, fingers and end sites left out) never come closer than two limbs' thickness, and the
+/// torsos (hips to head) never closer than two chests.
+#[test]
+fn the_two_skeletons_bones_keep_apart() {
+    let b = bout(30.0, 11);
+    let s = &b.a.skeleton;
+    let fingers = ["Thumb", "Index", "Middle", "Ring", "Pinky", "End", "Top"];
+    let bones: Vec<(usize, usize)> = (0..s.len())
+        .filter_map(|j| Some((s.parent(j)?, j)))
+        .filter(|&(_, j)| !fingers.iter().any(|f| s.joint(j).name.contains(f)))
+        .collect();
+    let torso = ["Hips", "Spine", "Spine1", "Spine2", "Neck", "Head"].map(|n| s.find(n).unwrap());
+    let torso_bones: Vec<(usize, usize)> = bones
+        .iter()
+        .copied()
+        .filter(|(p, j)| torso.contains(p) && torso.contains(j))
+        .collect();
+    assert!(bones.len() > 15 && torso_bones.len() == 5, "{bones:?}");
+    let (wa, wb) = (world(&b.a), world(&b.b));
+    let closest = |set: &[(usize, usize)], f: usize| {
+        let mut best = f32::INFINITY;
+        for &(p, j) in set {
+            for &(q, k) in set {
+                let d = sampled_segment_distance((wa[f][p], wa[f][j]), (wb[f][q], wb[f][k]));
+                best = best.min(d);
+            }
+        }
+        best
+    };
+    let (mut any, mut torsos) = (f32::INFINITY, f32::INFINITY);
+    for f in (0..wa.len()).step_by(2) {
+        any = any.min(closest(&bones, f));
+        torsos = torsos.min(closest(&torso_bones, f));
+    }
+    println!("closest bones {any:.3} m, closest torsos {torsos:.3} m");
+    assert!(any > 0.08, "two bones {any} m apart");
+    assert!(torsos > 0.3, "the torsos {torsos} m apart");
+}
+
 #[test]
 fn feet_stay_planted_and_motion_is_continuous() {
     let b = bout(30.0, 5);
