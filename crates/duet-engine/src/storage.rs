@@ -46,6 +46,25 @@ fn temp_path(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.{}-{n}.tmp", std::process::id()))
 }
 
+/// Creates a fresh temporary file beside `path`. A name already taken (left by a crashed save
+/// of an earlier process that had this process's id, as happens after a restart) is skipped,
+/// not reused and not removed.
+fn create_temp(path: &Path) -> std::io::Result<(PathBuf, File)> {
+    const ATTEMPTS: usize = 1000;
+    for _ in 0..ATTEMPTS {
+        let tmp = temp_path(path);
+        match OpenOptions::new().write(true).create_new(true).open(&tmp) {
+            Ok(file) => return Ok((tmp, file)),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e),
+        }
+    }
+    Err(std::io::Error::new(
+        std::io::ErrorKind::AlreadyExists,
+        format!("{ATTEMPTS} temporary names beside it are all taken"),
+    ))
+}
+
 /// Whether a file name is one of [`save_atomic`]'s temporary files (left behind by a crash).
 pub fn is_temp_file(name: &str) -> bool {
     name.starts_with('.') && name.ends_with(".tmp")
@@ -64,9 +83,12 @@ pub fn save_atomic(path: &Path, scene: &SceneDoc) -> Result<(), StorageError> {
         path: path.to_owned(),
         source: std::io::Error::other(e),
     })?;
-    let tmp = temp_path(path);
+    let write_error = |source| StorageError::Write {
+        path: path.to_owned(),
+        source,
+    };
+    let (tmp, mut file) = create_temp(path).map_err(write_error)?;
     let written = (|| -> std::io::Result<()> {
-        let mut file = OpenOptions::new().write(true).create_new(true).open(&tmp)?;
         file.write_all(&json)?;
         file.write_all(b"\n")?;
         file.sync_all()?;
@@ -74,12 +96,8 @@ pub fn save_atomic(path: &Path, scene: &SceneDoc) -> Result<(), StorageError> {
         fs::rename(&tmp, path)
     })();
     if let Err(source) = written {
-        // The temporary file may not exist (create failed); nothing else to clean up.
         let _ = fs::remove_file(&tmp);
-        return Err(StorageError::Write {
-            path: path.to_owned(),
-            source,
-        });
+        return Err(write_error(source));
     }
     // The rename is durable once the folder is flushed too. Not every platform lets a folder
     // be opened for that; the file itself is already on the disk.

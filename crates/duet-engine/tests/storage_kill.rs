@@ -132,21 +132,37 @@ fn saving_survives_a_kill_mid_write() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A crash of an earlier process that had this process's id (ids repeat after a restart, and
+/// in containers they are small and predictable) leaves half-written temporary files under the
+/// very names this process's saves would pick: the saves go through all the same, the
+/// leftovers are neither read, reused nor removed, and the scene loads.
 #[test]
-fn a_half_written_temporary_file_is_ignored() {
+fn half_written_temporary_files_under_our_own_names_do_not_block_a_save() {
     let dir = std::env::temp_dir().join(format!("duet-engine-half-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let target = dir.join("scene.json");
-    let scene = default_scene();
+    let mut scene = default_scene();
     storage::save_atomic(&target, &scene).unwrap();
-    // A crash during the next save: half a file under a temporary name.
     let json = serde_json::to_string(&scene).unwrap();
-    std::fs::write(dir.join(".scene.json.999-0.tmp"), &json[..json.len() / 2]).unwrap();
-    let loaded = storage::load(&target).unwrap();
-    assert_eq!(loaded.keyposes.len(), scene.keyposes.len());
-    assert_eq!(loaded, scene);
-    // The next save still goes through.
-    storage::save_atomic(&target, &scene).unwrap();
+    let half = &json[..json.len() / 2];
+    let pid = std::process::id();
+    // More names than this test binary's other saves can have used so far.
+    let leftovers: Vec<PathBuf> = (0..200)
+        .map(|n| dir.join(format!(".scene.json.{pid}-{n}.tmp")))
+        .filter(|p| !p.exists())
+        .collect();
+    for path in &leftovers {
+        std::fs::write(path, half).unwrap();
+    }
+    for round in 0..3 {
+        scene.keyposes[0].frame += 1;
+        storage::save_atomic(&target, &scene)
+            .unwrap_or_else(|e| panic!("round {round}: the save was refused: {e}"));
+        assert_eq!(storage::load(&target).unwrap(), scene);
+    }
+    for path in &leftovers {
+        assert_eq!(std::fs::read_to_string(path).unwrap(), half);
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

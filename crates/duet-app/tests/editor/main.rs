@@ -65,6 +65,11 @@ fn ready_and_complete(app: &EditorApp) -> bool {
         && !app.track().frames()[0].is_empty()
 }
 
+/// Mean x of a frame's joints (m).
+fn mean_x(frame: &[duet_motion::features::JointFeature]) -> f32 {
+    frame.iter().map(|j| j.position.x).sum::<f32>() / frame.len() as f32
+}
+
 fn edit_of(app: &EditorApp, key: usize, character: usize) -> RootEdit {
     app.document().scene().keyposes[key].edits[character]
 }
@@ -75,8 +80,11 @@ fn dragging_a_keypose_field_streams_a_new_request_and_undo_restores_it() {
         return;
     };
     step_until(&mut harness, "the first in-between", ready_and_complete);
+    assert!(!harness.state().track().is_fallback());
     let first_request = harness.state().track().revision();
     let before = edit_of(harness.state(), 0, 0);
+    let key_frame = harness.state().document().scene().keyposes[0].frame;
+    let landed_before = mean_x(&harness.state().track().frames()[0][key_frame - 1]);
 
     // Drag the first keypose's "A x" field to the right.
     let field = harness.get_by_label("A x").rect().center();
@@ -97,11 +105,21 @@ fn dragging_a_keypose_field_streams_a_new_request_and_undo_restores_it() {
     );
     assert_eq!(after.translation[1], before.translation[1]);
 
-    // A new request runs and its chunks arrive.
+    // A new request runs and the network's chunks arrive (not the interpolation the editor
+    // shows when the worker fails), and they land on the moved keypose: A's keypose frame
+    // moves by what the drag moved the keypose.
     step_until(&mut harness, "chunks of the new request", |app| {
-        app.track().revision() > first_request && !app.track().frames()[0].is_empty()
+        app.track().revision() > first_request && app.track().is_complete()
     });
-    assert!(!harness.state().track().chunk_starts().is_empty());
+    let track = harness.state().track();
+    assert!(!track.is_fallback() && track.error().is_none(), "{:?}", track.error());
+    assert!(!track.chunk_starts().is_empty());
+    let moved = mean_x(&track.frames()[0][key_frame - 1]) - landed_before;
+    let dragged = after.translation[0] - before.translation[0];
+    assert!(
+        (moved - dragged).abs() < 0.01,
+        "the keypose frame moved {moved} m for a {dragged} m drag"
+    );
 
     // The drag was one undo step: undo brings the value back exactly.
     harness.get_by_label("Undo").click();
