@@ -22,10 +22,19 @@ pub struct TimelineView<'a> {
     pub fallback: bool,
 }
 
-/// A marker drag in progress: which keypose, and the frame it would move to.
+/// A marker drag in progress (which keypose, and the frame it would move to), and where the
+/// bar was last drawn.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct TimelineState {
     dragging: Option<(usize, usize)>,
+    bar: Option<Rect>,
+}
+
+impl TimelineState {
+    /// The bar's rectangle when last drawn: frame 0 at its left edge, the end at its right.
+    pub fn bar(&self) -> Option<Rect> {
+        self.bar
+    }
 }
 
 /// What the user did on the timeline this frame.
@@ -60,6 +69,7 @@ pub fn show(
         Pos2::new(rect.left() + 8.0, rect.top() + 14.0),
         Pos2::new(rect.right() - 8.0, rect.bottom() - 10.0),
     );
+    state.bar = Some(bar);
     let painter = ui.painter_at(rect);
     let visuals = ui.visuals();
     painter.rect_filled(bar, 2.0, visuals.extreme_bg_color);
@@ -100,8 +110,11 @@ pub fn show(
 
     // Keypose markers; a marker being dragged is drawn where it would go.
     let pointer = response.interact_pointer_pos();
+    // The marker is the one under the press, not under the pointer when the drag is recognised
+    // (a quick drag is already several pixels on by then).
+    let pressed_at = ui.input(|i| i.pointer.press_origin()).or(pointer);
     if response.drag_started()
-        && let Some(p) = pointer
+        && let Some(p) = pressed_at
     {
         state.dragging = view
             .keys

@@ -112,7 +112,11 @@ fn dragging_a_keypose_field_streams_a_new_request_and_undo_restores_it() {
         app.track().revision() > first_request && app.track().is_complete()
     });
     let track = harness.state().track();
-    assert!(!track.is_fallback() && track.error().is_none(), "{:?}", track.error());
+    assert!(
+        !track.is_fallback() && track.error().is_none(),
+        "{:?}",
+        track.error()
+    );
     assert!(!track.chunk_starts().is_empty());
     let moved = mean_x(&track.frames()[0][key_frame - 1]) - landed_before;
     let dragged = after.translation[0] - before.translation[0];
@@ -225,4 +229,149 @@ fn the_editor_matches_its_reference_image() {
         .threshold(2.0)
         .max_failed_pixels(100);
     harness.snapshot_options("editor", &options);
+}
+
+/// Where a world point shows in the viewport `rect` (points), worked out here from the orbit
+/// camera's parameters with a pinhole model, not with the camera's own matrices: the gizmo's
+/// picking goes through those, and this checks them.
+fn pinhole(camera: &duet_render::OrbitCamera, rect: egui::Rect, p: glam::Vec3) -> egui::Pos2 {
+    use glam::Vec3;
+    // The eye sits on a sphere about the target: yaw about +Y from +Z, pitch up from the ground.
+    let (sy, cy) = camera.yaw.sin_cos();
+    let (sp, cp) = camera.pitch.sin_cos();
+    let eye = camera.target + camera.distance * Vec3::new(cp * sy, sp, cp * cy);
+    let forward = (camera.target - eye).normalize_or_zero();
+    let right = forward.cross(Vec3::Y).normalize_or_zero();
+    let up = right.cross(forward);
+    let rel = p - eye;
+    let depth = rel.dot(forward);
+    let half_height = (camera.fov_y * 0.5).tan() * depth;
+    let half_width = half_height * rect.width() / rect.height();
+    egui::pos2(
+        rect.center().x + rel.dot(right) / half_width * rect.width() * 0.5,
+        rect.center().y - rel.dot(up) / half_height * rect.height() * 0.5,
+    )
+}
+
+/// Presses at `path[0]`, moves through the rest of `path` a frame at a time, and releases.
+fn drag_along(harness: &mut Harness<'static, EditorApp>, path: &[egui::Pos2]) {
+    harness.hover_at(path[0]);
+    harness.step();
+    harness.drag_at(path[0]);
+    harness.step();
+    for &p in &path[1..] {
+        harness.hover_at(p);
+        harness.step();
+    }
+    harness.drop_at(path[path.len() - 1]);
+    harness.step();
+}
+
+#[test]
+fn dragging_the_viewport_gizmo_moves_and_turns_the_keypose_by_the_drag() {
+    use glam::Vec3;
+    let Some(mut harness) = editor() else {
+        return;
+    };
+    step_until(&mut harness, "the first in-between", ready_and_complete);
+    harness.step();
+    let app = harness.state();
+    let (camera, rect) = (app.camera(), app.viewport_rect().unwrap());
+    let centre = app.gizmo_centre().unwrap();
+    let ground = Vec3::new(centre.x, 0.0, centre.z);
+    let before = edit_of(app, 0, 0);
+
+    // The disc: from the keypose's root on the ground to a point 0.4 m along x and 0.25 m
+    // along z, in eight frames.
+    let offset = Vec3::new(0.4, 0.0, 0.25);
+    let path: Vec<egui::Pos2> = (0..=8)
+        .map(|i| pinhole(&camera, rect, ground + offset * (i as f32 / 8.0)))
+        .collect();
+    drag_along(&mut harness, &path);
+    let moved = edit_of(harness.state(), 0, 0);
+    for (axis, want) in [(0, 0.4), (1, 0.25)] {
+        let got = moved.translation[axis] - before.translation[axis];
+        assert!(
+            (got - want).abs() < 0.01,
+            "axis {axis}: moved {got} m, dragged {want} m"
+        );
+    }
+    assert_eq!(moved.yaw_degrees, before.yaw_degrees);
+    assert_eq!(
+        harness.state().camera(),
+        camera,
+        "the camera took the gizmo's drag"
+    );
+
+    // The ring (0.75 m about the moved root): from its point on the camera's right, 40 degrees
+    // round, in 5-degree steps. Angles are yaws: 0 along +z, positive towards +x.
+    let ground = ground + offset;
+    let start = camera.yaw + std::f32::consts::FRAC_PI_2;
+    let path: Vec<egui::Pos2> = (0..=8)
+        .map(|i| {
+            let a = start + (5.0 * i as f32).to_radians();
+            pinhole(
+                &camera,
+                rect,
+                ground + 0.75 * Vec3::new(a.sin(), 0.0, a.cos()),
+            )
+        })
+        .collect();
+    drag_along(&mut harness, &path);
+    let turned = edit_of(harness.state(), 0, 0);
+    let got = turned.yaw_degrees - moved.yaw_degrees;
+    assert!(
+        (got - 40.0).abs() < 0.5,
+        "turned {got} degrees for a 40-degree drag"
+    );
+    assert_eq!(turned.translation, moved.translation);
+    // Each drag was one undo step.
+    harness.get_by_label("Undo").click();
+    harness.step();
+    assert_eq!(edit_of(harness.state(), 0, 0), moved);
+    harness.get_by_label("Undo").click();
+    harness.step();
+    assert_eq!(edit_of(harness.state(), 0, 0), before);
+}
+
+#[test]
+fn dragging_a_timeline_marker_retimes_its_keypose() {
+    let Some(mut harness) = editor() else {
+        return;
+    };
+    step_until(&mut harness, "the first in-between", ready_and_complete);
+    harness.step();
+    let app = harness.state();
+    let bar = app.timeline_bar().unwrap();
+    let frames: Vec<usize> = app
+        .document()
+        .scene()
+        .keyposes
+        .iter()
+        .map(|k| k.frame)
+        .collect();
+    let revision = app.track().revision();
+    // Frame 0 at the bar's left edge, the last keypose at its right.
+    let end = *frames.last().unwrap() as f32;
+    let x = |frame: f32| bar.left() + bar.width() * frame / end;
+    let y = bar.center().y;
+    let (from, to) = (frames[1] as f32, 110.0);
+    let path: Vec<egui::Pos2> = (0..=6)
+        .map(|i| egui::pos2(x(from + (to - from) * i as f32 / 6.0), y))
+        .collect();
+    drag_along(&mut harness, &path);
+    let after: Vec<usize> = harness
+        .state()
+        .document()
+        .scene()
+        .keyposes
+        .iter()
+        .map(|k| k.frame)
+        .collect();
+    assert_eq!(after, [frames[0], 110, frames[2]], "from {frames:?}");
+    // The retimed scene is in-betweened anew.
+    step_until(&mut harness, "the retimed in-between", |app| {
+        app.track().revision() > revision && app.track().is_complete()
+    });
+    assert!(!harness.state().track().is_fallback());
 }

@@ -305,8 +305,19 @@ impl EditorApp {
             .open_checkpoint_for(source, self.doc.scene().joints.clone());
     }
 
-    pub(super) fn camera(&self) -> OrbitCamera {
+    /// The viewport's camera.
+    pub fn camera(&self) -> OrbitCamera {
         self.camera
+    }
+
+    /// Where the viewport was last laid out (points).
+    pub fn viewport_rect(&self) -> Option<egui::Rect> {
+        self.viewport_rect
+    }
+
+    /// Where the timeline's bar was last drawn (points).
+    pub fn timeline_bar(&self) -> Option<egui::Rect> {
+        self.timeline.bar()
     }
 
     pub(super) fn autosave_path(&self) -> Option<PathBuf> {

@@ -73,7 +73,7 @@ impl EditorApp {
     }
 
     /// The gizmo's centre: the selected keypose's root of the character(s) it acts on.
-    pub(super) fn gizmo_centre(&self) -> Option<Vec3> {
+    pub fn gizmo_centre(&self) -> Option<Vec3> {
         let rig = self.rig.as_ref()?;
         let key = self.selection.key?;
         let scene = self.doc.scene();
