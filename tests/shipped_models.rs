@@ -174,3 +174,29 @@ fn sparring_model_beats_interpolation_on_unseen_bouts() {
     assert!(m < i, "model {m} vs interpolation {i}");
     assert!(key < 1e-3, "a keypose missed by {key}");
 }
+
+/// The shipped ablations run as many parameters at inference as the full model they are
+/// compared with (within 5 %), counted as each runs: the paper's comparison at equal size.
+#[test]
+fn shipped_ablations_run_as_many_parameters_as_the_full_model() {
+    use duet_nn::checkpoint;
+    let dir = repo_root().join("models/ablations");
+    for data in ["salsa", "sparring"] {
+        let count = |name: &str| {
+            let path = dir.join(format!("{data}-{name}.safetensors"));
+            let (model, _) =
+                checkpoint::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            model.inference_parameters()
+        };
+        let full = count("full");
+        for ablation in ["no-interaction", "no-gan", "no-refiner"] {
+            let n = count(ablation);
+            let ratio = n as f64 / full as f64;
+            println!("{data}-{ablation}: {n} parameters at inference, full {full}");
+            assert!(
+                (0.95..=1.05).contains(&ratio),
+                "{data}-{ablation}: {n} vs {full}"
+            );
+        }
+    }
+}

@@ -81,9 +81,37 @@ pub enum JointMapError {
     Duplicate(String),
     #[error("the reduced joints cannot define a character root: {0}")]
     NoRoot(String),
+    #[error("it is not the map of its skeleton: {0}")]
+    Inconsistent(String),
 }
 
 impl JointMap {
+    /// Checks a map read from a file against the skeleton it came with: it must be exactly the
+    /// map [`JointMap::from_names`] derives from its names, so every index it holds (into the
+    /// skeleton, between its joints, of the body parts) is in range and consistent.
+    pub fn check_against(&self, skeleton: &Skeleton) -> Result<(), JointMapError> {
+        if self.indices.len() != self.names.len() || self.parents.len() != self.names.len() {
+            return Err(JointMapError::Inconsistent(format!(
+                "{} indices, {} names, {} parents",
+                self.indices.len(),
+                self.names.len(),
+                self.parents.len()
+            )));
+        }
+        let names: Vec<&str> = self.names.iter().map(String::as_str).collect();
+        let derived = Self::from_names(skeleton, &names)?;
+        if derived.indices != self.indices {
+            return Err(JointMapError::Inconsistent("joint indices differ".into()));
+        }
+        if derived.parents != self.parents {
+            return Err(JointMapError::Inconsistent("parents differ".into()));
+        }
+        if derived.body != self.body || derived.parts != self.parts {
+            return Err(JointMapError::Inconsistent("body joints differ".into()));
+        }
+        Ok(())
+    }
+
     /// Every joint of the skeleton (the Mixamo rig: all 52).
     pub fn all(skeleton: &Skeleton) -> Result<Self, JointMapError> {
         let names: Vec<&str> = skeleton.joints().iter().map(|j| j.name.as_str()).collect();

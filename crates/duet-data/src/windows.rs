@@ -34,7 +34,7 @@ use crate::take::Take;
 pub const ROOT_CHANNELS: usize = 7;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct WindowConfig {
     /// Context frames (the paper's T = 20).
     pub context: usize,
@@ -73,6 +73,11 @@ impl WindowConfig {
         if self.frames() == 0 || self.stride == 0 || self.key_min > self.key_max {
             return Err(DataError::Parameter(format!(
                 "window config needs context + target > 0, stride > 0 and key_min <= key_max: {self:?}"
+            )));
+        }
+        if self.frames() > 2048 || self.key_max > 10_000 {
+            return Err(DataError::Parameter(format!(
+                "window config allows at most 2048 frames (context + target) and key_max 10000: {self:?}"
             )));
         }
         Ok(())

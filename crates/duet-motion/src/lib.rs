@@ -4,6 +4,7 @@
 //! +Z in their own root space with their left side on +X.
 
 pub mod baselines;
+pub mod budget;
 pub mod bvh;
 pub mod dct;
 pub mod features;

@@ -144,8 +144,7 @@ impl Clip {
             return self.clone();
         }
         let ratio = self.fps as f64 / fps as f64;
-        // Tolerance so that 2241 source intervals at 120 fps give exactly 561 frames at 30 fps.
-        let count = (((n - 1) as f64 / ratio) + 1e-6).floor() as usize + 1;
+        let count = self.resampled_len(fps);
         let poses = (0..count)
             .map(|k| {
                 let s = k as f64 * ratio;
@@ -165,6 +164,37 @@ impl Clip {
             poses,
             source: self.source,
         }
+    }
+
+    /// How many frames [`Clip::resampled`] gives at `fps` (saturating, never allocating).
+    pub fn resampled_len(&self, fps: f32) -> usize {
+        let n = self.poses.len();
+        if n == 0 || !(fps.is_finite() && fps > 0.0) || (fps - self.fps).abs() < 1e-6 {
+            return n;
+        }
+        let ratio = self.fps as f64 / fps as f64;
+        // Tolerance so that 2241 source intervals at 120 fps give exactly 561 frames at 30 fps.
+        let count = (((n - 1) as f64 / ratio) + 1e-6).floor();
+        if count.is_finite() && count < (usize::MAX / 2) as f64 {
+            count as usize + 1
+        } else {
+            usize::MAX
+        }
+    }
+
+    /// [`Clip::resampled`], refused before anything is allocated when the result would pass the
+    /// budget's frames or frames-times-joints limits.
+    pub fn try_resampled(&self, fps: f32) -> Result<Clip, crate::budget::BudgetError> {
+        use crate::budget::{MAX_FRAMES, MAX_JOINT_FRAMES, check_count};
+        let count = self.resampled_len(fps);
+        let what = |s: &str| format!("{s} at {fps} fps");
+        check_count(what("the resampled frame count"), count, MAX_FRAMES)?;
+        check_count(
+            what("frames times joints"),
+            count.saturating_mul(self.skeleton.len()),
+            MAX_JOINT_FRAMES,
+        )?;
+        Ok(self.resampled(fps))
     }
 
     /// Horizontal distance the root travels (path length) and its net displacement, in metres.

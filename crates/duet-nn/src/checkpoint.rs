@@ -35,6 +35,8 @@ pub enum CheckpointError {
     Skeleton { path: PathBuf, message: String },
     #[error("model error: {0}")]
     Candle(#[from] candle_core::Error),
+    #[error(transparent)]
+    Budget(#[from] duet_motion::budget::BudgetError),
 }
 
 /// What training knew when it wrote the checkpoint.
@@ -137,10 +139,7 @@ pub fn save(path: &Path, model: &Model, meta: &CheckpointMeta) -> Result<(), Che
 
 /// Reads the metadata and tensors of a checkpoint without building a model.
 pub fn read(path: &Path) -> Result<(CheckpointMeta, HashMap<String, Tensor>), CheckpointError> {
-    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
-        path: path.to_owned(),
-        source,
-    })?;
+    let bytes = duet_motion::budget::read_file(path, duet_motion::budget::MAX_CHECKPOINT_BYTES)?;
     read_bytes(&bytes, path)
 }
 
@@ -211,6 +210,14 @@ fn build(
         path: path.to_owned(),
         message,
     };
+    // Sizes before anything is built from them: a forged `hidden: 200000` would allocate
+    // hundreds of gigabytes.
+    meta.config
+        .validate()
+        .map_err(|e| mismatch(format!("its model configuration: {e}")))?;
+    meta.joint_map
+        .check_against(&meta.skeleton)
+        .map_err(|e| mismatch(format!("its joint map: {e}")))?;
     if meta.config.joints != meta.joint_map.len() || meta.config.parents != meta.joint_map.parents {
         return Err(mismatch(format!(
             "its config has {} joints, its joint map {}",

@@ -169,7 +169,7 @@ impl ModelConfig {
 /// How training runs. Defaults follow the paper where it speaks (Adam, lr 1e-4, P = 3) and
 /// are chosen for a 2-core CPU where it does not.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {
     pub steps: usize,
     pub batch: usize,
@@ -254,5 +254,120 @@ impl ModelConfig {
             key_joints,
             ..Self::default()
         }
+    }
+}
+
+/// A configuration value out of the range duet trains and runs with.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+#[error("{field} is {value}; it must be {range}")]
+pub struct ConfigError {
+    pub field: &'static str,
+    pub value: String,
+    pub range: String,
+}
+
+/// Checks that `value` lies in `lo..=hi`.
+fn in_range<T>(field: &'static str, value: T, lo: T, hi: T) -> Result<(), ConfigError>
+where
+    T: PartialOrd + std::fmt::Display + Copy,
+{
+    // Written so that a NaN fails too.
+    if value >= lo && value <= hi {
+        Ok(())
+    } else {
+        Err(ConfigError {
+            field,
+            value: value.to_string(),
+            range: format!("from {lo} to {hi}"),
+        })
+    }
+}
+
+impl ModelConfig {
+    /// The largest sizes a configuration may ask for: a model within them allocates a few
+    /// hundred megabytes at most, whatever a checkpoint's metadata claims.
+    pub const MAX_WIDTH: usize = 2048;
+    pub const MAX_FRAMES: usize = 1024;
+    pub const MAX_BLOCKS: usize = 16;
+
+    /// Refuses sizes that are zero, out of range, or inconsistent (a parent or key joint past
+    /// the joints), before anything is allocated from them.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let w = Self::MAX_WIDTH;
+        in_range("joints", self.joints, 2, duet_motion::budget::MAX_JOINTS)?;
+        in_range("context", self.context, 2, Self::MAX_FRAMES)?;
+        in_range("chunk", self.chunk, 1, Self::MAX_FRAMES)?;
+        in_range("hidden", self.hidden, 1, w)?;
+        in_range("conv_channels", self.conv_channels, 1, w)?;
+        in_range("gcn_blocks", self.gcn_blocks, 0, Self::MAX_BLOCKS)?;
+        in_range("latent", self.latent, 1, w)?;
+        in_range("dropout", self.dropout, 0.0, 0.9)?;
+        in_range("phase_channels", self.phase_channels, 1, 256)?;
+        in_range("discriminator_hidden", self.discriminator_hidden, 1, w)?;
+        in_range("refiner_hidden", self.refiner_hidden, 1, w)?;
+        in_range("coefficients", self.coefficients, 0, self.window())?;
+        if self.parents.len() != self.joints {
+            return Err(ConfigError {
+                field: "parents",
+                value: format!("{} entries", self.parents.len()),
+                range: format!("one per joint ({})", self.joints),
+            });
+        }
+        let last = self.joints - 1;
+        for (j, p) in self.parents.iter().enumerate() {
+            if let Some(p) = *p {
+                in_range("a parent index", p, 0, last)?;
+                if p >= j {
+                    return Err(ConfigError {
+                        field: "parents",
+                        value: format!("{p} for joint {j}"),
+                        range: "an earlier joint".into(),
+                    });
+                }
+            }
+        }
+        if self.key_joints.is_empty() {
+            return Err(ConfigError {
+                field: "key_joints",
+                value: "empty".into(),
+                range: "at least one joint".into(),
+            });
+        }
+        for &k in &self.key_joints {
+            in_range("a key joint index", k, 0, last)?;
+        }
+        Ok(())
+    }
+}
+
+impl TrainConfig {
+    /// Refuses values that would train nothing, divide by zero, or allocate without bound.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        in_range("steps", self.steps, 1, 10_000_000)?;
+        in_range("batch", self.batch, 1, 1024)?;
+        in_range("learning_rate", self.learning_rate, 1e-9, 1.0)?;
+        in_range("final_learning_rate", self.final_learning_rate, 0.0, 1.0)?;
+        in_range("rollout", self.rollout, 1, 64)?;
+        for (field, v) in [
+            ("lambda_mse", self.lambda_mse),
+            ("lambda_coarse", self.lambda_coarse),
+            ("lambda_kl", self.lambda_kl),
+            ("lambda_adv", self.lambda_adv),
+            ("lambda_drawn", self.lambda_drawn),
+            ("lambda_foot", self.lambda_foot),
+        ] {
+            in_range(field, v, 0.0, 1e6)?;
+        }
+        in_range(
+            "scheduled_sampling_max",
+            self.scheduled_sampling_max,
+            0.0,
+            1.0,
+        )?;
+        in_range("pae_steps", self.pae_steps, 0, 10_000_000)?;
+        in_range("checkpoint_every", self.checkpoint_every, 1, 10_000_000)?;
+        in_range("validate_every", self.validate_every, 0, 10_000_000)?;
+        in_range("validation_windows", self.validation_windows, 0, 100_000)?;
+        Ok(())
     }
 }

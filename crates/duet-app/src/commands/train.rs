@@ -51,7 +51,7 @@ pub struct Args {
 }
 
 #[derive(Debug, Default, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 struct ConfigFile {
     model: Option<serde_json::Value>,
     train: Option<TrainConfig>,
@@ -62,10 +62,10 @@ pub fn run(args: &Args) -> Result<()> {
     let dataset = PairDataset::open(&args.data)
         .with_context(|| format!("cannot open the data set {}", args.data.display()))?;
     let file: ConfigFile = match &args.config {
-        Some(path) => serde_json::from_str(
-            &std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read {}", path.display()))?,
-        )
+        Some(path) => serde_json::from_str(&duet_motion::budget::read_text(
+            path,
+            duet_motion::budget::MAX_JSON_BYTES,
+        )?)
         .with_context(|| format!("{} is not a valid training config", path.display()))?,
         None => ConfigFile::default(),
     };
@@ -75,6 +75,9 @@ pub fn run(args: &Args) -> Result<()> {
         let mut merged = serde_json::to_value(&model_config)?;
         if let (Some(base), Some(extra)) = (merged.as_object_mut(), overrides.as_object()) {
             for (k, v) in extra {
+                if !base.contains_key(k) {
+                    bail!("the model section has no field '{k}'");
+                }
                 if k != "joints" && k != "parents" {
                     base.insert(k.clone(), v.clone());
                 }
@@ -95,6 +98,12 @@ pub fn run(args: &Args) -> Result<()> {
     if let Some(steps) = args.steps {
         train_config.steps = steps;
     }
+    model_config
+        .validate()
+        .context("the model configuration is out of range")?;
+    train_config
+        .validate()
+        .context("the training configuration is out of range")?;
     let window_config = WindowConfig {
         seed: train_config.seed,
         ..file.windows.unwrap_or_default()

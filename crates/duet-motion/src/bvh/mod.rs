@@ -32,6 +32,8 @@ pub enum BvhError {
     Skeleton(#[from] SkeletonError),
     #[error("invalid load option: {0}")]
     Option(String),
+    #[error(transparent)]
+    Budget(#[from] crate::budget::BudgetError),
 }
 
 /// The ways a BVH file can be malformed.
@@ -72,6 +74,9 @@ pub enum SyntaxError {
     TwoEndSites,
     #[error("only one ROOT per file is supported")]
     SecondRoot,
+    /// A limit of [`crate::budget`]: too many joints, nested too deep, too many values.
+    #[error("{0}")]
+    Limit(String),
 }
 
 impl BvhError {
@@ -140,10 +145,7 @@ pub fn guess_unit_scale(rest_height: f32) -> f32 {
 /// Reads a BVH file from disk into a clip, converting units, axes and frame rate as asked.
 pub fn read_file(path: impl AsRef<Path>, options: &LoadOptions) -> Result<Clip, BvhError> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|source| BvhError::Io {
-        path: path.to_owned(),
-        source,
-    })?;
+    let bytes = crate::budget::read_file(path, crate::budget::MAX_BVH_BYTES)?;
     let text = String::from_utf8_lossy(&bytes);
     from_str(&text, options)
 }
@@ -172,7 +174,7 @@ pub fn from_str(text: &str, options: &LoadOptions) -> Result<Clip, BvhError> {
                 "frame rate {fps} must be in (0, 1000]"
             )));
         }
-        clip = clip.resampled(fps);
+        clip = clip.try_resampled(fps)?;
     }
     Ok(clip)
 }

@@ -192,7 +192,7 @@ pub fn parse(text: &str) -> Result<BvhFile, BvhError> {
     cursor.expect("HIERARCHY", "the header")?;
     let root = cursor.expect("ROOT", "the hierarchy")?;
     let mut joints = Vec::new();
-    parse_joint(&mut cursor, root, None, &mut joints)?;
+    parse_joint(&mut cursor, root, None, 1, &mut joints)?;
     if let Some(extra) = cursor.peek() {
         if extra.text.eq_ignore_ascii_case("ROOT") {
             return Err(BvhError::syntax(extra.line, SyntaxError::SecondRoot));
@@ -213,8 +213,24 @@ fn parse_joint<'a>(
     cursor: &mut Cursor<'a>,
     keyword: Token<'a>,
     parent: Option<usize>,
+    depth: usize,
     joints: &mut Vec<Joint>,
 ) -> Result<(), BvhError> {
+    // Checked before recursing deeper: a skeleton nested thousands deep would overflow the stack.
+    let limit = |what, value, limit| {
+        crate::budget::check_count(what, value, limit)
+            .map_err(|e| BvhError::syntax(keyword.line, SyntaxError::Limit(e.to_string())))
+    };
+    limit(
+        "the nesting depth of joints",
+        depth,
+        crate::budget::MAX_DEPTH,
+    )?;
+    limit(
+        "the joint count",
+        joints.len() + 1,
+        crate::budget::MAX_JOINTS,
+    )?;
     let name = cursor.rest_of_line(keyword)?;
     cursor.expect("{", "a joint")?;
     cursor.expect("OFFSET", "a joint")?;
@@ -239,7 +255,7 @@ fn parse_joint<'a>(
         match token.text {
             "}" => return Ok(()),
             t if t.eq_ignore_ascii_case("JOINT") => {
-                parse_joint(cursor, token, Some(index), joints)?
+                parse_joint(cursor, token, Some(index), depth + 1, joints)?
             }
             t if t.eq_ignore_ascii_case("End") => {
                 cursor.expect("Site", "an End Site")?;
@@ -379,6 +395,16 @@ fn parse_motion(
     let mut found = 0;
     for (i, line) in rest {
         found += 1;
+        let limit = |what, value, limit| {
+            crate::budget::check_count(what, value, limit)
+                .map_err(|e| BvhError::syntax(i + 1, SyntaxError::Limit(e.to_string())))
+        };
+        limit("the frame count", found, crate::budget::MAX_FRAMES)?;
+        limit(
+            "frames times joints",
+            found.saturating_mul(skeleton.len()),
+            crate::budget::MAX_JOINT_FRAMES,
+        )?;
         if found > declared {
             return Err(BvhError::syntax(
                 i + 1,
