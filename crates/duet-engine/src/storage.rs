@@ -4,10 +4,11 @@
 //! is wrong; and an autosave beside the scene (or in a per-user folder while the scene has no
 //! file yet) to recover from.
 
-use std::fs::{self, File, OpenOptions};
+use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+
+use duet_motion::output::AtomicFile;
 use std::time::{Duration, Instant};
 
 use serde::Deserialize;
@@ -17,11 +18,8 @@ use crate::scene::{FORMAT, SceneDoc, SceneError};
 
 #[derive(Debug, thiserror::Error)]
 pub enum StorageError {
-    #[error("cannot read {path}: {source}")]
-    Read {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Budget(#[from] duet_motion::budget::BudgetError),
     #[error("cannot write {path}: {source}")]
     Write {
         path: PathBuf,
@@ -35,86 +33,39 @@ pub enum StorageError {
     NotSaved { path: PathBuf, source: SceneError },
 }
 
-static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
-
-/// A temporary name beside `path`, unique within this process and across processes.
-fn temp_path(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map_or_else(|| "scene".into(), |n| n.to_string_lossy().into_owned());
-    let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
-    path.with_file_name(format!(".{name}.{}-{n}.tmp", std::process::id()))
-}
-
-/// Creates a fresh temporary file beside `path`. A name already taken (left by a crashed save
-/// of an earlier process that had this process's id, as happens after a restart) is skipped,
-/// not reused and not removed.
-fn create_temp(path: &Path) -> std::io::Result<(PathBuf, File)> {
-    const ATTEMPTS: usize = 1000;
-    for _ in 0..ATTEMPTS {
-        let tmp = temp_path(path);
-        match OpenOptions::new().write(true).create_new(true).open(&tmp) {
-            Ok(file) => return Ok((tmp, file)),
-            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-            Err(e) => return Err(e),
-        }
-    }
-    Err(std::io::Error::new(
-        std::io::ErrorKind::AlreadyExists,
-        format!("{ATTEMPTS} temporary names beside it are all taken"),
-    ))
-}
-
 /// Whether a file name is one of [`save_atomic`]'s temporary files (left behind by a crash).
-pub fn is_temp_file(name: &str) -> bool {
-    name.starts_with('.') && name.ends_with(".tmp")
-}
+pub use duet_motion::output::is_temp_file;
 
 /// Saves a valid scene so that `path` holds either the old file or the new one, whole, at any
-/// moment: the JSON goes to a temporary file in the same folder, is flushed to the disk, and
-/// is renamed over `path`. On any error the temporary file is removed and `path` is untouched.
-/// An invalid scene is refused, so a saved scene always loads.
+/// moment: the JSON goes to a temporary file in the same folder
+/// ([`duet_motion::output::AtomicFile`]), is flushed to the disk, and is renamed over `path`.
+/// On any error the temporary file is removed and `path` is untouched. An invalid scene is
+/// refused, so a saved scene always loads.
 pub fn save_atomic(path: &Path, scene: &SceneDoc) -> Result<(), StorageError> {
     scene.validate().map_err(|source| StorageError::NotSaved {
         path: path.to_owned(),
         source,
     })?;
-    let json = serde_json::to_vec(scene).map_err(|e| StorageError::Write {
+    let mut json = serde_json::to_vec(scene).map_err(|e| StorageError::Write {
         path: path.to_owned(),
         source: std::io::Error::other(e),
     })?;
-    let write_error = |source| StorageError::Write {
+    json.push(b'\n');
+    let mut file = AtomicFile::create(path).map_err(|source| StorageError::Write {
         path: path.to_owned(),
         source,
-    };
-    let (tmp, mut file) = create_temp(path).map_err(write_error)?;
-    let written = (|| -> std::io::Result<()> {
-        file.write_all(&json)?;
-        file.write_all(b"\n")?;
-        file.sync_all()?;
-        drop(file);
-        fs::rename(&tmp, path)
-    })();
-    if let Err(source) = written {
-        let _ = fs::remove_file(&tmp);
-        return Err(write_error(source));
-    }
-    // The rename is durable once the folder is flushed too. Not every platform lets a folder
-    // be opened for that; the file itself is already on the disk.
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty())
-        && let Ok(dir) = File::open(dir)
-    {
-        let _ = dir.sync_all();
-    }
-    Ok(())
+    })?;
+    file.write_all(&json)
+        .and_then(|()| file.commit())
+        .map_err(|source| StorageError::Write {
+            path: path.to_owned(),
+            source,
+        })
 }
 
 /// Reads and validates a scene.
 pub fn load(path: &Path) -> Result<SceneDoc, StorageError> {
-    let text = fs::read_to_string(path).map_err(|source| StorageError::Read {
-        path: path.to_owned(),
-        source,
-    })?;
+    let text = duet_motion::budget::read_text(path, duet_motion::budget::MAX_JSON_BYTES)?;
     parse(&text, path)
 }
 
@@ -349,7 +300,10 @@ mod tests {
         let err = load(&write("none.json", "{\"joints\": []}")).unwrap_err();
         assert!(err.to_string().contains("no 'format' field"), "{err}");
         let err = load(&d.join("missing.json")).unwrap_err();
-        assert!(matches!(err, StorageError::Read { .. }), "{err}");
+        assert!(matches!(&err, StorageError::Budget(e) if e.is_io()), "{err}");
+        // A device is not read at all (it would never end).
+        let err = load(Path::new("/dev/zero")).unwrap_err();
+        assert!(err.to_string().contains("not a regular file"), "{err}");
 
         // An invalid scene is never written.
         let mut bad = scene.clone();

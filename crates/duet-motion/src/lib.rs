@@ -9,6 +9,7 @@ pub mod bvh;
 pub mod dct;
 pub mod features;
 pub mod metrics;
+pub mod output;
 pub mod mirror;
 pub mod pairwise_distance;
 pub mod pose;
