@@ -103,9 +103,9 @@ impl Manifest {
     /// Reads and checks `dir/manifest.json`: at least one pair, unique take ids, positive scales.
     pub fn read(dir: &Path) -> Result<Self, DataError> {
         let path = dir.join(MANIFEST_FILE);
-        let text = std::fs::read_to_string(&path).map_err(|source| DataError::Io {
+        let text = duet_motion::budget::read_text(&path, duet_motion::budget::MAX_JSON_BYTES).map_err(|e| DataError::Io {
             path: path.clone(),
-            source,
+            source: e.into_io(),
         })?;
         let manifest: Manifest = serde_json::from_str(&text).map_err(|source| DataError::Json {
             path: path.clone(),

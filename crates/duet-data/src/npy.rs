@@ -26,10 +26,11 @@ pub struct NpyError {
 
 /// Reads an `.npy` file from disk.
 pub fn read_file(path: &Path) -> Result<NpyArray, NpyError> {
-    let bytes = std::fs::read(path).map_err(|e| NpyError {
-        path: path.to_owned(),
-        reason: format!("cannot read: {e}"),
-    })?;
+    let bytes = duet_motion::budget::read_file(path, duet_motion::budget::MAX_BINARY_BYTES)
+        .map_err(|e| NpyError {
+            path: path.to_owned(),
+            reason: format!("cannot read: {}", e.into_io()),
+        })?;
     parse(&bytes).map_err(|reason| NpyError {
         path: path.to_owned(),
         reason,

@@ -69,9 +69,9 @@ impl Split {
     /// Reads a split and checks it is one of exactly these takes: a split written for another
     /// dataset (or a dataset that lost or gained a take) is refused, naming the take.
     pub fn read(path: &Path, ids: &[String]) -> Result<Self, DataError> {
-        let text = std::fs::read_to_string(path).map_err(|source| DataError::Io {
+        let text = duet_motion::budget::read_text(path, duet_motion::budget::MAX_JSON_BYTES).map_err(|e| DataError::Io {
             path: path.to_owned(),
-            source,
+            source: e.into_io(),
         })?;
         let split: Split = serde_json::from_str(&text).map_err(|source| DataError::Json {
             path: path.to_owned(),
@@ -110,9 +110,11 @@ impl Split {
     pub fn write(&self, path: &Path) -> Result<(), DataError> {
         let text =
             serde_json::to_string_pretty(self).map_err(|e| DataError::Parameter(e.to_string()))?;
-        std::fs::write(path, text + "\n").map_err(|source| DataError::Write {
-            path: path.to_owned(),
-            source,
+        duet_motion::output::write_atomic(path, (text + "\n").as_bytes()).map_err(|source| {
+            DataError::Write {
+                path: path.to_owned(),
+                source,
+            }
         })
     }
 

@@ -213,8 +213,13 @@ fn save_atomic(path: &Path, tensors: &HashMap<String, Tensor>) -> Result<(), Eva
         std::fs::create_dir_all(dir).map_err(io(dir))?;
     }
     let tmp = path.with_extension("safetensors.tmp");
-    candle_core::safetensors::save(tensors, &tmp)?;
-    std::fs::rename(&tmp, path).map_err(io(path))
+    let saved = candle_core::safetensors::save(tensors, &tmp)
+        .map_err(EvalError::from)
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(io(path)));
+    if saved.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    saved
 }
 
 fn load(path: &Path) -> Option<HashMap<String, Tensor>> {

@@ -59,6 +59,20 @@ impl BudgetError {
     pub fn is_io(&self) -> bool {
         matches!(self, BudgetError::Io { .. })
     }
+
+    /// The cause without the file's name, for an error type of its own that names the file
+    /// ("cannot read X: ..."): the I/O error itself, or the refusal.
+    pub fn into_io(self) -> std::io::Error {
+        match self {
+            BudgetError::Io { source, .. } => source,
+            BudgetError::NotAFile { .. } => {
+                std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a regular file")
+            }
+            e @ BudgetError::Exceeded { .. } => {
+                std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string())
+            }
+        }
+    }
 }
 
 /// Checks `value` against `limit`, naming `what` in the refusal.
@@ -92,16 +106,20 @@ pub fn read_file(path: &Path, limit: u64) -> Result<Vec<u8>, BudgetError> {
             path: path.to_owned(),
         });
     }
-    let what = || format!("{} ({} bytes)", path.display(), meta.len());
-    check(what(), u128::from(meta.len()), u128::from(limit))?;
+    let exceeded = |value: u64| BudgetError::Exceeded {
+        what: format!("{} in bytes", path.display()),
+        value: u128::from(value),
+        limit: u128::from(limit),
+    };
+    if meta.len() > limit {
+        return Err(exceeded(meta.len()));
+    }
     let file = std::fs::File::open(path).map_err(io)?;
     let mut bytes = Vec::with_capacity(usize::try_from(meta.len()).unwrap_or(0));
     file.take(limit + 1).read_to_end(&mut bytes).map_err(io)?;
-    check(
-        format!("{} (grew while read)", path.display()),
-        bytes.len() as u128,
-        u128::from(limit),
-    )?;
+    if bytes.len() as u64 > limit {
+        return Err(exceeded(bytes.len() as u64));
+    }
     Ok(bytes)
 }
 

@@ -210,6 +210,11 @@ impl AtomicFile {
         ))
     }
 
+    /// The file this becomes on commit.
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
     /// The temporary file's path (for a program that writes the file itself, like ffmpeg).
     pub fn temp_path(&self) -> &Path {
         &self.tmp
@@ -258,15 +263,12 @@ impl Drop for AtomicFile {
     }
 }
 
-/// Writes `bytes` to `target` through an [`AtomicFile`].
-pub fn write_atomic(target: &Path, bytes: &[u8]) -> Result<(), OutputError> {
-    let io = |source| OutputError::Io {
-        path: target.to_owned(),
-        source,
-    };
-    let mut file = AtomicFile::create(target).map_err(io)?;
-    file.write_all(bytes).map_err(io)?;
-    file.commit().map_err(io)
+/// Writes `bytes` to `target` through an [`AtomicFile`]. The error is the I/O error alone;
+/// the caller names the file.
+pub fn write_atomic(target: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let mut file = AtomicFile::create(target)?;
+    file.write_all(bytes)?;
+    file.commit()
 }
 
 #[cfg(test)]

@@ -5,20 +5,26 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
+use duet_motion::output::AtomicFile;
+
 use crate::RenderError;
 
-/// Where frames go, chosen from the output path.
+/// Where frames go, chosen from the output path. A GIF or an MP4 is written to a temporary
+/// file beside the target and takes its name only when [`FrameSink::finish`] succeeds: an
+/// interrupted render leaves the previous file, not a broken one.
 pub enum FrameSink {
     Png {
         dir: PathBuf,
         next: usize,
     },
     Gif {
-        encoder: gif::Encoder<std::io::BufWriter<std::fs::File>>,
+        encoder: gif::Encoder<AtomicFile>,
         delay_cs: u16,
     },
     Mp4 {
         child: Child,
+        /// Reserves the temporary name ffmpeg writes to.
+        file: AtomicFile,
         path: PathBuf,
         width: u32,
         height: u32,
@@ -76,8 +82,8 @@ impl FrameSink {
                         "a GIF cannot be {width}x{height} (at most 65535 a side)"
                     )));
                 };
-                let file = std::fs::File::create(path).map_err(io(path))?;
-                let mut encoder = gif::Encoder::new(std::io::BufWriter::new(file), w, h, &[])
+                let file = AtomicFile::create(path).map_err(io(path))?;
+                let mut encoder = gif::Encoder::new(file, w, h, &[])
                     .map_err(|e| RenderError::Video(e.to_string()))?;
                 encoder
                     .set_repeat(gif::Repeat::Infinite)
@@ -94,6 +100,7 @@ impl FrameSink {
                             .into(),
                     ));
                 };
+                let file = AtomicFile::create(path).map_err(io(path))?;
                 let child = Command::new(exe)
                     .args([
                         "-hide_banner",
@@ -125,8 +132,10 @@ impl FrameSink {
                         "veryfast",
                         "-crf",
                         "20",
+                        "-f",
+                        "mp4",
                     ])
-                    .arg(path)
+                    .arg(file.temp_path())
                     .stdin(Stdio::piped())
                     .stdout(Stdio::null())
                     .stderr(Stdio::piped())
@@ -134,6 +143,7 @@ impl FrameSink {
                     .map_err(|e| RenderError::Video(format!("cannot start ffmpeg: {e}")))?;
                 Ok(Self::Mp4 {
                     child,
+                    file,
                     path: path.to_owned(),
                     width,
                     height,
@@ -181,6 +191,7 @@ impl FrameSink {
                 path,
                 width,
                 height,
+                ..
             } => {
                 if frame.width() != *width || frame.height() != *height {
                     return Err(RenderError::Video("frame size changed mid-video".into()));
@@ -201,22 +212,24 @@ impl FrameSink {
         match self {
             Self::Png { .. } => Ok(()),
             Self::Gif { encoder, .. } => {
-                let mut writer = encoder
+                let file = encoder
                     .into_inner()
                     .map_err(|e| RenderError::Video(e.to_string()))?;
-                writer
-                    .flush()
-                    .map_err(|e| RenderError::Video(e.to_string()))
+                let path = file.target().to_owned();
+                file.commit().map_err(io(&path))
             }
             Self::Mp4 {
-                mut child, path, ..
+                mut child,
+                file,
+                path,
+                ..
             } => {
                 drop(child.stdin.take());
                 let output = child
                     .wait_with_output()
                     .map_err(|e| RenderError::Video(e.to_string()))?;
                 if output.status.success() {
-                    Ok(())
+                    file.commit().map_err(io(&path))
                 } else {
                     Err(RenderError::Video(format!(
                         "ffmpeg failed on {}: {}",

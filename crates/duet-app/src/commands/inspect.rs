@@ -34,8 +34,7 @@ struct Report {
 }
 
 pub fn run(args: &Args) -> Result<()> {
-    let text = std::fs::read(&args.file)
-        .with_context(|| format!("cannot read {}", args.file.display()))?;
+    let text = duet_motion::budget::read_file(&args.file, duet_motion::budget::MAX_BVH_BYTES)?;
     let text = String::from_utf8_lossy(&text);
     let file = bvh::parse(&text)
         .with_context(|| format!("{} is not a valid BVH file", args.file.display()))?;

@@ -70,8 +70,7 @@ struct Keys {
 }
 
 fn read_keys(path: &Path) -> Result<BTreeSet<usize>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = duet_motion::budget::read_text(path, duet_motion::budget::MAX_JSON_BYTES)?;
     let keys: Keys = serde_json::from_str(&text)
         .with_context(|| format!("{} is not {{\"keys\": [frame, ...]}}", path.display()))?;
     Ok(keys.keys.into_iter().collect())

@@ -73,7 +73,7 @@ impl RecordPanel {
         *status = match result {
             Ok(text) => Status { text, error: false },
             Err(e) => Status {
-                text: format!("recording failed: {e:#}"),
+                text: format!("recording failed: {}", crate::error_report(&e)),
                 error: true,
             },
         };
@@ -308,7 +308,7 @@ impl EditorApp {
             let stem = PathBuf::from(self.record.export.trim());
             match self.export(&stem) {
                 Ok(text) => self.set_info(text),
-                Err(e) => self.set_error(format!("export failed: {e:#}")),
+                Err(e) => self.set_error(format!("export failed: {}", crate::error_report(&e))),
             }
         }
     }

@@ -130,7 +130,7 @@ pub fn write_bouts(dir: &Path, bouts: &[Bout]) -> Result<(), SparringError> {
     let manifest = serde_json::json!({ "name": "sparring", "pairs": pairs });
     let path = dir.join("manifest.json");
     let text = serde_json::to_string_pretty(&manifest).unwrap_or_default();
-    std::fs::write(&path, text + "\n").map_err(io(&path))
+    duet_motion::output::write_atomic(&path, (text + "\n").as_bytes()).map_err(io(&path))
 }
 
 /// The bout's choreography: who attacks when, with what, and how the other answers.

@@ -143,15 +143,12 @@ pub fn write(clip: &Clip) -> String {
     out
 }
 
-/// Writes a clip to a BVH file, through a temporary file and a rename so that a crash never
-/// leaves half a file under the target name.
+/// Writes a clip to a BVH file, through a temporary file and a rename so that a crash or a
+/// full disk never leaves half a file under the target name, nor a temporary file beside it.
 pub fn write_file(path: impl AsRef<Path>, clip: &Clip) -> Result<(), BvhError> {
     let path = path.as_ref();
-    let io = |source| BvhError::Io {
+    crate::output::write_atomic(path, write(clip).as_bytes()).map_err(|source| BvhError::Io {
         path: path.to_owned(),
         source,
-    };
-    let tmp = path.with_extension("bvh.tmp");
-    std::fs::write(&tmp, write(clip)).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    })
 }

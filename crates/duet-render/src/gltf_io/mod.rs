@@ -12,9 +12,9 @@ use std::path::Path;
 
 use crate::RenderError;
 
-/// Writes GLB bytes to a file.
+/// Writes GLB bytes to a file, whole or not at all (through a temporary file).
 pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), RenderError> {
-    std::fs::write(path, bytes).map_err(|source| RenderError::Io {
+    duet_motion::output::write_atomic(path, bytes).map_err(|source| RenderError::Io {
         path: path.to_owned(),
         source,
     })
