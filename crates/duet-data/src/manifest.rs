@@ -103,10 +103,11 @@ impl Manifest {
     /// Reads and checks `dir/manifest.json`: at least one pair, unique take ids, positive scales.
     pub fn read(dir: &Path) -> Result<Self, DataError> {
         let path = dir.join(MANIFEST_FILE);
-        let text = duet_motion::budget::read_text(&path, duet_motion::budget::MAX_JSON_BYTES).map_err(|e| DataError::Io {
-            path: path.clone(),
-            source: e.into_io(),
-        })?;
+        let text = duet_motion::budget::read_text(&path, duet_motion::budget::MAX_JSON_BYTES)
+            .map_err(|e| DataError::Io {
+                path: path.clone(),
+                source: e.into_io(),
+            })?;
         let manifest: Manifest = serde_json::from_str(&text).map_err(|source| DataError::Json {
             path: path.clone(),
             what: "a pair manifest",

@@ -69,10 +69,11 @@ impl Split {
     /// Reads a split and checks it is one of exactly these takes: a split written for another
     /// dataset (or a dataset that lost or gained a take) is refused, naming the take.
     pub fn read(path: &Path, ids: &[String]) -> Result<Self, DataError> {
-        let text = duet_motion::budget::read_text(path, duet_motion::budget::MAX_JSON_BYTES).map_err(|e| DataError::Io {
-            path: path.to_owned(),
-            source: e.into_io(),
-        })?;
+        let text = duet_motion::budget::read_text(path, duet_motion::budget::MAX_JSON_BYTES)
+            .map_err(|e| DataError::Io {
+                path: path.to_owned(),
+                source: e.into_io(),
+            })?;
         let split: Split = serde_json::from_str(&text).map_err(|source| DataError::Json {
             path: path.to_owned(),
             what: "a train/validation/test split",

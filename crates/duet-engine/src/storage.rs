@@ -300,7 +300,10 @@ mod tests {
         let err = load(&write("none.json", "{\"joints\": []}")).unwrap_err();
         assert!(err.to_string().contains("no 'format' field"), "{err}");
         let err = load(&d.join("missing.json")).unwrap_err();
-        assert!(matches!(&err, StorageError::Budget(e) if e.is_io()), "{err}");
+        assert!(
+            matches!(&err, StorageError::Budget(e) if e.is_io()),
+            "{err}"
+        );
         // A device is not read at all (it would never end).
         let err = load(Path::new("/dev/zero")).unwrap_err();
         assert!(err.to_string().contains("not a regular file"), "{err}");

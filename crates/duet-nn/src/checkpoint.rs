@@ -124,12 +124,14 @@ pub fn save(path: &Path, model: &Model, meta: &CheckpointMeta) -> Result<(), Che
     .into_iter()
     .map(|(k, v)| (format!("duet.{k}"), v))
     .collect();
-    let bytes =
-        safetensors::tensor::serialize(tensors.iter().map(|(n, t)| (n.as_str(), t)), Some(metadata))
-            .map_err(|e| CheckpointError::Format {
-                path: path.to_owned(),
-                message: e.to_string(),
-            })?;
+    let bytes = safetensors::tensor::serialize(
+        tensors.iter().map(|(n, t)| (n.as_str(), t)),
+        Some(metadata),
+    )
+    .map_err(|e| CheckpointError::Format {
+        path: path.to_owned(),
+        message: e.to_string(),
+    })?;
     // Whole or not at all: a full disk leaves the previous checkpoint and no temporary file.
     duet_motion::output::write_atomic(path, &bytes).map_err(io)
 }

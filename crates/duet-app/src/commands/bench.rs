@@ -19,6 +19,11 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> Result<()> {
+    super::check_image_size(args.render.width, args.render.height)?;
+    super::check_flag("--frames", args.render.frames, 1, 100_000)?;
+    super::check_flag("--edits", args.editor.edits, 1, 100_000)?;
+    super::check_flag("--train-steps", args.train.train_steps, 1, 100_000)?;
+    args.network.check()?;
     if args.train.train {
         if args.network.checkpoint.is_some() || args.render.render || args.editor.editor {
             bail!("measure one thing at a time: --checkpoint F, --render, --editor or --train");

@@ -28,6 +28,12 @@ pub struct NetworkArgs {
     json: bool,
 }
 
+impl NetworkArgs {
+    pub fn check(&self) -> Result<()> {
+        super::check_flag("--chunks", self.chunks, 1, 1_000_000)
+    }
+}
+
 #[derive(Debug, Serialize)]
 struct Report {
     checkpoint: String,

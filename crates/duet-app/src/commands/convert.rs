@@ -2,6 +2,7 @@
 //! `duet convert A.bvh B.bvh OUT.glb`: the second form writes one glTF with both characters as
 //! skinned mannequins (blue and red) and one animation driving them together.
 
+use duet_motion::output::{self, Kind};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
@@ -49,6 +50,7 @@ fn to_bvh(args: &Args, input: &Path, output: &Path) -> Result<()> {
             output.display()
         );
     }
+    output::check(output, Kind::Bvh, &[input])?;
     let clip = load(args, input)?;
     bvh::write_file(output, &clip).with_context(|| format!("cannot write {}", output.display()))?;
     println!(
@@ -68,6 +70,7 @@ fn to_glb(args: &Args, a: &Path, b: &Path, output: &Path) -> Result<()> {
             output.display()
         );
     }
+    output::check(output, Kind::Glb, &[a, b])?;
     let clips = [load(args, a)?, load(args, b)?];
     if (clips[0].fps - clips[1].fps).abs() > 1e-3 {
         bail!(

@@ -102,10 +102,39 @@ fn write(path: &Path, text: &str) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
-    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+    duet_motion::output::write_atomic(path, text.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Numbers in range and outputs that destroy nothing, checked before minutes of evaluation.
+fn check_args(args: &Args) -> Result<()> {
+    use duet_motion::output::{Kind, check};
+    super::check_flag("--stride", args.stride, 1, 10_000)?;
+    super::check_flag("--samples", args.samples, 1, 1000)?;
+    super::check_flag(
+        "--diversity-conditions",
+        args.diversity_conditions,
+        0,
+        10_000,
+    )?;
+    super::check_flag("--net-steps", args.net_steps, 1, 1_000_000)?;
+    let inputs: Vec<&Path> = args
+        .checkpoint
+        .iter()
+        .chain(&args.split)
+        .map(PathBuf::as_path)
+        .collect();
+    if let Some(out) = &args.out {
+        check(out, Kind::Text, &inputs)?;
+    }
+    if let Some(json) = &args.json {
+        check(json, Kind::Json, &inputs)?;
+    }
+    Ok(())
 }
 
 pub fn run(args: &Args) -> Result<()> {
+    check_args(args)?;
     let dataset = PairDataset::open(&args.data)
         .with_context(|| format!("cannot open {}", args.data.display()))?;
     let mut models = Vec::with_capacity(args.checkpoint.len());

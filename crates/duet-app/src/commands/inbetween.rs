@@ -119,12 +119,16 @@ pub fn run(args: &Args) -> Result<()> {
             poses,
             ..clip.clone()
         };
-        bvh::write_file(args.out.join(format!("{name}.bvh")), &out)?;
+        let path = args.out.join(format!("{name}.bvh"));
+        duet_motion::output::check(&path, duet_motion::output::Kind::Bvh, &[])?;
+        bvh::write_file(path, &out)?;
         let truth = Clip {
             poses: clip.poses[span.clone()].to_vec(),
             ..clip.clone()
         };
-        bvh::write_file(args.out.join(format!("truth_{name}.bvh")), &truth)?;
+        let path = args.out.join(format!("truth_{name}.bvh"));
+        duet_motion::output::check(&path, duet_motion::output::Kind::Bvh, &[])?;
+        bvh::write_file(path, &truth)?;
     }
     for ((frame, distances), key) in generated.reached.iter().zip(&args.keys) {
         println!(
@@ -211,6 +215,7 @@ fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
             .collect();
         let clip = Clip::new(skeleton.clone(), scene.fps, poses);
         let path = args.out.join(format!("{name}.bvh"));
+        duet_motion::output::check(&path, duet_motion::output::Kind::Bvh, &[])?;
         bvh::write_file(&path, &clip)
             .with_context(|| format!("cannot write {}", path.display()))?;
     }

@@ -38,6 +38,7 @@ pub fn run(args: &Args) -> Result<()> {
     {
         bail!("the output {} must end in .glb", args.out.display());
     }
+    duet_motion::output::check(&args.out, duet_motion::output::Kind::Glb, &[])?;
     let (skeleton, name) = if args.skeleton.eq_ignore_ascii_case("mixamo") {
         (duet_data::mixamo::skeleton(), "mannequin_mixamo".to_owned())
     } else {

@@ -34,8 +34,10 @@ impl FromStr for ScaleArg {
             return Ok(Self(UnitScale::Auto));
         }
         match s.parse::<f32>() {
-            Ok(f) if f.is_finite() && f > 0.0 => Ok(Self(UnitScale::Factor(f))),
-            _ => Err(format!("'{s}' is not a positive number or 'auto'")),
+            Ok(f) if (1e-6..=1e6).contains(&f) => Ok(Self(UnitScale::Factor(f))),
+            _ => Err(format!(
+                "'{s}' is not a number from 0.000001 to 1000000, or 'auto'"
+            )),
         }
     }
 }
@@ -57,4 +59,32 @@ impl UnitArgs {
             fps,
         }
     }
+}
+
+/// Refuses a command-line number outside `lo..=hi`, naming the flag and the range.
+pub fn check_flag<T>(flag: &str, value: T, lo: T, hi: T) -> anyhow::Result<()>
+where
+    T: PartialOrd + std::fmt::Display,
+{
+    if value >= lo && value <= hi {
+        Ok(())
+    } else {
+        anyhow::bail!("{flag} is {value}; it must be from {lo} to {hi}")
+    }
+}
+
+/// Refuses an image size the renderer cannot read back: each side at most
+/// [`duet_motion::budget::MAX_IMAGE_EDGE`], both together at most
+/// [`duet_motion::budget::MAX_IMAGE_PIXELS`].
+pub fn check_image_size(width: u32, height: u32) -> anyhow::Result<()> {
+    use duet_motion::budget::{MAX_IMAGE_EDGE, MAX_IMAGE_PIXELS};
+    check_flag("--width", width, 16, MAX_IMAGE_EDGE)?;
+    check_flag("--height", height, 16, MAX_IMAGE_EDGE)?;
+    let pixels = u64::from(width) * u64::from(height);
+    if pixels > MAX_IMAGE_PIXELS {
+        anyhow::bail!(
+            "{width} x {height} is {pixels} pixels; at most {MAX_IMAGE_PIXELS} are allowed"
+        );
+    }
+    Ok(())
 }

@@ -6,6 +6,7 @@
 //! characters stand in a keypose and are drawn solid blue and red; every other frame is drawn in
 //! the in-between colours, light blue and pink. Without `--keys` every frame is drawn solid.
 
+use duet_motion::output;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -84,8 +85,16 @@ struct Actor {
 }
 
 fn load_actor(path: &Path, args: &Args, index: usize) -> Result<Actor> {
-    let clip = bvh::read_file(path, &args.units.load_options(Some(args.fps)))
+    let mut clip = bvh::read_file(path, &args.units.load_options(None))
         .with_context(|| format!("cannot load {}", path.display()))?;
+    // Cut to --seconds before resampling: only what is drawn is resampled (and budgeted).
+    if let Some(seconds) = args.seconds {
+        let keep = (f64::from(seconds) * f64::from(clip.fps)).ceil() as usize + 1;
+        clip.poses.truncate(keep.max(1));
+    }
+    let clip = clip
+        .try_resampled(args.fps)
+        .with_context(|| format!("cannot resample {}", path.display()))?;
     let character = super::characters::load(&clip.skeleton, args.character.as_deref(), index)?;
     Ok(Actor {
         clip,
@@ -118,6 +127,30 @@ fn motion_bounds(actors: &[&Actor], frames: usize) -> (Vec3, Vec3) {
 pub fn run(args: &Args) -> Result<()> {
     if !(args.fps.is_finite() && args.fps > 0.0 && args.fps <= 240.0) {
         bail!("--fps {} is outside (0, 240]", args.fps);
+    }
+    if let Some(seconds) = args.seconds
+        && !(seconds.is_finite() && seconds > 0.0 && seconds <= 86_400.0)
+    {
+        bail!("--seconds {seconds} is outside (0, 86400]");
+    }
+    super::check_image_size(args.width, args.height)?;
+    let inputs: Vec<&Path> = args
+        .motion
+        .iter()
+        .chain(&args.ghost)
+        .chain(&args.keys)
+        .chain(&args.character)
+        .map(PathBuf::as_path)
+        .collect();
+    match output::Kind::from_extension(&args.out) {
+        Some(kind @ (output::Kind::Gif | output::Kind::Mp4)) => {
+            output::check(&args.out, kind, &inputs)?;
+        }
+        _ if args.out.is_file() => bail!(
+            "{} exists and is a file: PNG frames go to a folder (or give .gif or .mp4)",
+            args.out.display()
+        ),
+        _ => {}
     }
     let keys = match &args.keys {
         Some(path) => Some(read_keys(path)?),

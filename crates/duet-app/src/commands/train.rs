@@ -1,7 +1,9 @@
 //! `duet train --data DIR --out FILE.safetensors [--config FILE] [--ablation ...] [--resume]`.
 
 use std::io::{IsTerminal, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+use duet_motion::output::{self, Kind};
 
 use anyhow::{Context, Result, bail};
 use duet_data::PairDataset;
@@ -41,6 +43,10 @@ pub struct Args {
     /// itself): its weights, step count, learning rate and best validation score.
     #[arg(long)]
     resume: bool,
+    /// Start afresh over an existing --out checkpoint (without it, an existing one is refused
+    /// unless --resume continues it).
+    #[arg(long)]
+    force: bool,
     /// Losses per step as CSV (default: next to the checkpoint).
     #[arg(long)]
     csv: Option<PathBuf>,
@@ -58,7 +64,37 @@ struct ConfigFile {
     windows: Option<WindowConfig>,
 }
 
+/// Refuses outputs that would destroy something: a checkpoint trained before (unless
+/// `--resume` or `--force`), an input, or a file of another kind.
+fn check_outputs(args: &Args, csv: &Path) -> Result<()> {
+    if args.out.exists() && !args.resume && !args.force {
+        bail!(
+            "{} exists: pass --resume to continue its run or --force to train afresh over it",
+            args.out.display()
+        );
+    }
+    let inputs: Vec<&Path> = args
+        .config
+        .iter()
+        .chain(&args.split)
+        .map(PathBuf::as_path)
+        .collect();
+    output::check(&args.out, Kind::Checkpoint, &inputs)?;
+    if output::same_file(csv, &args.out) || csv == args.out {
+        bail!("--csv and --out are the same file");
+    }
+    let mut with_out = inputs.clone();
+    with_out.push(&args.out);
+    output::check(csv, Kind::Csv, &with_out)?;
+    Ok(())
+}
+
 pub fn run(args: &Args) -> Result<()> {
+    let csv = args
+        .csv
+        .clone()
+        .unwrap_or_else(|| args.out.with_extension("csv"));
+    check_outputs(args, &csv)?;
     let dataset = PairDataset::open(&args.data)
         .with_context(|| format!("cannot open the data set {}", args.data.display()))?;
     let file: ConfigFile = match &args.config {
@@ -169,10 +205,6 @@ pub fn run(args: &Args) -> Result<()> {
         model.inference_parameters(),
         train_config.steps
     );
-    let csv = args
-        .csv
-        .clone()
-        .unwrap_or_else(|| args.out.with_extension("csv"));
     let mut run = TrainRun {
         train: &train_windows,
         validation: &validation_windows,

@@ -113,7 +113,10 @@ impl EditorApp {
             };
             match made {
                 Ok(keypose) => self.insert_keypose(keypose),
-                Err(e) => self.set_error(format!("cannot add the data set frame: {}", crate::error_report(&e))),
+                Err(e) => self.set_error(format!(
+                    "cannot add the data set frame: {}",
+                    crate::error_report(&e)
+                )),
             }
         }
     }

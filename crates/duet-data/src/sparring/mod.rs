@@ -76,6 +76,10 @@ pub enum SparringError {
         path: PathBuf,
         source: duet_motion::bvh::BvhError,
     },
+    #[error("cannot write the bouts to {path}: {message}")]
+    Folder { path: PathBuf, message: String },
+    #[error(transparent)]
+    Budget(#[from] duet_motion::budget::BudgetError),
 }
 
 /// Generates the bouts for a configuration. The same configuration always gives the same
@@ -90,6 +94,16 @@ pub fn generate(config: &SparringConfig) -> Result<Vec<Bout>, SparringError> {
         }
     }
     let total = (config.seconds * FPS).round().max(1.0) as usize;
+    duet_motion::budget::check_count(
+        "the frames to generate",
+        total,
+        duet_motion::budget::MAX_FRAMES,
+    )?;
+    duet_motion::budget::check_count(
+        "the frames times joints to generate",
+        total.saturating_mul(crate::mixamo::JOINT_COUNT),
+        duet_motion::budget::MAX_JOINT_FRAMES,
+    )?;
     let per_bout = ((config.bout_seconds * FPS).round() as usize).clamp(1, total);
     let count = total.div_ceil(per_bout);
     let mut rng = SplitMix64::new(config.seed);
@@ -113,6 +127,7 @@ pub fn write_bouts(dir: &Path, bouts: &[Bout]) -> Result<(), SparringError> {
         let path = path.to_owned();
         move |source| SparringError::Io { path, source }
     };
+    check_folder(dir)?;
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let mut pairs = Vec::new();
     for bout in bouts {
@@ -131,6 +146,39 @@ pub fn write_bouts(dir: &Path, bouts: &[Bout]) -> Result<(), SparringError> {
     let path = dir.join("manifest.json");
     let text = serde_json::to_string_pretty(&manifest).unwrap_or_default();
     duet_motion::output::write_atomic(&path, (text + "\n").as_bytes()).map_err(io(&path))
+}
+
+/// A folder the bouts may be written to: missing, empty, or an earlier sparring set (its
+/// manifest says so). Anything else is refused: a manifest written into another data set's
+/// folder would change what that folder holds.
+fn check_folder(dir: &Path) -> Result<(), SparringError> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return if dir.exists() {
+            Err(SparringError::Folder {
+                path: dir.to_owned(),
+                message: "it is not a folder".into(),
+            })
+        } else {
+            Ok(())
+        };
+    };
+    if entries.filter_map(Result::ok).next().is_none() {
+        return Ok(());
+    }
+    let manifest = dir.join("manifest.json");
+    let ours = duet_motion::budget::read_text(&manifest, duet_motion::budget::MAX_JSON_BYTES)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|m| m["name"] == "sparring");
+    if ours {
+        Ok(())
+    } else {
+        Err(SparringError::Folder {
+            path: dir.to_owned(),
+            message: "it holds files and is not an earlier sparring set; pick an empty folder"
+                .into(),
+        })
+    }
 }
 
 /// The bout's choreography: who attacks when, with what, and how the other answers.

@@ -155,9 +155,12 @@ pub fn from_str(text: &str, options: &LoadOptions) -> Result<Clip, BvhError> {
     let file = parse(text)?;
     let mut clip = file.to_clip();
     let factor = match options.scale {
-        UnitScale::Factor(f) if f.is_finite() && f > 0.0 => f,
+        // Within a millionth and a million: what duet writes at any scale it reads back.
+        UnitScale::Factor(f) if (1e-6..=1e6).contains(&f) => f,
         UnitScale::Factor(f) => {
-            return Err(BvhError::Option(format!("scale {f} must be positive")));
+            return Err(BvhError::Option(format!(
+                "scale {f} is outside 0.000001..1000000"
+            )));
         }
         UnitScale::Auto => guess_unit_scale(clip.skeleton.rest_height()),
     };
@@ -169,9 +172,10 @@ pub fn from_str(text: &str, options: &LoadOptions) -> Result<Clip, BvhError> {
         clip.source.up = options.up;
     }
     if let Some(fps) = options.fps {
-        if !(fps.is_finite() && fps > 0.0 && fps <= 1000.0) {
+        // A frame rate under 0.1 would write a frame time over 10 s, which no reader takes.
+        if !(0.1..=1000.0).contains(&fps) {
             return Err(BvhError::Option(format!(
-                "frame rate {fps} must be in (0, 1000]"
+                "frame rate {fps} is outside 0.1..1000"
             )));
         }
         clip = clip.try_resampled(fps)?;

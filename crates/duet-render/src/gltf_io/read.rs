@@ -16,10 +16,11 @@ fn err(why: impl Into<String>) -> RenderError {
 
 /// Loads a character from a `.glb` or `.gltf` file (external buffers are looked up beside it).
 pub fn load_character(path: &Path) -> Result<SkinnedMesh, RenderError> {
-    let bytes = duet_motion::budget::read_file(path, duet_motion::budget::MAX_BINARY_BYTES).map_err(|e| RenderError::Io {
-        path: path.to_owned(),
-        source: e.into_io(),
-    })?;
+    let bytes = duet_motion::budget::read_file(path, duet_motion::budget::MAX_BINARY_BYTES)
+        .map_err(|e| RenderError::Io {
+            path: path.to_owned(),
+            source: e.into_io(),
+        })?;
     let name = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())

@@ -79,7 +79,10 @@ impl EditorApp {
                         // The new model in-betweens the scene again.
                         self.requested = None;
                     }
-                    Err(e) => self.set_error(format!("cannot build characters for {label}: {}", crate::error_report(&e))),
+                    Err(e) => self.set_error(format!(
+                        "cannot build characters for {label}: {}",
+                        crate::error_report(&e)
+                    )),
                 }
             }
             Event::ModelFailed { source, message } => {
