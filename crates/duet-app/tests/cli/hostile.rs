@@ -1,0 +1,279 @@
+//! Hostile input to every subcommand, one case per class of `docs/RELIABILITY.md`: each ends in
+//! exit code 1 with a message that names the limit or the file, and no file a user owns is
+//! changed. (Exit code 2 is clap's own refusal of a malformed flag.)
+
+use std::path::{Path, PathBuf};
+
+use super::duet;
+
+struct Dir(PathBuf);
+
+impl Dir {
+    fn new(name: &str) -> Self {
+        let d = std::env::temp_dir().join(format!("duet-hostile-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        Self(d)
+    }
+
+    fn path(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+
+    fn s(&self, name: &str) -> String {
+        self.path(name).to_str().unwrap().to_owned()
+    }
+}
+
+impl Drop for Dir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Runs duet and expects a refusal (exit code 1) whose message contains `needle` once.
+fn refused(args: &[&str], needle: &str) -> String {
+    let out = duet(args);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+    assert!(stderr.starts_with("error: "), "{args:?}: {stderr}");
+    assert!(
+        stderr.contains(needle),
+        "{args:?}: expected '{needle}' in {stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    stderr
+}
+
+fn bvh_fixture() -> PathBuf {
+    duet_tests::repo_root().join("assets/fixtures/two_bones.bvh")
+}
+
+fn checkpoint() -> String {
+    duet_tests::repo_root()
+        .join("models/salsa.safetensors")
+        .to_str()
+        .unwrap()
+        .to_owned()
+}
+
+fn bytes(path: &Path) -> Vec<u8> {
+    std::fs::read(path).unwrap()
+}
+
+#[test]
+fn readers_refuse_devices_and_sizes_past_the_budget() {
+    refused(&["inspect", "/dev/zero"], "/dev/zero is not a regular file");
+    refused(
+        &["convert", "/dev/urandom", "/tmp/never.bvh"],
+        "not a regular file",
+    );
+    refused(&["bench", "--editor", "--width", "0"], "--width is 0");
+    refused(
+        &[
+            "bench",
+            "--checkpoint",
+            &checkpoint(),
+            "--chunks",
+            "1000000000000",
+        ],
+        "--chunks is 1000000000000; it must be from 1 to 1000000",
+    );
+    refused(
+        &[
+            "render", "--motion", "a.bvh", "b.bvh", "--out", "x.gif", "--width", "8192",
+            "--height", "8192",
+        ],
+        "at most 33554432 are allowed",
+    );
+    let d = Dir::new("readers");
+    refused(
+        &[
+            "eval",
+            "--data",
+            &d.s("none"),
+            "--checkpoint",
+            &checkpoint(),
+            "--stride",
+            "0",
+        ],
+        "--stride is 0",
+    );
+}
+
+#[test]
+fn nothing_a_user_owns_is_overwritten() {
+    let d = Dir::new("owned");
+    let input = d.path("walk.bvh");
+    std::fs::copy(bvh_fixture(), &input).unwrap();
+    let before = bytes(&input);
+    let input_s = input.to_str().unwrap();
+
+    // convert X X
+    refused(&["convert", input_s, input_s], "is also an input");
+    assert_eq!(bytes(&input), before);
+    // An output that exists and is of another kind: a checkpoint named .bvh, a BVH named .csv.
+    let model = d.path("model.bvh");
+    std::fs::copy(
+        duet_tests::repo_root().join("models/salsa.safetensors"),
+        &model,
+    )
+    .unwrap();
+    let model_bytes = bytes(&model);
+    refused(
+        &["convert", input_s, model.to_str().unwrap()],
+        "is not a BVH file",
+    );
+    assert_eq!(bytes(&model), model_bytes);
+    // A trained checkpoint is not started over without --resume or --force.
+    let trained = d.path("trained.safetensors");
+    std::fs::copy(
+        duet_tests::repo_root().join("models/salsa.safetensors"),
+        &trained,
+    )
+    .unwrap();
+    refused(
+        &[
+            "train",
+            "--data",
+            &d.s("none"),
+            "--out",
+            trained.to_str().unwrap(),
+        ],
+        "pass --resume to continue its run or --force",
+    );
+    assert_eq!(bytes(&trained), model_bytes);
+    refused(
+        &[
+            "train",
+            "--data",
+            &d.s("none"),
+            "--out",
+            &d.s("new.safetensors"),
+            "--csv",
+            input_s,
+        ],
+        "is not a CSV file",
+    );
+    assert_eq!(bytes(&input), before);
+    // render onto its own input; mannequin onto a BVH.
+    refused(
+        &["render", "--motion", input_s, input_s, "--out", input_s],
+        "PNG frames go to a folder",
+    );
+    let gif = d.path("walk.gif");
+    std::fs::copy(&input, &gif).unwrap();
+    refused(
+        &[
+            "render",
+            "--motion",
+            input_s,
+            input_s,
+            "--out",
+            gif.to_str().unwrap(),
+        ],
+        "is not a GIF",
+    );
+    let glb = d.path("walk.glb");
+    std::fs::copy(&input, &glb).unwrap();
+    refused(
+        &[
+            "mannequin",
+            "--skeleton",
+            "mixamo",
+            "--out",
+            glb.to_str().unwrap(),
+        ],
+        "is not a glTF binary",
+    );
+    assert_eq!(bytes(&glb), before);
+    // synth into a folder that holds another data set: no manifest is added.
+    let data = Dir::new("dataset");
+    std::fs::copy(bvh_fixture(), data.path("60_01.bvh")).unwrap();
+    refused(
+        &["synth", "--out", data.0.to_str().unwrap(), "--seconds", "2"],
+        "is not an earlier sparring set",
+    );
+    assert!(!data.path("manifest.json").exists());
+    let names: Vec<_> = std::fs::read_dir(&data.0).unwrap().collect();
+    assert_eq!(names.len(), 1);
+}
+
+#[test]
+fn nonsense_is_refused_not_run() {
+    let d = Dir::new("nonsense");
+    let data = d.path("bouts");
+    let out = duet(&[
+        "synth",
+        "--out",
+        data.to_str().unwrap(),
+        "--seconds",
+        "20",
+        "--bout-seconds",
+        "4",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let data_s = data.to_str().unwrap();
+    let out_s = d.s("m.safetensors");
+    refused(
+        &["train", "--data", data_s, "--out", &out_s, "--steps", "0"],
+        "steps is 0",
+    );
+    for (config, needle) in [
+        (r#"{"trian": {"steps": 3}}"#, "unknown field `trian`"),
+        (
+            r#"{"train": {"batch": 100000}}"#,
+            "batch is 100000; it must be from 1 to 1024",
+        ),
+        (r#"{"model": {"context": 0}}"#, "context is 0"),
+        (r#"{"model": {"hiden": 8}}"#, "no field 'hiden'"),
+        (r#"{"train": {"learning_rate": -1}}"#, "learning_rate is -1"),
+    ] {
+        let path = d.path("config.json");
+        std::fs::write(&path, config).unwrap();
+        refused(
+            &[
+                "train",
+                "--data",
+                data_s,
+                "--out",
+                &out_s,
+                "--config",
+                path.to_str().unwrap(),
+            ],
+            needle,
+        );
+    }
+    assert!(!d.path("m.safetensors").exists(), "nothing was trained");
+    let input = bvh_fixture();
+    refused(
+        &[
+            "convert",
+            input.to_str().unwrap(),
+            &d.s("o.bvh"),
+            "--fps",
+            "1e-30",
+        ],
+        "frame rate",
+    );
+    assert!(!d.path("o.bvh").exists());
+}
+
+#[test]
+fn each_cause_is_said_once() {
+    let d = Dir::new("messages");
+    let missing = d.s("missing.bvh");
+    let stderr = refused(
+        &["convert", &missing, &d.s("o.bvh")],
+        "No such file or directory",
+    );
+    assert_eq!(
+        stderr.matches("No such file or directory").count(),
+        1,
+        "{stderr}"
+    );
+}
