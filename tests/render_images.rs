@@ -334,3 +334,16 @@ fn picking_finds_the_character_and_joint_under_the_cursor() {
     assert_eq!((hit.character, hit.joint_name.as_str()), (0, "LeftLeg"));
     assert!(duet_render::picking::pick(&camera, Vec2::new(5.0, 5.0), size, &characters).is_none());
 }
+
+/// Each side within the device's texture limit, the whole past what may be read back: a clear
+/// refusal, not a wgpu panic.
+#[test]
+fn an_image_too_large_to_read_back_is_refused() {
+    let Some(gpu) = gpu() else { return };
+    let max = gpu.device.limits().max_texture_dimension_2d;
+    let err = OffscreenRenderer::with_gpu(gpu.clone(), OffscreenOptions::new(max, max))
+        .err()
+        .expect("refused");
+    assert!(err.to_string().contains("readback buffer"), "{err}");
+    assert!(OffscreenRenderer::with_gpu(gpu, OffscreenOptions::new(64, 48)).is_ok());
+}

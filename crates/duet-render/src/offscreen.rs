@@ -117,6 +117,20 @@ impl OffscreenRenderer {
                 "image size {width}x{height} is outside 1..={max}"
             )));
         }
+        // Each side may be legal and the readback buffer (rows padded to 256 bytes) still pass
+        // the device's limit, or the budget's: refuse here rather than in a wgpu panic.
+        let row = (u64::from(width) * 4).div_ceil(256) * 256;
+        let readback = row * u64::from(height);
+        let limit = gpu
+            .device
+            .limits()
+            .max_buffer_size
+            .min(duet_motion::budget::MAX_IMAGE_PIXELS * 4);
+        if readback > limit {
+            return Err(RenderError::Gpu(format!(
+                "image size {width}x{height} needs a {readback}-byte readback buffer; at most {limit} bytes are allowed"
+            )));
+        }
         let samples = if options.msaa { gpu.max_samples } else { 1 };
         let mut config = RendererConfig::new(COLOR_FORMAT, samples);
         config.shadows = options.shadows;
