@@ -20,8 +20,8 @@ const FORMAT: &str = "duet-checkpoint/1";
 
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
-    #[error("cannot read {path}: {source}")]
-    Io {
+    #[error("cannot write {path}: {source}")]
+    Write {
         path: PathBuf,
         source: std::io::Error,
     },
@@ -97,7 +97,7 @@ impl CheckpointMeta {
 /// Writes the model and its metadata, through a temporary file and a rename, so that a reader
 /// (the editor watching a training run) never sees half a file.
 pub fn save(path: &Path, model: &Model, meta: &CheckpointMeta) -> Result<(), CheckpointError> {
-    let io = |source| CheckpointError::Io {
+    let io = |source| CheckpointError::Write {
         path: path.to_owned(),
         source,
     };

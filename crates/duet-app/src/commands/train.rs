@@ -86,6 +86,11 @@ fn check_outputs(args: &Args, csv: &Path) -> Result<()> {
     let mut with_out = inputs.clone();
     with_out.push(&args.out);
     output::check(csv, Kind::Csv, &with_out)?;
+    // A folder that cannot take the checkpoint is found out now, not after the whole run.
+    for path in [&args.out, csv] {
+        output::AtomicFile::create(path)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
     Ok(())
 }
 

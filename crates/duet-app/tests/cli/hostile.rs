@@ -276,4 +276,17 @@ fn each_cause_is_said_once() {
         1,
         "{stderr}"
     );
+    // A checkpoint that cannot be written is a write failure, said before training starts.
+    let out = d.path("no-such-folder").join("m.safetensors");
+    let stderr = refused(
+        &[
+            "train",
+            "--data",
+            &d.s("none"),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "cannot write",
+    );
+    assert!(stderr.contains("m.safetensors"), "{stderr}");
 }
