@@ -342,8 +342,7 @@ fn an_image_too_large_to_read_back_is_refused() {
     let Some(gpu) = gpu() else { return };
     let max = gpu.device.limits().max_texture_dimension_2d;
     let err = OffscreenRenderer::with_gpu(gpu.clone(), OffscreenOptions::new(max, max))
-        .err()
-        .expect("refused");
+        .expect_err("refused");
     assert!(err.to_string().contains("readback buffer"), "{err}");
     assert!(OffscreenRenderer::with_gpu(gpu, OffscreenOptions::new(64, 48)).is_ok());
 }
