@@ -196,9 +196,33 @@ pub fn describe(dataset: &str, train: &[PairMotion], joints: usize, seed: u64) -
         .map(|m| format!("{}:{}", m.id, m.len()))
         .collect();
     format!(
-        "v{VERSION} {dataset} joints {joints} seed {seed} takes {}",
-        takes.join(",")
+        "v{VERSION} {dataset} joints {joints} seed {seed} takes {} content {}",
+        takes.join(","),
+        content_fingerprint(train)
     )
+}
+
+/// A fingerprint of the motion itself (every frame's first joint, every 16th frame whole), so
+/// two data sets with the same names and lengths (two seeds of the sparring generator) do not
+/// share cached networks.
+fn content_fingerprint(train: &[PairMotion]) -> String {
+    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    for motion in train {
+        for frames in &motion.frames {
+            for (f, frame) in frames.iter().enumerate() {
+                let joints = if f % 16 == 0 { frame.len() } else { 1 };
+                for j in frame.iter().take(joints) {
+                    for v in j.to_array() {
+                        for byte in v.to_bits().to_le_bytes() {
+                            hash ^= u64::from(byte);
+                            hash = hash.wrapping_mul(0x0100_0000_01b3);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    format!("{hash:016x}")
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> EvalError + '_ {

@@ -1,0 +1,290 @@
+//! Posing a keypose joint by joint, on the network's joint features (world position, forward =
+//! local +Z, up = local +Y per joint). Every operation is a function from a pose to a pose:
+//! rotating a joint turns it and everything below it about the joint's position, leaving its
+//! parent and everything above it where they were; mirroring reflects the pose across the
+//! character's own sagittal plane with left and right swapped; placing copies a pose onto
+//! another character's root. Every result is finite (a degenerate input gives the input back).
+//!
+//! A joint's local axes are its feature basis: +X = up x forward, +Y = up, +Z = forward.
+
+use duet_motion::features::JointFeature;
+use duet_motion::root::{BodyJoints, character_root};
+use duet_motion::{Transform, normalize_or_identity};
+use duet_nn::infer::Frame;
+use glam::{Mat3, Quat, Vec3};
+
+/// A joint and every joint below it, parents listed before children (`parents[j] < j`).
+pub fn subtree(parents: &[Option<usize>], joint: usize) -> Vec<usize> {
+    let mut inside = vec![false; parents.len()];
+    let mut out = Vec::new();
+    for j in 0..parents.len() {
+        let below = j == joint || parents[j].is_some_and(|p| p < j && inside[p]);
+        if below {
+            inside[j] = true;
+            out.push(j);
+        }
+    }
+    out
+}
+
+/// A joint's local axes in the world (columns: +X, +Y, +Z).
+pub fn local_axes(feature: &JointFeature) -> Mat3 {
+    let q = feature.rotation();
+    Mat3::from_quat(q)
+}
+
+/// Turns `joint` and its subtree by the world rotation `rotation` about the joint's position.
+pub fn rotate_subtree(
+    frame: &[JointFeature],
+    parents: &[Option<usize>],
+    joint: usize,
+    rotation: Quat,
+) -> Frame {
+    let mut out = frame.to_vec();
+    let rotation = normalize_or_identity(rotation);
+    let Some(pivot) = frame.get(joint).map(|f| f.position) else {
+        return out;
+    };
+    for j in subtree(parents, joint) {
+        let f = &mut out[j];
+        f.position = pivot + rotation * (f.position - pivot);
+        f.forward = rotation * f.forward;
+        f.up = rotation * f.up;
+    }
+    if out.iter().all(JointFeature::is_finite) {
+        out
+    } else {
+        frame.to_vec()
+    }
+}
+
+/// Turns `joint` (and its subtree) by `degrees` about its own local axis `axis` (0 = X, 1 = Y,
+/// 2 = Z).
+pub fn rotate_about_local_axis(
+    frame: &[JointFeature],
+    parents: &[Option<usize>],
+    joint: usize,
+    axis: usize,
+    degrees: f32,
+) -> Frame {
+    let Some(feature) = frame.get(joint) else {
+        return frame.to_vec();
+    };
+    let world_axis = local_axes(feature).col(axis.min(2));
+    if !(degrees.is_finite() && world_axis.is_finite()) {
+        return frame.to_vec();
+    }
+    rotate_subtree(
+        frame,
+        parents,
+        joint,
+        Quat::from_axis_angle(world_axis.normalize_or_zero(), degrees.to_radians()),
+    )
+}
+
+/// Gives `joint` back the rotation relative to its parent that it has in `reference` (the pose
+/// a keypose was captured from), turning its subtree with it; the parent stays.
+pub fn reset_joint(
+    frame: &[JointFeature],
+    reference: &[JointFeature],
+    parents: &[Option<usize>],
+    joint: usize,
+) -> Frame {
+    let (Some(now), Some(then)) = (frame.get(joint), reference.get(joint)) else {
+        return frame.to_vec();
+    };
+    let parent_now = parents[joint].map_or(Quat::IDENTITY, |p| frame[p].rotation());
+    let parent_then = parents[joint].map_or(Quat::IDENTITY, |p| reference[p].rotation());
+    let local_then = parent_then.inverse() * then.rotation();
+    let wanted = parent_now * local_then;
+    rotate_subtree(frame, parents, joint, wanted * now.rotation().inverse())
+}
+
+/// The character's root frame: on the ground under the hips, facing where the body faces.
+pub fn root_of(frame: &[JointFeature], body: &BodyJoints) -> Transform {
+    let positions: Vec<Vec3> = frame.iter().map(|f| f.position).collect();
+    character_root(&positions, body)
+}
+
+/// Pairs of left and right joints by name (Mixamo `Left*`/`Right*`, CMU `l*`/`r*`, `_L`/`_R`):
+/// for each joint, its mirror (itself in the middle of the body).
+pub fn mirror_map(names: &[String]) -> Vec<usize> {
+    let joints: Vec<duet_motion::Joint> = names
+        .iter()
+        .enumerate()
+        .map(|(i, n)| duet_motion::Joint::new(n.clone(), i.checked_sub(1).map(|_| 0), Vec3::ZERO))
+        .collect();
+    match duet_motion::Skeleton::new(joints) {
+        Ok(s) => s.mirror_map(),
+        Err(_) => (0..names.len()).collect(),
+    }
+}
+
+/// The pose reflected across the character's sagittal plane, left and right swapped: in its root
+/// frame x -> -x (an exact sign flip), so mirroring twice gives the pose back up to the
+/// rounding of the change of frame.
+pub fn mirror(frame: &[JointFeature], map: &[usize], body: &BodyJoints) -> Frame {
+    if map.len() != frame.len() {
+        return frame.to_vec();
+    }
+    let root = root_of(frame, body);
+    let to_root = root.inverse();
+    let local: Vec<JointFeature> = frame.iter().map(|f| f.transformed(&to_root)).collect();
+    let flip = |v: Vec3| Vec3::new(-v.x, v.y, v.z);
+    map.iter()
+        .map(|&m| {
+            let f = &local[m];
+            JointFeature {
+                position: flip(f.position),
+                // A reflected frame is left-handed; keep forward and up reflected, which is
+                // the rotation M R M of the mirrored joint.
+                forward: flip(f.forward),
+                up: flip(f.up),
+            }
+            .transformed(&root)
+        })
+        .collect()
+}
+
+/// `pose` moved rigidly so that its root lands on `onto`'s root (ground position and facing).
+pub fn place_on(pose: &[JointFeature], onto: &[JointFeature], body: &BodyJoints) -> Frame {
+    let from = root_of(pose, body);
+    let to = root_of(onto, body);
+    let t = to * from.inverse();
+    pose.iter().map(|f| f.transformed(&t)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A chain along +Y (0 hips, 1 spine, 2 neck) with two arms: 3 left shoulder, 4 left hand,
+    /// 5 right shoulder, 6 right hand; every joint facing +Z.
+    fn chain() -> (Frame, Vec<Option<usize>>, Vec<String>) {
+        let p = [
+            (0.0, 1.0, 0.0),
+            (0.0, 1.3, 0.0),
+            (0.0, 1.6, 0.0),
+            (0.2, 1.5, 0.0),
+            (0.5, 1.5, 0.0),
+            (-0.2, 1.5, 0.0),
+            (-0.5, 1.5, 0.0),
+        ];
+        let frame = p
+            .iter()
+            .map(|&(x, y, z)| JointFeature {
+                position: Vec3::new(x, y, z),
+                forward: Vec3::Z,
+                up: Vec3::Y,
+            })
+            .collect();
+        let parents = vec![None, Some(0), Some(1), Some(1), Some(3), Some(1), Some(5)];
+        let names = [
+            "Hips",
+            "Spine",
+            "Neck",
+            "LeftArm",
+            "LeftHand",
+            "RightArm",
+            "RightHand",
+        ]
+        .map(String::from)
+        .to_vec();
+        (frame, parents, names)
+    }
+
+    fn body() -> BodyJoints {
+        BodyJoints {
+            hips: 0,
+            left_hip: 3,
+            right_hip: 5,
+            left_shoulder: 3,
+            right_shoulder: 5,
+        }
+    }
+
+    #[test]
+    fn a_rotation_moves_the_subtree_and_nothing_above() {
+        let (frame, parents, _) = chain();
+        assert_eq!(subtree(&parents, 3), [3, 4]);
+        assert_eq!(subtree(&parents, 1), [1, 2, 3, 4, 5, 6]);
+        // The left arm down by 90 degrees about its local Z (forward) axis.
+        let posed = rotate_about_local_axis(&frame, &parents, 3, 2, -90.0);
+        for j in [0, 1, 2, 3, 5, 6] {
+            assert_eq!(posed[j].position, frame[j].position, "joint {j}");
+        }
+        let hand = posed[4].position;
+        assert!(hand.distance(Vec3::new(0.2, 1.2, 0.0)) < 1e-5, "{hand}");
+        assert!(posed[4].up.distance(Vec3::X) < 1e-5);
+        // Non-finite input changes nothing.
+        assert_eq!(
+            rotate_about_local_axis(&frame, &parents, 3, 2, f32::NAN),
+            frame
+        );
+        assert_eq!(
+            rotate_about_local_axis(&frame, &parents, 99, 0, 10.0),
+            frame
+        );
+    }
+
+    #[test]
+    fn reset_joint_restores_its_local_rotation_under_a_moved_parent() {
+        let (frame, parents, _) = chain();
+        let arm = rotate_about_local_axis(&frame, &parents, 3, 0, 40.0);
+        let both = rotate_about_local_axis(&arm, &parents, 1, 1, 25.0);
+        let reset = reset_joint(&both, &frame, &parents, 3);
+        // The arm is back to its captured rotation relative to the spine: the same as turning
+        // the captured pose's spine alone.
+        let expected = rotate_about_local_axis(&frame, &parents, 1, 1, 25.0);
+        for j in 0..frame.len() {
+            assert!(
+                reset[j].position.distance(expected[j].position) < 1e-5,
+                "joint {j}"
+            );
+            assert!(
+                reset[j].forward.distance(expected[j].forward) < 1e-5,
+                "joint {j}"
+            );
+        }
+    }
+
+    #[test]
+    fn mirroring_swaps_sides_and_twice_gives_the_pose_back() {
+        let (frame, parents, names) = chain();
+        let map = mirror_map(&names);
+        assert_eq!(map, [0, 1, 2, 5, 6, 3, 4]);
+        let raised = rotate_about_local_axis(&frame, &parents, 3, 2, 60.0);
+        let mirrored = mirror(&raised, &map, &body());
+        // The right arm is now raised as the left one was, reflected.
+        let l = raised[4].position;
+        let r = mirrored[6].position;
+        assert!(r.distance(Vec3::new(-l.x, l.y, l.z)) < 1e-5, "{r} vs {l}");
+        let back = mirror(&mirrored, &map, &body());
+        for j in 0..frame.len() {
+            assert!(back[j].position.distance(raised[j].position) < 1e-5);
+            assert!(back[j].forward.distance(raised[j].forward) < 1e-5);
+            assert!(back[j].up.distance(raised[j].up) < 1e-5);
+        }
+    }
+
+    #[test]
+    fn placing_moves_a_pose_onto_another_root() {
+        let (frame, parents, _) = chain();
+        let t = Transform::new(Quat::from_rotation_y(1.0), Vec3::new(2.0, 0.0, -1.0));
+        let other: Frame = rotate_about_local_axis(&frame, &parents, 3, 0, 30.0)
+            .iter()
+            .map(|f| f.transformed(&t))
+            .collect();
+        let placed = place_on(&frame, &other, &body());
+        let (a, b) = (root_of(&placed, &body()), root_of(&other, &body()));
+        assert!(a.translation.distance(b.translation) < 1e-5);
+        assert!(a.rotation.angle_between(b.rotation) < 1e-4);
+        // The pose itself is the copied one: the same distances between joints.
+        assert!(
+            (placed[4].position.distance(placed[0].position)
+                - frame[4].position.distance(frame[0].position))
+            .abs()
+                < 1e-5
+        );
+    }
+}
