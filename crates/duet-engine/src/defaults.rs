@@ -96,6 +96,7 @@ pub fn generate_default_scene() -> Result<SceneDoc, DefaultSceneError> {
             poses: [frame(0, last + k), frame(1, last + k)],
             edits: Default::default(),
             label: format!("sparring frame {}", last + k),
+            captured: None,
         })
         .collect();
     Ok(SceneDoc {

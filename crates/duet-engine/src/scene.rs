@@ -57,6 +57,18 @@ pub struct Keypose {
     /// Where the pose came from ("sparring frame 412", "in-between frame 57").
     #[serde(default)]
     pub label: String,
+    /// The poses as first captured, kept once a joint is posed (`poses` then holds the posed
+    /// ones), so the keypose can be reset. Absent in scenes whose keyposes were never posed,
+    /// and in every scene written before posing existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub captured: Option<[FrameData; 2]>,
+}
+
+impl Keypose {
+    /// The poses as captured: the originals when a joint has been posed, else the poses.
+    pub fn captured_poses(&self) -> &[FrameData; 2] {
+        self.captured.as_ref().unwrap_or(&self.poses)
+    }
 }
 
 /// An edit of a keypose's root: turn about the vertical through the root, then move on the
@@ -114,6 +126,15 @@ pub enum SceneEdit {
         key: usize,
         frame: usize,
     },
+    /// Replaces one character's pose (captured space, before its root edit): a posed joint,
+    /// a mirror, a copied pose. The first such edit keeps the captured poses for a reset.
+    SetPose {
+        key: usize,
+        character: usize,
+        pose: FrameData,
+    },
+    /// Gives a keypose back the poses it was captured with.
+    ResetPoses { key: usize },
     /// Adds a keypose, kept sorted by frame; its frame must not be taken.
     Insert(Keypose),
     Remove {
@@ -262,6 +283,12 @@ impl SceneDoc {
             previous = key.frame;
             for c in 0..2 {
                 check_frame(&|| format!("keypose {k} of character {c}"), &key.poses[c])?;
+                if let Some(captured) = &key.captured {
+                    check_frame(
+                        &|| format!("the captured keypose {k} of character {c}"),
+                        &captured[c],
+                    )?;
+                }
                 if !key.edits[c].is_finite() {
                     return Err(SceneError::NonFinite(format!(
                         "the edit of keypose {k}, character {c}"
@@ -427,6 +454,26 @@ impl SceneDoc {
                 }
                 self.keyposes[key].frame = frame;
             }
+            SceneEdit::SetPose {
+                key,
+                character,
+                pose,
+            } => {
+                if character > 1 {
+                    return Err(SceneError::NoCharacter(character));
+                }
+                let keypose = self.key_mut(key)?;
+                if keypose.captured.is_none() {
+                    keypose.captured = Some(keypose.poses.clone());
+                }
+                keypose.poses[character] = pose;
+            }
+            SceneEdit::ResetPoses { key } => {
+                let keypose = self.key_mut(key)?;
+                if let Some(captured) = keypose.captured.take() {
+                    keypose.poses = captured;
+                }
+            }
             SceneEdit::Insert(keypose) => {
                 if keypose.frame == 0 {
                     return Err(SceneError::FrameZero {
@@ -494,12 +541,14 @@ pub(crate) mod tests {
                     poses: [frame_at(-0.4, 0.5), frame_at(0.6, 0.5)],
                     edits: Default::default(),
                     label: "one".into(),
+                    captured: None,
                 },
                 Keypose {
                     frame: 60,
                     poses: [frame_at(-0.3, 1.0), frame_at(0.7, 1.0)],
                     edits: Default::default(),
                     label: "two".into(),
+                    captured: None,
                 },
             ],
         }

@@ -81,6 +81,7 @@ impl DatasetSource {
                 "{} take {} frame {}",
                 self.dataset.name, take.id, self.frame
             ),
+            captured: None,
         })
     }
 }

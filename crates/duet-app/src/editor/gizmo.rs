@@ -1,12 +1,15 @@
 //! The viewport gizmo of the selected keypose: a disc on the ground at the character's root to
-//! drag it across the floor, and a ring about the vertical axis to turn it. The maths (rays,
-//! ground hits, ring angles, hover tests) are pure functions; [`Gizmo`] keeps the drag.
+//! drag it across the floor, a ring about the vertical axis to turn it, and, when a joint is
+//! selected, three rings about that joint's local axes to turn the joint. The maths (rays,
+//! plane hits, ring angles, hover tests) are pure functions; [`Drag`] keeps the drag.
 
 use duet_render::OrbitCamera;
 use glam::{Vec2, Vec3};
 
 /// Radius of the rotation ring on the ground, in metres.
 pub const RING_RADIUS_M: f32 = 0.75;
+/// Radius of a selected joint's rotation rings, in metres.
+pub const JOINT_RING_RADIUS_M: f32 = 0.2;
 /// How close (in points) the mouse must come to a handle to grab it.
 pub const GRAB_POINTS: f32 = 9.0;
 /// Radius of the translate disc, in points on screen.
@@ -79,6 +82,69 @@ pub fn ring_points(centre: Vec3) -> Vec<Vec3> {
 pub enum Handle {
     Translate,
     Rotate,
+    /// The selected joint's ring about its local axis 0 (X), 1 (Y) or 2 (Z).
+    JointRing(usize),
+}
+
+/// A selected joint's rings: its world position and its local axes (unit, world space).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointRings {
+    pub centre: Vec3,
+    pub axes: [Vec3; 3],
+}
+
+impl JointRings {
+    /// Two unit vectors spanning the plane of the ring about `axis`.
+    fn plane(&self, axis: usize) -> (Vec3, Vec3) {
+        let n = self.axes[axis];
+        let u = self.axes[(axis + 1) % 3];
+        (u, n.cross(u))
+    }
+
+    /// The closed ring about local axis `axis`.
+    pub fn ring(&self, axis: usize) -> Vec<Vec3> {
+        let (u, v) = self.plane(axis);
+        (0..=RING_SEGMENTS)
+            .map(|i| {
+                let a = i as f32 / RING_SEGMENTS as f32 * std::f32::consts::TAU;
+                self.centre + JOINT_RING_RADIUS_M * (u * a.cos() + v * a.sin())
+            })
+            .collect()
+    }
+
+    /// The angle (radians, right-handed about the axis) of a point in the ring's plane.
+    pub fn angle(&self, axis: usize, point: Vec3) -> Option<f32> {
+        let (u, v) = self.plane(axis);
+        let d = point - self.centre;
+        let (x, y) = (d.dot(u), d.dot(v));
+        (x * x + y * y > 1e-12).then(|| y.atan2(x))
+    }
+
+    /// The ring under `mouse` (viewport points), the nearest within grabbing distance.
+    pub fn hover(&self, camera: &OrbitCamera, size: Vec2, mouse: Vec2) -> Option<usize> {
+        (0..3)
+            .filter_map(|axis| {
+                let ring: Option<Vec<Vec2>> = self
+                    .ring(axis)
+                    .into_iter()
+                    .map(|p| camera.project(p, size))
+                    .collect();
+                let d = distance_to_polyline(mouse, &ring?);
+                (d <= GRAB_POINTS).then_some((axis, d))
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(axis, _)| axis)
+    }
+}
+
+/// Where a ray meets the plane through `point` with normal `normal`, in front of its origin.
+pub fn ray_plane(origin: Vec3, dir: Vec3, point: Vec3, normal: Vec3) -> Option<Vec3> {
+    let denom = dir.dot(normal);
+    if denom.abs() < 1e-6 {
+        return None;
+    }
+    let t = (point - origin).dot(normal) / denom;
+    (t > 0.0 && t.is_finite()).then(|| origin + dir * t)
 }
 
 /// Which handle is under `mouse` (viewport points): the disc wins over the ring.
@@ -105,6 +171,7 @@ pub fn hover(camera: &OrbitCamera, size: Vec2, centre: Vec3, mouse: Vec2) -> Opt
 pub enum Drag {
     Translate { last: Vec3 },
     Rotate { centre: Vec3, last: f32 },
+    JointRing { rings: JointRings, axis: usize, last: f32 },
 }
 
 /// The change a drag step asks for.
@@ -113,11 +180,16 @@ pub enum Step {
     /// Metres on the ground (x, z).
     Translate([f32; 2]),
     Degrees(f32),
+    /// Degrees about the selected joint's local axis.
+    JointDegrees(usize, f32),
 }
 
 impl Drag {
     /// Starts a drag on `handle` with the mouse ray; `None` when the ray misses the ground.
     pub fn start(handle: Handle, centre: Vec3, origin: Vec3, dir: Vec3) -> Option<Self> {
+        if let Handle::JointRing(_) = handle {
+            return None;
+        }
         let hit = plane_hit(origin, dir, 0.0)?;
         match handle {
             Handle::Translate => Some(Self::Translate { last: hit }),
@@ -125,11 +197,26 @@ impl Drag {
                 let centre = Vec3::new(centre.x, 0.0, centre.z);
                 ring_angle(centre, hit).map(|last| Self::Rotate { centre, last })
             }
+            Handle::JointRing(_) => None,
         }
+    }
+
+    /// Starts a drag on a joint's ring about `axis`; `None` when the ray misses its plane.
+    pub fn start_ring(rings: JointRings, axis: usize, origin: Vec3, dir: Vec3) -> Option<Self> {
+        let hit = ray_plane(origin, dir, rings.centre, rings.axes[axis])?;
+        rings.angle(axis, hit).map(|last| Self::JointRing { rings, axis, last })
     }
 
     /// Moves the drag to a new mouse ray and returns the change since the last step.
     pub fn update(&mut self, origin: Vec3, dir: Vec3) -> Option<Step> {
+        // The ring turns with the joint: angles are measured in the plane the drag began in.
+        if let Self::JointRing { rings, axis, last } = self {
+            let hit = ray_plane(origin, dir, rings.centre, rings.axes[*axis])?;
+            let a = rings.angle(*axis, hit)?;
+            let d = angle_delta(*last, a);
+            *last = a;
+            return Some(Step::JointDegrees(*axis, d.to_degrees()));
+        }
         let hit = plane_hit(origin, dir, 0.0)?;
         match self {
             Self::Translate { last } => {
@@ -143,6 +230,7 @@ impl Drag {
                 *last = a;
                 Some(Step::Degrees(d.to_degrees()))
             }
+            Self::JointRing { .. } => None,
         }
     }
 
@@ -150,6 +238,7 @@ impl Drag {
         match self {
             Self::Translate { .. } => Handle::Translate,
             Self::Rotate { .. } => Handle::Rotate,
+            Self::JointRing { axis, .. } => Handle::JointRing(*axis),
         }
     }
 }
@@ -191,6 +280,51 @@ pub fn paint(
             DISC_POINTS * 0.7,
             fill,
             egui::Stroke::new(2.0, egui::Color32::WHITE),
+        );
+    }
+}
+
+/// The colours of the joint rings about X, Y and Z.
+pub const AXIS_COLOURS: [egui::Color32; 3] = [
+    egui::Color32::from_rgb(220, 60, 60),
+    egui::Color32::from_rgb(60, 180, 60),
+    egui::Color32::from_rgb(60, 110, 230),
+];
+
+/// Draws a selected joint's rings and a dot on the joint.
+pub fn paint_joint_rings(
+    painter: &egui::Painter,
+    rect: egui::Rect,
+    camera: &OrbitCamera,
+    rings: &JointRings,
+    active: Option<Handle>,
+) {
+    let size = Vec2::new(rect.width(), rect.height());
+    let to_screen = |p: Vec3| {
+        camera
+            .project(p, size)
+            .map(|q| egui::pos2(rect.min.x + q.x, rect.min.y + q.y))
+    };
+    for axis in 0..3 {
+        let points: Option<Vec<egui::Pos2>> = rings.ring(axis).into_iter().map(to_screen).collect();
+        if let Some(points) = points {
+            let width = if active == Some(Handle::JointRing(axis)) {
+                4.0
+            } else {
+                2.0
+            };
+            painter.add(egui::Shape::line(
+                points,
+                egui::Stroke::new(width, AXIS_COLOURS[axis]),
+            ));
+        }
+    }
+    if let Some(c) = to_screen(rings.centre) {
+        painter.circle(
+            c,
+            4.0,
+            egui::Color32::from_rgb(255, 200, 40),
+            egui::Stroke::new(1.0, egui::Color32::BLACK),
         );
     }
 }

@@ -8,11 +8,12 @@
 
 mod app;
 mod dataset;
-mod gizmo;
+pub mod gizmo;
 pub mod headless;
 mod panels;
 mod playback;
 mod plots;
+mod posing;
 mod record;
 mod rig;
 mod timeline;
@@ -23,7 +24,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use duet_engine::scene::SceneDoc;
 
-pub use app::EditorApp;
+pub use app::{EditorApp, Selection};
 pub use viewport::SurfaceInfo;
 
 /// `duet edit [--scene F] [--checkpoint F] [--data DIR]`.

@@ -18,6 +18,7 @@ impl EditorApp {
         self.keypose_section(ui);
         ui.separator();
         self.fields_section(ui);
+        self.posing_section(ui);
         ui.separator();
         self.model_section(ui);
         ui.separator();
@@ -155,6 +156,7 @@ impl EditorApp {
             poses: [from_frame(&a), from_frame(&b)],
             edits: Default::default(),
             label: format!("in-between frame {t}"),
+            captured: None,
         });
     }
 
@@ -374,6 +376,30 @@ impl EditorApp {
         let Some(path) = self.field_path() else {
             return;
         };
+        self.open_scene(path);
+    }
+
+    /// A file dropped onto the window: a checkpoint is opened as the model, a scene as the
+    /// scene; anything else is refused in the status line.
+    pub(super) fn open_dropped(&mut self, path: PathBuf) {
+        use duet_motion::output::Kind;
+        match Kind::from_extension(&path) {
+            Some(Kind::Checkpoint) => {
+                self.fields.checkpoint = path.display().to_string();
+                self.open_checkpoint(path);
+            }
+            Some(Kind::Json) => {
+                self.fields.scene = path.display().to_string();
+                self.open_scene(path);
+            }
+            _ => self.set_error(format!(
+                "cannot open the dropped {}: drop a .safetensors checkpoint or a scene .json",
+                path.display()
+            )),
+        }
+    }
+
+    fn open_scene(&mut self, path: PathBuf) {
         match duet_engine::storage::load(&path) {
             Ok(scene) if scene.joints != self.doc.scene().joints => self.set_error(format!(
                 "{} is a scene for other joints ({}), not this model's",

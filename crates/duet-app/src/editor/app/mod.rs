@@ -58,6 +58,8 @@ pub struct Fields {
 pub struct Selection {
     pub key: Option<usize>,
     pub who: Who,
+    /// The joint being posed (a network joint of the character `who` names, A or B).
+    pub joint: Option<usize>,
 }
 
 /// The gizmo's hover and drag.
@@ -90,6 +92,7 @@ pub struct EditorApp {
     camera: OrbitCamera,
     camera_fitted: bool,
     gizmo: GizmoState,
+    pub(super) posing: super::posing::PosingFields,
     viewport_rect: Option<egui::Rect>,
     surface: Option<SurfaceInfo>,
     pub(super) status: Status,
@@ -140,6 +143,7 @@ impl EditorApp {
         let selection = Selection {
             key: (!startup.scene.keyposes.is_empty()).then_some(0),
             who: Who::A,
+            joint: None,
         };
         Self {
             doc: Document::new(startup.scene),
@@ -163,6 +167,7 @@ impl EditorApp {
             },
             camera_fitted: false,
             gizmo: GizmoState::default(),
+            posing: Default::default(),
             viewport_rect: None,
             surface,
             status,
@@ -310,6 +315,21 @@ impl EditorApp {
         self.camera
     }
 
+    /// The selected keypose, character and joint.
+    pub fn selection(&self) -> Selection {
+        self.selection
+    }
+
+    /// Selects a joint to pose (the joint list does this in the panel).
+    pub fn select_joint(&mut self, joint: Option<usize>) {
+        self.selection.joint = joint;
+    }
+
+    /// The selected joint's rings (world centre and local axes), when a joint is selected.
+    pub fn joint_gizmo(&self) -> Option<super::gizmo::JointRings> {
+        self.joint_rings()
+    }
+
     /// Where the viewport was last laid out (points).
     pub fn viewport_rect(&self) -> Option<egui::Rect> {
         self.viewport_rect
@@ -450,6 +470,16 @@ impl eframe::App for EditorApp {
 impl EditorApp {
     /// Once per frame before the UI: the worker's events, playback, autosave, repaints.
     pub fn frame_logic(&mut self, ctx: &egui::Context) {
+        let dropped: Vec<PathBuf> = ctx.input(|i| {
+            i.raw
+                .dropped_files
+                .iter()
+                .map(|f| f.path().to_owned())
+                .collect()
+        });
+        for path in dropped {
+            self.open_dropped(path);
+        }
         self.poll_worker();
         self.record.poll(&mut self.status);
         let now = ctx.input(|i| i.time);

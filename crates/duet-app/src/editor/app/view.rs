@@ -132,13 +132,21 @@ impl EditorApp {
             )
         });
         let size = viewport::size_of(rect);
+        let rings = self.joint_rings();
+        let pointer = press_origin
+            .filter(|_| primary_down)
+            .or(hover_pos)
+            .filter(|p| rect.contains(*p))
+            .map(|p| viewport::local_pixel(rect, p));
         let hovered = match (centre, self.gizmo.drag) {
             (_, Some(drag)) => Some(drag.handle()),
-            (Some(c), None) => press_origin
-                .filter(|_| primary_down)
-                .or(hover_pos)
-                .filter(|p| rect.contains(*p))
-                .and_then(|p| gizmo::hover(&self.camera, size, c, viewport::local_pixel(rect, p))),
+            (Some(c), None) => pointer.and_then(|p| {
+                // A selected joint's rings win over the root's disc and ring.
+                rings
+                    .and_then(|r| r.hover(&self.camera, size, p))
+                    .map(Handle::JointRing)
+                    .or_else(|| gizmo::hover(&self.camera, size, c, p))
+            }),
             (None, None) => None,
         };
         self.gizmo.hovered = hovered;
@@ -175,6 +183,9 @@ impl EditorApp {
             };
             gizmo::paint(ui.painter(), response.rect, &self.camera, c, color, hovered);
         }
+        if let Some(rings) = self.joint_rings() {
+            gizmo::paint_joint_rings(ui.painter(), response.rect, &self.camera, &rings, hovered);
+        }
     }
 
     pub(super) fn gizmo_input(
@@ -192,7 +203,11 @@ impl EditorApp {
             && let Some(origin) = response.ctx.input(|i| i.pointer.press_origin())
         {
             let (o, d) = ray_at(origin);
-            if let Some(drag) = Drag::start(handle, c, o, d) {
+            let drag = match (handle, self.joint_rings()) {
+                (Handle::JointRing(axis), Some(rings)) => Drag::start_ring(rings, axis, o, d),
+                _ => Drag::start(handle, c, o, d),
+            };
+            if let Some(drag) = drag {
                 self.doc.begin_gesture();
                 self.gizmo.drag = Some(drag);
                 let _ = key;
@@ -208,6 +223,9 @@ impl EditorApp {
                     }
                     Some(gizmo::Step::Degrees(degrees)) if degrees != 0.0 => {
                         self.edit(SceneEdit::Rotate { key, who, degrees });
+                    }
+                    Some(gizmo::Step::JointDegrees(axis, degrees)) if degrees != 0.0 => {
+                        self.turn_joint(axis, degrees);
                     }
                     _ => {}
                 }

@@ -1,0 +1,264 @@
+//! Posing the selected keypose joint by joint: a joint list, three rings about the selected
+//! joint's local axes in the viewport (see [`super::gizmo::JointRings`]), numeric turns about
+//! each axis, and pose tools (mirror, copy to the other character, swap, reset a joint, reset
+//! the keypose). Every change goes through [`SceneEdit::SetPose`] on the captured pose, so each
+//! gesture is one undo step and one new in-betweening request.
+
+use duet_engine::posing;
+use duet_engine::scene::{SceneEdit, Who, from_frame, to_frame};
+use duet_nn::infer::Frame;
+use egui::{DragValue, Ui};
+
+use super::app::EditorApp;
+use super::gizmo::JointRings;
+
+/// The transient values of the "Turn" fields while one is dragged.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PosingFields {
+    turn: [f32; 3],
+}
+
+impl EditorApp {
+    /// The character posing acts on: A or B, not both.
+    fn posed_character(&self) -> Option<usize> {
+        match self.selection.who {
+            Who::A => Some(0),
+            Who::B => Some(1),
+            Who::Both => None,
+        }
+    }
+
+    /// The selected joint's rings, in the world as the keypose is drawn.
+    pub(super) fn joint_rings(&self) -> Option<JointRings> {
+        let rig = self.rig.as_ref()?;
+        let (key, joint, c) = (
+            self.selection.key?,
+            self.selection.joint?,
+            self.posed_character()?,
+        );
+        let world = self.doc.scene().keypose_world(key, c, &rig.map.body);
+        let feature = world.get(joint)?;
+        let axes = posing::local_axes(feature);
+        let rings = JointRings {
+            centre: feature.position,
+            axes: [axes.x_axis, axes.y_axis, axes.z_axis],
+        };
+        (rings.centre.is_finite() && rings.axes.iter().all(|a| a.is_finite())).then_some(rings)
+    }
+
+    /// The selected keypose's pose of character `c` as stored (captured space, before the root
+    /// edit).
+    fn stored_pose(&self, key: usize, c: usize) -> Option<Frame> {
+        let keypose = self.doc.scene().keyposes.get(key)?;
+        Some(to_frame(&keypose.poses[c]))
+    }
+
+    fn set_pose(&mut self, key: usize, c: usize, pose: &[duet_motion::features::JointFeature]) {
+        self.edit(SceneEdit::SetPose {
+            key,
+            character: c,
+            pose: from_frame(pose),
+        });
+    }
+
+    /// Turns the selected joint by `degrees` about its local axis (0 X, 1 Y, 2 Z). A rotation
+    /// about a local axis is the same in the captured pose as in the edited one, so it is
+    /// applied to the stored pose directly.
+    pub(super) fn turn_joint(&mut self, axis: usize, degrees: f32) {
+        let (Some(key), Some(joint), Some(c)) = (
+            self.selection.key,
+            self.selection.joint,
+            self.posed_character(),
+        ) else {
+            return;
+        };
+        let Some(parents) = self.rig.as_ref().map(|r| r.map.parents.clone()) else {
+            return;
+        };
+        let Some(pose) = self.stored_pose(key, c) else {
+            return;
+        };
+        let posed = posing::rotate_about_local_axis(&pose, &parents, joint, axis, degrees);
+        if posed != pose {
+            self.set_pose(key, c, &posed);
+        }
+    }
+
+    /// Mirrors the selected character's pose left to right, in place.
+    fn mirror_pose(&mut self) {
+        let (Some(key), Some(c), Some(rig)) =
+            (self.selection.key, self.posed_character(), self.rig.as_ref())
+        else {
+            return;
+        };
+        let (map, body) = (
+            posing::mirror_map(&self.doc.scene().joints),
+            rig.map.body,
+        );
+        if let Some(pose) = self.stored_pose(key, c) {
+            let mirrored = posing::mirror(&pose, &map, &body);
+            self.set_pose(key, c, &mirrored);
+        }
+    }
+
+    /// Gives the other character the selected one's pose, placed at the other's root. With
+    /// `swap`, the two trade poses, each staying where it stands.
+    fn copy_pose(&mut self, swap: bool) {
+        let (Some(key), Some(c), Some(rig)) =
+            (self.selection.key, self.posed_character(), self.rig.as_ref())
+        else {
+            return;
+        };
+        let body = rig.map.body;
+        let scene = self.doc.scene();
+        // In the world, where both characters' root edits apply.
+        let world = [0, 1].map(|i| scene.keypose_world(key, i, &body));
+        let other = 1 - c;
+        let mut targets = vec![(other, posing::place_on(&world[c], &world[other], &body))];
+        if swap {
+            targets.push((c, posing::place_on(&world[other], &world[c], &body)));
+        }
+        // Back to each character's captured space: undo its root edit.
+        let mut poses = Vec::new();
+        for (i, pose) in targets {
+            let keypose = &scene.keyposes[key];
+            let origin = {
+                let hips = keypose.poses[i]
+                    .get(body.hips)
+                    .copied()
+                    .unwrap_or_default();
+                glam::Vec3::new(hips[0], 0.0, hips[2])
+            };
+            let to_captured = keypose.edits[i].transform(origin).inverse();
+            let captured: Frame = pose.iter().map(|f| f.transformed(&to_captured)).collect();
+            poses.push((i, captured));
+        }
+        self.doc.begin_gesture();
+        for (i, pose) in poses {
+            self.set_pose(key, i, &pose);
+        }
+        self.doc.end_gesture();
+    }
+
+    /// Gives the selected joint back its captured rotation relative to its parent.
+    fn reset_joint(&mut self) {
+        let (Some(key), Some(joint), Some(c), Some(rig)) = (
+            self.selection.key,
+            self.selection.joint,
+            self.posed_character(),
+            self.rig.as_ref(),
+        ) else {
+            return;
+        };
+        let parents = rig.map.parents.clone();
+        let Some(keypose) = self.doc.scene().keyposes.get(key) else {
+            return;
+        };
+        let reference = to_frame(&keypose.captured_poses()[c]);
+        if let Some(pose) = self.stored_pose(key, c) {
+            let reset = posing::reset_joint(&pose, &reference, &parents, joint);
+            if reset != pose {
+                self.set_pose(key, c, &reset);
+            }
+        }
+    }
+
+    pub(super) fn posing_section(&mut self, ui: &mut Ui) {
+        ui.strong("Pose");
+        let Some(key) = self.selection.key else {
+            return;
+        };
+        if self.posed_character().is_none() {
+            ui.weak("choose A or B to pose a joint");
+            return;
+        }
+        let names = self.doc.scene().joints.clone();
+        ui.horizontal(|ui| {
+            let label = ui.label("Joint");
+            let shown = self
+                .selection
+                .joint
+                .and_then(|j| names.get(j))
+                .map_or("none", String::as_str);
+            egui::ComboBox::from_id_salt("posed joint")
+                .selected_text(shown)
+                .show_ui(ui, |ui| {
+                    ui.selectable_value(&mut self.selection.joint, None, "none");
+                    for (j, name) in names.iter().enumerate() {
+                        ui.selectable_value(&mut self.selection.joint, Some(j), name);
+                    }
+                })
+                .response
+                .labelled_by(label.id);
+        });
+        if self.selection.joint.is_some() {
+            ui.horizontal(|ui| {
+                for axis in 0..3 {
+                    let label = ui.label(format!("Turn {}", ["X", "Y", "Z"][axis]));
+                    let before = self.posing.turn[axis];
+                    let response = ui
+                        .add(
+                            DragValue::new(&mut self.posing.turn[axis])
+                                .speed(0.5)
+                                .suffix("°")
+                                .max_decimals(1),
+                        )
+                        .labelled_by(label.id);
+                    if response.drag_started() {
+                        self.doc.begin_gesture();
+                    }
+                    let delta = self.posing.turn[axis] - before;
+                    if response.changed() && delta != 0.0 {
+                        if !response.dragged() {
+                            // A typed value is a gesture of its own.
+                            self.doc.begin_gesture();
+                            self.turn_joint(axis, delta);
+                            self.doc.end_gesture();
+                            self.posing.turn[axis] = 0.0;
+                        } else {
+                            self.turn_joint(axis, delta);
+                        }
+                    }
+                    if response.drag_stopped() {
+                        self.doc.end_gesture();
+                        self.posing.turn[axis] = 0.0;
+                    }
+                }
+            });
+        }
+        ui.horizontal_wrapped(|ui| {
+            if ui.button("Mirror").clicked() {
+                self.mirror_pose();
+            }
+            let other = if self.selection.who == Who::A {
+                "Copy to B"
+            } else {
+                "Copy to A"
+            };
+            if ui.button(other).clicked() {
+                self.copy_pose(false);
+            }
+            if ui.button("Swap A and B").clicked() {
+                self.copy_pose(true);
+            }
+            if ui
+                .add_enabled(self.selection.joint.is_some(), egui::Button::new("Reset joint"))
+                .clicked()
+            {
+                self.reset_joint();
+            }
+            let posed = self
+                .doc
+                .scene()
+                .keyposes
+                .get(key)
+                .is_some_and(|k| k.captured.is_some());
+            if ui
+                .add_enabled(posed, egui::Button::new("Reset pose"))
+                .clicked()
+            {
+                self.edit(SceneEdit::ResetPoses { key });
+            }
+        });
+    }
+}
