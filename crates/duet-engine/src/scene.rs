@@ -134,7 +134,9 @@ pub enum SceneEdit {
         pose: FrameData,
     },
     /// Gives a keypose back the poses it was captured with.
-    ResetPoses { key: usize },
+    ResetPoses {
+        key: usize,
+    },
     /// Adds a keypose, kept sorted by frame; its frame must not be taken.
     Insert(Keypose),
     Remove {

@@ -169,9 +169,18 @@ pub fn hover(camera: &OrbitCamera, size: Vec2, centre: Vec3, mouse: Vec2) -> Opt
 /// last frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Drag {
-    Translate { last: Vec3 },
-    Rotate { centre: Vec3, last: f32 },
-    JointRing { rings: JointRings, axis: usize, last: f32 },
+    Translate {
+        last: Vec3,
+    },
+    Rotate {
+        centre: Vec3,
+        last: f32,
+    },
+    JointRing {
+        rings: JointRings,
+        axis: usize,
+        last: f32,
+    },
 }
 
 /// The change a drag step asks for.
@@ -204,7 +213,9 @@ impl Drag {
     /// Starts a drag on a joint's ring about `axis`; `None` when the ray misses its plane.
     pub fn start_ring(rings: JointRings, axis: usize, origin: Vec3, dir: Vec3) -> Option<Self> {
         let hit = ray_plane(origin, dir, rings.centre, rings.axes[axis])?;
-        rings.angle(axis, hit).map(|last| Self::JointRing { rings, axis, last })
+        rings
+            .angle(axis, hit)
+            .map(|last| Self::JointRing { rings, axis, last })
     }
 
     /// Moves the drag to a new mouse ray and returns the change since the last step.

@@ -86,15 +86,14 @@ impl EditorApp {
 
     /// Mirrors the selected character's pose left to right, in place.
     fn mirror_pose(&mut self) {
-        let (Some(key), Some(c), Some(rig)) =
-            (self.selection.key, self.posed_character(), self.rig.as_ref())
-        else {
+        let (Some(key), Some(c), Some(rig)) = (
+            self.selection.key,
+            self.posed_character(),
+            self.rig.as_ref(),
+        ) else {
             return;
         };
-        let (map, body) = (
-            posing::mirror_map(&self.doc.scene().joints),
-            rig.map.body,
-        );
+        let (map, body) = (posing::mirror_map(&self.doc.scene().joints), rig.map.body);
         if let Some(pose) = self.stored_pose(key, c) {
             let mirrored = posing::mirror(&pose, &map, &body);
             self.set_pose(key, c, &mirrored);
@@ -104,9 +103,11 @@ impl EditorApp {
     /// Gives the other character the selected one's pose, placed at the other's root. With
     /// `swap`, the two trade poses, each staying where it stands.
     fn copy_pose(&mut self, swap: bool) {
-        let (Some(key), Some(c), Some(rig)) =
-            (self.selection.key, self.posed_character(), self.rig.as_ref())
-        else {
+        let (Some(key), Some(c), Some(rig)) = (
+            self.selection.key,
+            self.posed_character(),
+            self.rig.as_ref(),
+        ) else {
             return;
         };
         let body = rig.map.body;
@@ -123,10 +124,7 @@ impl EditorApp {
         for (i, pose) in targets {
             let keypose = &scene.keyposes[key];
             let origin = {
-                let hips = keypose.poses[i]
-                    .get(body.hips)
-                    .copied()
-                    .unwrap_or_default();
+                let hips = keypose.poses[i].get(body.hips).copied().unwrap_or_default();
                 glam::Vec3::new(hips[0], 0.0, hips[2])
             };
             let to_captured = keypose.edits[i].transform(origin).inverse();
@@ -242,7 +240,10 @@ impl EditorApp {
                 self.copy_pose(true);
             }
             if ui
-                .add_enabled(self.selection.joint.is_some(), egui::Button::new("Reset joint"))
+                .add_enabled(
+                    self.selection.joint.is_some(),
+                    egui::Button::new("Reset joint"),
+                )
                 .clicked()
             {
                 self.reset_joint();

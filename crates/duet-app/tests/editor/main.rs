@@ -375,3 +375,284 @@ fn dragging_a_timeline_marker_retimes_its_keypose() {
     });
     assert!(!harness.state().track().is_fallback());
 }
+
+/// The network joints' parents, from the embedded model's joint map.
+fn parents() -> Vec<Option<usize>> {
+    let model = duet_nn::infer::Inbetweener::from_bytes(
+        duet_engine::defaults::EMBEDDED_MODEL,
+        std::path::Path::new("<embedded>"),
+    )
+    .unwrap();
+    model.meta().joint_map.parents.clone()
+}
+
+/// Whether `j` lies at or below `top` (walking up the parents, written here independently).
+fn below(parents: &[Option<usize>], mut j: usize, top: usize) -> bool {
+    loop {
+        if j == top {
+            return true;
+        }
+        match parents[j] {
+            Some(p) => j = p,
+            None => return false,
+        }
+    }
+}
+
+/// Keypose 0 of character A as drawn (world space, edits applied).
+fn drawn_keypose(app: &EditorApp) -> Vec<duet_motion::features::JointFeature> {
+    let scene = app.document().scene();
+    let model = duet_nn::infer::Inbetweener::from_bytes(
+        duet_engine::defaults::EMBEDDED_MODEL,
+        std::path::Path::new("<embedded>"),
+    )
+    .unwrap();
+    scene.keypose_world(0, 0, &model.meta().joint_map.body)
+}
+
+fn joint_index(app: &EditorApp, name: &str) -> usize {
+    app.document()
+        .scene()
+        .joints
+        .iter()
+        .position(|n| n == name)
+        .unwrap()
+}
+
+#[test]
+fn posing_a_ring_drag_turns_the_joint_about_its_axis_and_moves_only_its_children() {
+    use glam::Quat;
+    let Some(mut harness) = editor() else {
+        return;
+    };
+    step_until(&mut harness, "the first in-between", ready_and_complete);
+    let elbow = joint_index(harness.state(), "LeftForeArm");
+    harness.state_mut().select_joint(Some(elbow));
+    harness.step();
+    harness.step();
+    let app = harness.state();
+    let revision = app.track().revision();
+    let (camera, rect) = (app.camera(), app.viewport_rect().unwrap());
+    let rings = app.joint_gizmo().expect("the elbow's rings");
+    let before = drawn_keypose(app);
+    assert!(rings.centre.distance(before[elbow].position) < 1e-5);
+    // The ring most face-on to the camera, dragged 30 degrees round in 6 steps.
+    let view = (camera.target - rings.centre).normalize_or_zero();
+    let axis = (0..3)
+        .max_by(|&a, &b| {
+            rings.axes[a]
+                .dot(view)
+                .abs()
+                .total_cmp(&rings.axes[b].dot(view).abs())
+        })
+        .unwrap();
+    let n = rings.axes[axis];
+    let u = rings.axes[(axis + 1) % 3];
+    let v = n.cross(u);
+    let on_ring = |degrees: f32| {
+        let a = degrees.to_radians();
+        rings.centre + 0.2 * (u * a.cos() + v * a.sin())
+    };
+    // Start where the ring shows well on screen: the angle whose point is lowest on screen.
+    let start = (0..12)
+        .map(|i| i as f32 * 30.0)
+        .max_by(|&a, &b| {
+            pinhole(&camera, rect, on_ring(a))
+                .y
+                .total_cmp(&pinhole(&camera, rect, on_ring(b)).y)
+        })
+        .unwrap();
+    let path: Vec<egui::Pos2> = (0..=6)
+        .map(|i| pinhole(&camera, rect, on_ring(start + 5.0 * i as f32)))
+        .collect();
+    drag_along(&mut harness, &path);
+    let after = drawn_keypose(harness.state());
+    let parents = parents();
+    let turn = Quat::from_axis_angle(n, 30f32.to_radians());
+    let mut children = 0;
+    for j in 0..before.len() {
+        if below(&parents, j, elbow) {
+            let want = rings.centre + turn * (before[j].position - rings.centre);
+            let got = after[j].position;
+            assert!(got.distance(want) < 0.005, "joint {j}: {got} vs {want}");
+            assert!(after[j].forward.distance(turn * before[j].forward) < 0.02);
+            children += usize::from(j != elbow);
+        } else {
+            assert_eq!(
+                after[j].position, before[j].position,
+                "joint {j} above moved"
+            );
+        }
+    }
+    assert!(children >= 1, "the elbow has a hand below it");
+    // One gesture: one undo step and one new request.
+    step_until(&mut harness, "the posed in-between", |app| {
+        app.track().revision() > revision && app.track().is_complete()
+    });
+    assert!(!harness.state().track().is_fallback());
+    harness.step();
+    if std::env::var("UPDATE_SNAPSHOTS").is_ok_and(|v| v != "0" && v != "false") {
+        // The README's posing screenshot: the elbow's rings, the in-between redrawn.
+        let docs = duet_tests::repo_root().join("docs").join("posing.png");
+        harness.render().unwrap().save(docs).unwrap();
+    }
+    harness.get_by_label("Undo").click();
+    harness.step();
+    let undone = drawn_keypose(harness.state());
+    assert_eq!(undone, before);
+}
+
+#[test]
+fn posing_mirror_twice_gives_the_pose_back_and_undo_restores_the_keypose_byte_for_byte() {
+    let Some(mut harness) = editor() else {
+        return;
+    };
+    step_until(&mut harness, "the first in-between", ready_and_complete);
+    let original = harness.state().document().scene().keyposes[0].clone();
+    let revision = harness.state().requested_revision().unwrap();
+    harness.get_by_label("Mirror").click();
+    harness.step();
+    let once = harness.state().document().scene().keyposes[0].clone();
+    assert_ne!(once.poses[0], original.poses[0]);
+    assert_eq!(once.poses[1], original.poses[1], "B is not touched");
+    assert_eq!(once.captured.as_ref(), Some(&original.poses));
+    // The mirrored left hand stands where the right one stood, reflected in the body's plane:
+    // the distance between the hands is kept.
+    let (l, r) = (
+        joint_index(harness.state(), "LeftHand"),
+        joint_index(harness.state(), "RightHand"),
+    );
+    let dist = |p: &[[f32; 9]], a: usize, b: usize| {
+        glam::Vec3::from_slice(&p[a][..3]).distance(glam::Vec3::from_slice(&p[b][..3]))
+    };
+    assert!((dist(&once.poses[0], l, r) - dist(&original.poses[0], l, r)).abs() < 1e-4);
+    harness.get_by_label("Mirror").click();
+    harness.step();
+    let twice = harness.state().document().scene().keyposes[0].clone();
+    for (a, b) in twice.poses[0]
+        .iter()
+        .flatten()
+        .zip(original.poses[0].iter().flatten())
+    {
+        assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+    }
+    // Each click was a request of its own.
+    assert!(harness.state().requested_revision().unwrap() >= revision + 2);
+    // Undo twice: the keypose as it was, byte for byte, captured pose and all.
+    harness.get_by_label("Undo").click();
+    harness.step();
+    harness.get_by_label("Undo").click();
+    harness.step();
+    let back = &harness.state().document().scene().keyposes[0];
+    assert_eq!(back, &original);
+    assert!(back.captured.is_none());
+}
+
+#[test]
+fn posing_turn_fields_copy_and_reset_each_reach_the_worker() {
+    let Some(mut harness) = editor() else {
+        return;
+    };
+    step_until(&mut harness, "the first in-between", ready_and_complete);
+    let elbow = joint_index(harness.state(), "LeftForeArm");
+    harness.state_mut().select_joint(Some(elbow));
+    harness.step();
+    let original = harness.state().document().scene().keyposes[0].clone();
+    let mut last = harness.state().requested_revision().unwrap();
+    let mut expect_request = |harness: &mut Harness<'static, EditorApp>, what: &str| {
+        let now = harness.state().requested_revision().unwrap();
+        assert!(now > last, "{what} sent no request");
+        last = now;
+    };
+    // A drag on "Turn X".
+    let field = harness.get_by_label("Turn X").rect().center();
+    harness.drag_at(field);
+    harness.step();
+    for dx in [10.0, 20.0, 30.0] {
+        harness.hover_at(field + egui::vec2(dx, 0.0));
+        harness.step();
+    }
+    harness.drop_at(field + egui::vec2(30.0, 0.0));
+    harness.step();
+    let turned = harness.state().document().scene().keyposes[0].clone();
+    assert_ne!(turned.poses[0], original.poses[0]);
+    expect_request(&mut harness, "Turn X");
+    // Reset joint gives the elbow back: the pose is the original again.
+    harness.get_by_label("Reset joint").click();
+    harness.step();
+    let reset = harness.state().document().scene().keyposes[0].clone();
+    for (a, b) in reset.poses[0]
+        .iter()
+        .flatten()
+        .zip(original.poses[0].iter().flatten())
+    {
+        assert!((a - b).abs() < 1e-4, "{a} vs {b}");
+    }
+    expect_request(&mut harness, "Reset joint");
+    // Copy to B: B takes A's pose on its own root.
+    harness.get_by_label("Copy to B").click();
+    harness.step();
+    let copied = harness.state().document().scene().keyposes[0].clone();
+    assert_ne!(copied.poses[1], original.poses[1]);
+    expect_request(&mut harness, "Copy to B");
+    // Reset pose: the keypose as captured.
+    harness.get_by_label("Reset pose").click();
+    harness.step();
+    assert_eq!(harness.state().document().scene().keyposes[0], original);
+    expect_request(&mut harness, "Reset pose");
+}
+
+/// A file dropped onto the window, as the windowing layer hands it to egui.
+#[derive(Debug)]
+struct Dropped(std::path::PathBuf);
+
+impl egui::DroppedFile for Dropped {
+    fn path(&self) -> &std::path::Path {
+        &self.0
+    }
+
+    fn bytes(&self) -> Result<Vec<u8>, String> {
+        std::fs::read(&self.0).map_err(|e| e.to_string())
+    }
+}
+
+#[test]
+fn dropping_a_checkpoint_and_a_scene_opens_each_and_refuses_another_kind() {
+    let Some(mut harness) = editor() else {
+        return;
+    };
+    step_until(&mut harness, "the first in-between", ready_and_complete);
+    let dir = std::env::temp_dir().join(format!("duet-drop-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let drop = |harness: &mut Harness<'static, EditorApp>, path: &std::path::Path| {
+        harness
+            .input_mut()
+            .dropped_files
+            .push(std::sync::Arc::new(Dropped(path.to_owned())));
+        harness.step();
+    };
+    // A checkpoint: the shipped sparring model from its file.
+    let model = duet_tests::repo_root().join("models/sparring.safetensors");
+    drop(&mut harness, &model);
+    step_until(&mut harness, "the dropped checkpoint", |app| {
+        app.model_label()
+            .is_some_and(|l| l.contains("sparring.safetensors"))
+    });
+    // A scene: the default scene with its second keypose moved a frame.
+    let mut scene = harness.state().document().scene().clone();
+    scene.keyposes[1].frame += 1;
+    let path = dir.join("moved.json");
+    duet_engine::storage::save_atomic(&path, &scene).unwrap();
+    drop(&mut harness, &path);
+    assert_eq!(harness.state().document().scene(), &scene);
+    // Another kind of file: refused in the status line, the scene kept.
+    let bvh = duet_tests::repo_root().join("assets/fixtures/two_bones.bvh");
+    drop(&mut harness, &bvh);
+    let status = harness.state().status();
+    assert!(
+        status.error && status.text.contains("two_bones.bvh"),
+        "{status:?}"
+    );
+    assert_eq!(harness.state().document().scene(), &scene);
+    let _ = std::fs::remove_dir_all(dir);
+}
