@@ -47,6 +47,30 @@ fn settle(app: &mut EditorApp, headless: &mut Headless) -> Result<()> {
     }
 }
 
+/// Milliseconds from each of `edits` edits to the first chunk of its request, through the
+/// editor (its request, its worker, its track).
+fn through_editor(
+    app: &mut EditorApp,
+    headless: &mut Headless,
+    edits: usize,
+    edit: impl Fn(&mut EditorApp, usize),
+) -> Result<duet_engine::bench::Stats> {
+    let mut times = Vec::with_capacity(edits);
+    for k in 0..edits {
+        let start = Instant::now();
+        edit(app, k);
+        app.sync_request();
+        while app.first_chunk_latency().is_none() {
+            if !app.wait_for_event(Duration::from_secs(10)) && start.elapsed().as_secs() > 30 {
+                bail!("no chunk within 30 s of an edit");
+            }
+        }
+        times.push(start.elapsed().as_secs_f64() * 1e3);
+        settle(app, headless)?;
+    }
+    Ok(duet_engine::bench::Stats::of(times))
+}
+
 pub fn run(args: &EditorArgs, width: u32, height: u32, frames: usize) -> Result<()> {
     if frames == 0 || args.edits == 0 {
         bail!("--frames and --edits must be at least 1");
@@ -59,29 +83,41 @@ pub fn run(args: &EditorArgs, width: u32, height: u32, frames: usize) -> Result<
     let mut app = EditorApp::with_surface(Some(headless.surface()), Startup::default_scene());
     settle(&mut app, &mut headless)?;
 
-    // Through the editor: an edit, the next frame's request, polling until the first chunk.
-    let mut through = Vec::new();
-    for k in 0..args.edits {
+    // Through the editor: an edit, the next frame's request, polling until the first chunk;
+    // first the root drag's edit, then the joint ring's (the elbow turned about its local Z,
+    // the edit a ring drag makes), in the same run.
+    let root = through_editor(&mut app, &mut headless, args.edits, |app, k| {
         let delta = if k % 2 == 0 { 0.05 } else { -0.05 };
-        let start = Instant::now();
         app.apply_edit(SceneEdit::Translate {
             key: 0,
             who: Who::A,
             delta: [delta, 0.0],
         });
-        app.sync_request();
-        while app.first_chunk_latency().is_none() {
-            if !app.wait_for_event(Duration::from_secs(10)) && start.elapsed().as_secs() > 30 {
-                bail!("no chunk within 30 s of an edit");
-            }
-        }
-        through.push(start.elapsed().as_secs_f64() * 1e3);
-        settle(&mut app, &mut headless)?;
+    })?;
+    let elbow = app
+        .document()
+        .scene()
+        .joints
+        .iter()
+        .position(|n| n.contains("ForeArm") || n == "lradius" || n == "LeftElbow")
+        .unwrap_or(1);
+    app.select_joint(Some(elbow));
+    let ring = through_editor(&mut app, &mut headless, args.edits, |app, k| {
+        let degrees = if k % 2 == 0 { 5.0 } else { -5.0 };
+        app.turn_selected_joint(2, degrees);
+    })?;
+    for (what, stats) in [
+        ("root drag (edit, request, poll)", &root),
+        ("joint ring drag (pose, request, poll)", &ring),
+    ] {
+        println!(
+            "  through the editor, {what}: median {:6.2} ms  p90 {:6.2} ms  (min {:.2}, max {:.2})",
+            stats.median_ms, stats.p90_ms, stats.min_ms, stats.max_ms
+        );
     }
-    let stats = duet_engine::bench::Stats::of(through);
     println!(
-        "  through the editor (edit, request, poll): median {:6.2} ms  p90 {:6.2} ms  (min {:.2}, max {:.2})",
-        stats.median_ms, stats.p90_ms, stats.min_ms, stats.max_ms
+        "  ratio joint ring / root drag: {:.2}x",
+        ring.median_ms / root.median_ms.max(1e-9)
     );
 
     // The editor's frames while the motion plays.

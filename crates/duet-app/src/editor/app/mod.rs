@@ -320,6 +320,11 @@ impl EditorApp {
         self.selection
     }
 
+    /// Turns the selected joint about its local axis, as a ring drag does.
+    pub fn turn_selected_joint(&mut self, axis: usize, degrees: f32) {
+        self.turn_joint(axis, degrees);
+    }
+
     /// Selects a joint to pose (the joint list does this in the panel).
     pub fn select_joint(&mut self, joint: Option<usize>) {
         self.selection.joint = joint;
