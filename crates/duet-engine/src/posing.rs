@@ -154,6 +154,143 @@ pub fn place_on(pose: &[JointFeature], onto: &[JointFeature], body: &BodyJoints)
     pose.iter().map(|f| f.transformed(&t)).collect()
 }
 
+/// A two-bone chain: the root joint (shoulder, hip), the hinge (elbow, knee) and the end
+/// (wrist, ankle).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Chain {
+    pub root: usize,
+    pub hinge: usize,
+    pub end: usize,
+}
+
+impl Chain {
+    /// The chain ending at `end`: its parent and grandparent.
+    pub fn ending_at(parents: &[Option<usize>], end: usize) -> Option<Self> {
+        let hinge = (*parents.get(end)?)?;
+        let root = (*parents.get(hinge)?)?;
+        Some(Self { root, hinge, end })
+    }
+}
+
+/// The interior angle a hinge (elbow, knee) may take, degrees: not folded flat onto itself,
+/// not bent backwards past straight.
+pub const HINGE_LIMITS_DEG: (f32, f32) = (25.0, 179.0);
+
+/// The interior angle at a chain's hinge (between the bones to the root and to the end), degrees.
+pub fn hinge_angle(frame: &[JointFeature], chain: Chain) -> f32 {
+    let (s, e, w) = (
+        frame[chain.root].position,
+        frame[chain.hinge].position,
+        frame[chain.end].position,
+    );
+    (s - e).angle_between(w - e).to_degrees()
+}
+
+/// Two-bone inverse kinematics: bends the hinge and swings the root so that the chain's end
+/// reaches `target` (or the nearest point the bones and [`HINGE_LIMITS_DEG`] allow, on the line
+/// from the root to the target). The root stays where it is, the hinge stays in the plane it
+/// bends in, the end keeps its orientation relative to its bone. A degenerate chain or a
+/// non-finite target gives the pose back unchanged.
+pub fn two_bone_ik(
+    frame: &[JointFeature],
+    parents: &[Option<usize>],
+    chain: Chain,
+    target: Vec3,
+) -> Frame {
+    let unchanged = || frame.to_vec();
+    if [chain.root, chain.hinge, chain.end]
+        .iter()
+        .any(|&j| j >= frame.len())
+        || !target.is_finite()
+    {
+        return unchanged();
+    }
+    let (s, e, w) = (
+        frame[chain.root].position,
+        frame[chain.hinge].position,
+        frame[chain.end].position,
+    );
+    let (a, b) = (s.distance(e), e.distance(w));
+    if a < 1e-4 || b < 1e-4 {
+        return unchanged();
+    }
+    // The bend axis: normal of the chain's plane, or the hinge's own X axis when straight.
+    let mut axis = (s - e).cross(w - e);
+    if axis.length_squared() < 1e-10 {
+        axis = local_axes(&frame[chain.hinge]).x_axis;
+    }
+    let Some(axis) = axis.try_normalize() else {
+        return unchanged();
+    };
+    // The distance the end can be from the root within the hinge's limits.
+    let (lo, hi) = HINGE_LIMITS_DEG;
+    let reach = |deg: f32| {
+        (a * a + b * b - 2.0 * a * b * deg.to_radians().cos())
+            .max(0.0)
+            .sqrt()
+    };
+    let wanted = s.distance(target).clamp(reach(lo), reach(hi));
+    let interior = ((a * a + b * b - wanted * wanted) / (2.0 * a * b))
+        .clamp(-1.0, 1.0)
+        .acos();
+    let now = (s - e).angle_between(w - e);
+    // Turning the end's bone about `axis` by +x opens the hinge by x.
+    let bent = rotate_subtree(
+        frame,
+        parents,
+        chain.hinge,
+        Quat::from_axis_angle(axis, interior - now),
+    );
+    let end = bent[chain.end].position;
+    let Some(to_target) = (target - s).try_normalize() else {
+        return bent;
+    };
+    let Some(to_end) = (end - s).try_normalize() else {
+        return bent;
+    };
+    let swung = rotate_subtree(
+        &bent,
+        parents,
+        chain.root,
+        Quat::from_rotation_arc(to_end, to_target),
+    );
+    if swung.iter().all(JointFeature::is_finite) {
+        swung
+    } else {
+        unchanged()
+    }
+}
+
+/// Moves the whole pose by `delta` and bends the legs (each `chain`, ending at an ankle) so that
+/// each ankle stays where it stood, turned as it was: the hips handle.
+pub fn move_hips_with_feet_pinned(
+    frame: &[JointFeature],
+    parents: &[Option<usize>],
+    legs: &[Chain],
+    delta: Vec3,
+) -> Frame {
+    if !delta.is_finite() {
+        return frame.to_vec();
+    }
+    let mut moved: Frame = frame
+        .iter()
+        .map(|f| JointFeature {
+            position: f.position + delta,
+            ..*f
+        })
+        .collect();
+    for &leg in legs {
+        if leg.end >= frame.len() {
+            continue;
+        }
+        moved = two_bone_ik(&moved, parents, leg, frame[leg.end].position);
+        // The foot turned with the leg: give it back its orientation.
+        let turn = frame[leg.end].rotation() * moved[leg.end].rotation().inverse();
+        moved = rotate_subtree(&moved, parents, leg.end, turn);
+    }
+    moved
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -264,6 +401,95 @@ mod tests {
             assert!(back[j].position.distance(raised[j].position) < 1e-5);
             assert!(back[j].forward.distance(raised[j].forward) < 1e-5);
             assert!(back[j].up.distance(raised[j].up) < 1e-5);
+        }
+    }
+
+    #[test]
+    fn two_bone_ik_reaches_the_target_with_the_root_fixed_and_the_hinge_in_its_limits() {
+        let (frame, parents, _) = chain();
+        // Bend the arm a little first: a straight arm has no bend plane of its own.
+        let bent = rotate_about_local_axis(&frame, &parents, 4, 2, 0.0);
+        let arm = Chain::ending_at(&parents, 4).unwrap();
+        assert_eq!(
+            arm,
+            Chain {
+                root: 1,
+                hinge: 3,
+                end: 4
+            }
+        );
+        // Hand from (0.5, 1.5, 0) towards (0.3, 1.2, 0.2): within reach.
+        let target = Vec3::new(0.3, 1.2, 0.2);
+        let solved = two_bone_ik(&bent, &parents, arm, target);
+        assert!(
+            solved[4].position.distance(target) < 1e-4,
+            "{}",
+            solved[4].position
+        );
+        assert_eq!(solved[1].position, bent[1].position, "the root stays");
+        let (lo, hi) = HINGE_LIMITS_DEG;
+        let angle = hinge_angle(&solved, arm);
+        assert!((lo - 0.01..=hi + 0.01).contains(&angle), "{angle}");
+        // Out of reach: the end goes as far as the bones go, towards the target.
+        let far = Vec3::new(3.0, 1.3, 0.0);
+        let stretched = two_bone_ik(&bent, &parents, arm, far);
+        let reach = stretched[4].position.distance(stretched[1].position);
+        let bones = bent[1].position.distance(bent[3].position)
+            + bent[3].position.distance(bent[4].position);
+        assert!(
+            reach <= bones + 1e-4 && reach > 0.95 * bones,
+            "{reach} of {bones}"
+        );
+        assert!(hinge_angle(&stretched, arm) <= hi + 0.01);
+        // Too close to fold: stopped at the hinge's limit, never non-finite.
+        let folded = two_bone_ik(&bent, &parents, arm, bent[1].position);
+        assert!(folded.iter().all(JointFeature::is_finite));
+        assert!(hinge_angle(&folded, arm) >= lo - 0.01);
+        assert_eq!(two_bone_ik(&bent, &parents, arm, Vec3::NAN), bent);
+    }
+
+    #[test]
+    fn moving_the_hips_keeps_the_feet_where_they_stand() {
+        // Hips 0, then two legs: hip 1 / knee 2 / ankle 3 / toe 4 and 5 / 6 / 7 / 8.
+        let p = [
+            (0.0, 1.0, 0.0),
+            (0.1, 0.95, 0.0),
+            (0.1, 0.5, 0.05),
+            (0.1, 0.08, 0.0),
+            (0.1, 0.0, 0.15),
+            (-0.1, 0.95, 0.0),
+            (-0.1, 0.5, 0.05),
+            (-0.1, 0.08, 0.0),
+            (-0.1, 0.0, 0.15),
+        ];
+        let frame: Frame = p
+            .iter()
+            .map(|&(x, y, z)| JointFeature {
+                position: Vec3::new(x, y, z),
+                forward: Vec3::Z,
+                up: Vec3::Y,
+            })
+            .collect();
+        let parents = vec![
+            None,
+            Some(0),
+            Some(1),
+            Some(2),
+            Some(3),
+            Some(0),
+            Some(5),
+            Some(6),
+            Some(7),
+        ];
+        let legs = [3, 7].map(|a| Chain::ending_at(&parents, a).unwrap());
+        let moved =
+            move_hips_with_feet_pinned(&frame, &parents, &legs, Vec3::new(0.05, -0.1, 0.03));
+        assert!(moved[0].position.distance(Vec3::new(0.05, 0.9, 0.03)) < 1e-6);
+        for j in [3, 4, 7, 8] {
+            assert!(
+                moved[j].position.distance(frame[j].position) < 1e-3,
+                "joint {j}"
+            );
         }
     }
 
