@@ -84,6 +84,54 @@ pub enum Handle {
     Rotate,
     /// The selected joint's ring about its local axis 0 (X), 1 (Y) or 2 (Z).
     JointRing(usize),
+    /// An inverse-kinematics handle on this joint (a hand, an ankle, the hips).
+    Effector(usize),
+}
+
+/// How close (in points) the mouse must come to an IK handle.
+pub const EFFECTOR_POINTS: f32 = 7.0;
+
+/// The IK handle under `mouse`: the nearest of `effectors` (joint, world position) within reach.
+pub fn hover_effector(
+    camera: &OrbitCamera,
+    size: Vec2,
+    effectors: &[(usize, Vec3)],
+    mouse: Vec2,
+) -> Option<usize> {
+    effectors
+        .iter()
+        .filter_map(|&(j, p)| {
+            let d = camera.project(p, size)?.distance(mouse);
+            (d <= EFFECTOR_POINTS).then_some((j, d))
+        })
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(j, _)| j)
+}
+
+/// Draws the IK handles as small squares.
+pub fn paint_effectors(
+    painter: &egui::Painter,
+    rect: egui::Rect,
+    camera: &OrbitCamera,
+    effectors: &[(usize, Vec3)],
+    active: Option<Handle>,
+) {
+    let size = Vec2::new(rect.width(), rect.height());
+    for &(j, p) in effectors {
+        if let Some(q) = camera.project(p, size) {
+            let c = egui::pos2(rect.min.x + q.x, rect.min.y + q.y);
+            let fill = if active == Some(Handle::Effector(j)) {
+                egui::Color32::from_rgb(255, 200, 40)
+            } else {
+                egui::Color32::from_rgb(240, 240, 240)
+            };
+            painter.rect_filled(
+                egui::Rect::from_center_size(c, egui::vec2(8.0, 8.0)),
+                1.0,
+                fill,
+            );
+        }
+    }
 }
 
 /// A selected joint's rings: its world position and its local axes (unit, world space).
@@ -181,6 +229,12 @@ pub enum Drag {
         axis: usize,
         last: f32,
     },
+    /// An IK handle dragged in the plane through it that faces the camera.
+    Effector {
+        joint: usize,
+        point: Vec3,
+        normal: Vec3,
+    },
 }
 
 /// The change a drag step asks for.
@@ -191,12 +245,14 @@ pub enum Step {
     Degrees(f32),
     /// Degrees about the selected joint's local axis.
     JointDegrees(usize, f32),
+    /// Where an IK handle's joint is to go (world).
+    Effector(usize, Vec3),
 }
 
 impl Drag {
     /// Starts a drag on `handle` with the mouse ray; `None` when the ray misses the ground.
     pub fn start(handle: Handle, centre: Vec3, origin: Vec3, dir: Vec3) -> Option<Self> {
-        if let Handle::JointRing(_) = handle {
+        if let Handle::JointRing(_) | Handle::Effector(_) = handle {
             return None;
         }
         let hit = plane_hit(origin, dir, 0.0)?;
@@ -206,7 +262,17 @@ impl Drag {
                 let centre = Vec3::new(centre.x, 0.0, centre.z);
                 ring_angle(centre, hit).map(|last| Self::Rotate { centre, last })
             }
-            Handle::JointRing(_) => None,
+            Handle::JointRing(_) | Handle::Effector(_) => None,
+        }
+    }
+
+    /// Starts dragging the IK handle on `joint` at `point`, in the plane facing the camera.
+    pub fn start_effector(joint: usize, point: Vec3, camera: &OrbitCamera) -> Self {
+        let normal = (camera.eye() - camera.target).normalize_or_zero();
+        Self::Effector {
+            joint,
+            point,
+            normal,
         }
     }
 
@@ -221,6 +287,15 @@ impl Drag {
     /// Moves the drag to a new mouse ray and returns the change since the last step.
     pub fn update(&mut self, origin: Vec3, dir: Vec3) -> Option<Step> {
         // The ring turns with the joint: angles are measured in the plane the drag began in.
+        if let Self::Effector {
+            joint,
+            point,
+            normal,
+        } = self
+        {
+            let hit = ray_plane(origin, dir, *point, *normal)?;
+            return Some(Step::Effector(*joint, hit));
+        }
         if let Self::JointRing { rings, axis, last } = self {
             let hit = ray_plane(origin, dir, rings.centre, rings.axes[*axis])?;
             let a = rings.angle(*axis, hit)?;
@@ -241,7 +316,7 @@ impl Drag {
                 *last = a;
                 Some(Step::Degrees(d.to_degrees()))
             }
-            Self::JointRing { .. } => None,
+            Self::JointRing { .. } | Self::Effector { .. } => None,
         }
     }
 
@@ -250,6 +325,7 @@ impl Drag {
             Self::Translate { .. } => Handle::Translate,
             Self::Rotate { .. } => Handle::Rotate,
             Self::JointRing { axis, .. } => Handle::JointRing(*axis),
+            Self::Effector { joint, .. } => Handle::Effector(*joint),
         }
     }
 }

@@ -12,10 +12,30 @@ use egui::{DragValue, Ui};
 use super::app::EditorApp;
 use super::gizmo::JointRings;
 
-/// The transient values of the "Turn" fields while one is dragged.
-#[derive(Clone, Copy, Debug, Default)]
+/// The transient values of the "Turn" fields while one is dragged, and the pose an IK drag
+/// started from (every step solves from it, so steps do not pile up rounding).
+#[derive(Clone, Debug, Default)]
 pub struct PosingFields {
     turn: [f32; 3],
+    ik: Option<IkStart>,
+}
+
+#[derive(Clone, Debug)]
+struct IkStart {
+    key: usize,
+    character: usize,
+    pose: Frame,
+    /// From the world (as drawn) to the stored pose's space: the inverse of the root edit.
+    to_captured: duet_motion::Transform,
+}
+
+/// The ankles: the feet joints whose parent is not a foot joint (toes hang below them).
+fn ankles(map: &duet_data::JointMap) -> impl Iterator<Item = usize> + '_ {
+    map.parts
+        .feet
+        .iter()
+        .copied()
+        .filter(|&f| map.parents[f].is_none_or(|p| !map.parts.feet.contains(&p)))
 }
 
 impl EditorApp {
@@ -44,6 +64,79 @@ impl EditorApp {
             axes: [axes.x_axis, axes.y_axis, axes.z_axis],
         };
         (rings.centre.is_finite() && rings.axes.iter().all(|a| a.is_finite())).then_some(rings)
+    }
+
+    /// The IK handles of the posed character: its hands, its ankles and its hips, with their
+    /// world positions as drawn.
+    pub(super) fn effectors(&self) -> Vec<(usize, glam::Vec3)> {
+        let (Some(rig), Some(key), Some(c)) = (
+            self.rig.as_ref(),
+            self.selection.key,
+            self.posed_character(),
+        ) else {
+            return Vec::new();
+        };
+        let map = &rig.map;
+        let world = self.doc.scene().keypose_world(key, c, &map.body);
+        map.parts
+            .hands
+            .iter()
+            .copied()
+            .chain(ankles(map))
+            .chain([map.body.hips])
+            .filter_map(|j| Some((j, world.get(j)?.position)))
+            .collect()
+    }
+
+    /// Remembers the pose an IK drag starts from.
+    pub(super) fn start_ik(&mut self) {
+        let (Some(rig), Some(key), Some(c)) = (
+            self.rig.as_ref(),
+            self.selection.key,
+            self.posed_character(),
+        ) else {
+            return;
+        };
+        let Some(keypose) = self.doc.scene().keyposes.get(key) else {
+            return;
+        };
+        let hips = keypose.poses[c]
+            .get(rig.map.body.hips)
+            .copied()
+            .unwrap_or_default();
+        let origin = glam::Vec3::new(hips[0], 0.0, hips[2]);
+        self.posing.ik = Some(IkStart {
+            key,
+            character: c,
+            pose: to_frame(&keypose.poses[c]),
+            to_captured: keypose.edits[c].transform(origin).inverse(),
+        });
+    }
+
+    pub(super) fn end_ik(&mut self) {
+        self.posing.ik = None;
+    }
+
+    /// One step of an IK drag: `joint` (a hand, an ankle, the hips) to `target` (world).
+    pub(super) fn drag_ik(&mut self, joint: usize, target: glam::Vec3) {
+        let (Some(rig), Some(start)) = (self.rig.as_ref(), self.posing.ik.clone()) else {
+            return;
+        };
+        let map = &rig.map;
+        let target = start.to_captured.transform_point(target);
+        let posed = if joint == map.body.hips {
+            let legs: Vec<posing::Chain> = ankles(map)
+                .filter_map(|f| posing::Chain::ending_at(&map.parents, f))
+                .collect();
+            let delta = target - start.pose[joint].position;
+            posing::move_hips_with_feet_pinned(&start.pose, &map.parents, &legs, delta)
+        } else {
+            let Some(chain) = posing::Chain::ending_at(&map.parents, joint) else {
+                return;
+            };
+            posing::two_bone_ik(&start.pose, &map.parents, chain, target)
+        };
+        self.set_pose(start.key, start.character, &posed);
     }
 
     /// The selected keypose's pose of character `c` as stored (captured space, before the root

@@ -656,3 +656,94 @@ fn dropping_a_checkpoint_and_a_scene_opens_each_and_refuses_another_kind() {
     assert_eq!(harness.state().document().scene(), &scene);
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// The camera's right and up directions (unit), from its parameters.
+fn camera_basis(camera: &duet_render::OrbitCamera) -> (glam::Vec3, glam::Vec3) {
+    let (sy, cy) = camera.yaw.sin_cos();
+    let (sp, cp) = camera.pitch.sin_cos();
+    let eye = camera.target + camera.distance * glam::Vec3::new(cp * sy, sp, cp * cy);
+    let forward = (camera.target - eye).normalize_or_zero();
+    let right = forward.cross(glam::Vec3::Y).normalize_or_zero();
+    (right, right.cross(forward))
+}
+
+/// Drags the IK handle at `from` (world) to `to` (world, in the plane through `from` facing the
+/// camera) in eight frames, by pointer.
+fn drag_handle(harness: &mut Harness<'static, EditorApp>, from: glam::Vec3, to: glam::Vec3) {
+    let (camera, rect) = (
+        harness.state().camera(),
+        harness.state().viewport_rect().unwrap(),
+    );
+    let path: Vec<egui::Pos2> = (0..=8)
+        .map(|i| pinhole(&camera, rect, from.lerp(to, i as f32 / 8.0)))
+        .collect();
+    drag_along(harness, &path);
+}
+
+#[test]
+fn posing_an_ik_drag_brings_the_wrist_to_the_target_with_the_shoulder_fixed() {
+    let Some(mut harness) = editor() else {
+        return;
+    };
+    step_until(&mut harness, "the first in-between", ready_and_complete);
+    harness.step();
+    let app = harness.state();
+    let (shoulder, elbow, wrist) = (
+        joint_index(app, "LeftArm"),
+        joint_index(app, "LeftForeArm"),
+        joint_index(app, "LeftHand"),
+    );
+    let before = drawn_keypose(app);
+    let (right, up) = camera_basis(&app.camera());
+    let target = before[wrist].position + 0.08 * right - 0.05 * up;
+    let revision = app.track().revision();
+    drag_handle(&mut harness, before[wrist].position, target);
+    let after = drawn_keypose(harness.state());
+    let reached = after[wrist].position.distance(target);
+    assert!(reached < 0.01, "the wrist is {reached} m from the target");
+    assert!(after[shoulder].position.distance(before[shoulder].position) < 1e-4);
+    let angle = (after[shoulder].position - after[elbow].position)
+        .angle_between(after[wrist].position - after[elbow].position)
+        .to_degrees();
+    let (lo, hi) = duet_engine::posing::HINGE_LIMITS_DEG;
+    assert!(
+        (lo - 0.1..=hi + 0.1).contains(&angle),
+        "elbow at {angle} degrees"
+    );
+    assert!(after.iter().all(|f| f.is_finite()));
+    step_until(&mut harness, "the in-between of the IK pose", |app| {
+        app.track().revision() > revision && app.track().is_complete()
+    });
+}
+
+#[test]
+fn posing_a_hips_drag_keeps_both_feet_within_a_centimetre() {
+    let Some(mut harness) = editor() else {
+        return;
+    };
+    step_until(&mut harness, "the first in-between", ready_and_complete);
+    harness.step();
+    let app = harness.state();
+    let hips = joint_index(app, "Hips");
+    let feet: Vec<usize> = ["LeftFoot", "RightFoot", "LeftToeBase", "RightToeBase"]
+        .iter()
+        .map(|n| joint_index(app, n))
+        .collect();
+    let before = drawn_keypose(app);
+    let (right, up) = camera_basis(&app.camera());
+    let target = before[hips].position + 0.05 * right - 0.06 * up;
+    drag_handle(&mut harness, before[hips].position, target);
+    let after = drawn_keypose(harness.state());
+    assert!(
+        after[hips].position.distance(target) < 0.01,
+        "the hips did not follow"
+    );
+    for &f in &feet {
+        let moved = after[f].position.distance(before[f].position);
+        assert!(moved < 0.01, "foot joint {f} moved {moved} m");
+    }
+    // Undo gives the keypose back.
+    harness.get_by_label("Undo").click();
+    harness.step();
+    assert_eq!(drawn_keypose(harness.state()), before);
+}

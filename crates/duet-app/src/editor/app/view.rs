@@ -141,10 +141,14 @@ impl EditorApp {
         let hovered = match (centre, self.gizmo.drag) {
             (_, Some(drag)) => Some(drag.handle()),
             (Some(c), None) => pointer.and_then(|p| {
-                // A selected joint's rings win over the root's disc and ring.
-                rings
-                    .and_then(|r| r.hover(&self.camera, size, p))
-                    .map(Handle::JointRing)
+                // IK handles first, then a selected joint's rings, then the root's disc and ring.
+                gizmo::hover_effector(&self.camera, size, &self.effectors(), p)
+                    .map(Handle::Effector)
+                    .or_else(|| {
+                        rings
+                            .and_then(|r| r.hover(&self.camera, size, p))
+                            .map(Handle::JointRing)
+                    })
                     .or_else(|| gizmo::hover(&self.camera, size, c, p))
             }),
             (None, None) => None,
@@ -186,6 +190,14 @@ impl EditorApp {
         if let Some(rings) = self.joint_rings() {
             gizmo::paint_joint_rings(ui.painter(), response.rect, &self.camera, &rings, hovered);
         }
+        let effectors = self.effectors();
+        gizmo::paint_effectors(
+            ui.painter(),
+            response.rect,
+            &self.camera,
+            &effectors,
+            hovered,
+        );
     }
 
     pub(super) fn gizmo_input(
@@ -196,8 +208,9 @@ impl EditorApp {
     ) {
         let rect = response.rect;
         let size = viewport::size_of(rect);
+        let camera = self.camera;
         let ray_at =
-            |p: egui::Pos2| gizmo::screen_ray(&self.camera, viewport::local_pixel(rect, p), size);
+            |p: egui::Pos2| gizmo::screen_ray(&camera, viewport::local_pixel(rect, p), size);
         if response.drag_started_by(egui::PointerButton::Primary)
             && let (Some(handle), Some(c), Some(key)) = (hovered, centre, self.selection.key)
             && let Some(origin) = response.ctx.input(|i| i.pointer.press_origin())
@@ -205,6 +218,13 @@ impl EditorApp {
             let (o, d) = ray_at(origin);
             let drag = match (handle, self.joint_rings()) {
                 (Handle::JointRing(axis), Some(rings)) => Drag::start_ring(rings, axis, o, d),
+                (Handle::Effector(joint), _) => {
+                    let at = self.effectors().into_iter().find(|e| e.0 == joint);
+                    if at.is_some() {
+                        self.start_ik();
+                    }
+                    at.map(|(j, p)| Drag::start_effector(j, p, &camera))
+                }
                 _ => Drag::start(handle, c, o, d),
             };
             if let Some(drag) = drag {
@@ -227,12 +247,16 @@ impl EditorApp {
                     Some(gizmo::Step::JointDegrees(axis, degrees)) if degrees != 0.0 => {
                         self.turn_joint(axis, degrees);
                     }
+                    Some(gizmo::Step::Effector(joint, target)) => {
+                        self.drag_ik(joint, target);
+                    }
                     _ => {}
                 }
                 self.gizmo.drag = Some(drag);
             }
             if response.drag_stopped() || !response.ctx.input(|i| i.pointer.primary_down()) {
                 self.gizmo.drag = None;
+                self.end_ik();
                 self.doc.end_gesture();
             }
         }
