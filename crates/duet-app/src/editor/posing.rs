@@ -29,6 +29,9 @@ struct IkStart {
     to_captured: duet_motion::Transform,
 }
 
+/// How close (in points) a click must come to a joint to pick it.
+pub const PICK_POINTS: f32 = 12.0;
+
 /// The ankles: the feet joints whose parent is not a foot joint (toes hang below them).
 fn ankles(map: &duet_data::JointMap) -> impl Iterator<Item = usize> + '_ {
     map.parts
@@ -86,6 +89,29 @@ impl EditorApp {
             .chain([map.body.hips])
             .filter_map(|j| Some((j, world.get(j)?.position)))
             .collect()
+    }
+
+    /// Selects the posed character's joint nearest `pixel` on the selected keypose (within
+    /// [`PICK_POINTS`]), or clears the joint when none is near.
+    pub(super) fn pick_joint(&mut self, pixel: glam::Vec2, size: glam::Vec2) {
+        let (Some(rig), Some(key), Some(c)) = (
+            self.rig.as_ref(),
+            self.selection.key,
+            self.posed_character(),
+        ) else {
+            return;
+        };
+        let world = self.doc.scene().keypose_world(key, c, &rig.map.body);
+        let nearest = world
+            .iter()
+            .enumerate()
+            .filter_map(|(j, f)| {
+                Some((j, self.camera().project(f.position, size)?.distance(pixel)))
+            })
+            .filter(|(_, d)| *d <= PICK_POINTS)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(j, _)| j);
+        self.selection.joint = nearest;
     }
 
     /// Remembers the pose an IK drag starts from.

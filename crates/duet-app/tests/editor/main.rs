@@ -747,3 +747,29 @@ fn posing_a_hips_drag_keeps_both_feet_within_a_centimetre() {
     harness.step();
     assert_eq!(drawn_keypose(harness.state()), before);
 }
+
+#[test]
+fn posing_clicking_a_joint_on_the_keypose_selects_it() {
+    let Some(mut harness) = editor() else {
+        return;
+    };
+    step_until(&mut harness, "the first in-between", ready_and_complete);
+    harness.step();
+    let app = harness.state();
+    let elbow = joint_index(app, "LeftForeArm");
+    let at = pinhole(
+        &app.camera(),
+        app.viewport_rect().unwrap(),
+        drawn_keypose(app)[elbow].position,
+    );
+    assert_eq!(app.selection().joint, None);
+    // A click: press and release on the same spot.
+    harness.hover_at(at);
+    harness.step();
+    harness.drag_at(at);
+    harness.step();
+    harness.drop_at(at);
+    harness.step();
+    assert_eq!(harness.state().selection().joint, Some(elbow));
+    assert!(harness.state().joint_gizmo().is_some());
+}

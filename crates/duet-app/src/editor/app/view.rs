@@ -179,6 +179,13 @@ impl EditorApp {
         );
         self.viewport_rect = Some(response.rect);
         self.gizmo_input(&response, centre, hovered);
+        // A click (not a drag) off the handles picks the joint under it on the keypose.
+        if response.clicked()
+            && hovered.is_none()
+            && let Some(p) = response.interact_pointer_pos()
+        {
+            self.pick_joint(viewport::local_pixel(rect, p), size);
+        }
         if let Some(c) = centre {
             let color = match self.selection.who {
                 Who::A => rig::egui_color(duet_render::colors::KEY_A),
