@@ -21,6 +21,7 @@
 pub mod bench;
 pub mod defaults;
 pub mod document;
+pub mod partner;
 pub mod posing;
 pub mod scene;
 pub mod storage;

@@ -120,6 +120,29 @@ pub fn run(args: &EditorArgs, width: u32, height: u32, frames: usize) -> Result<
         ring.median_ms / root.median_ms.max(1e-9)
     );
 
+    // A partner-suggestion query on the index of the sparring bouts, against a frame at 60 Hz.
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while !app.partners_ready() {
+        headless.frame(&mut app, 1.0 / 60.0)?;
+        if Instant::now() > deadline {
+            bail!("the partner index was not built within 120 s");
+        }
+    }
+    let mut queries = Vec::new();
+    for _ in 0..args.edits {
+        let start = Instant::now();
+        app.suggest_partners();
+        queries.push(start.elapsed().as_secs_f64() * 1e3);
+    }
+    let q = duet_engine::bench::Stats::of(queries);
+    println!(
+        "  partner suggestion query ({} candidates): median {:6.2} ms  p90 {:6.2} ms; {:.2}x a 16.7 ms frame",
+        app.partner_suggestions().len(),
+        q.median_ms,
+        q.p90_ms,
+        q.median_ms / 16.7
+    );
+
     // The editor's frames while the motion plays.
     app.set_playback(0.0, true);
     for _ in 0..3 {

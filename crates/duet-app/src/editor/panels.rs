@@ -19,6 +19,7 @@ impl EditorApp {
         ui.separator();
         self.fields_section(ui);
         self.posing_section(ui);
+        self.partner_section(ui);
         ui.separator();
         self.model_section(ui);
         ui.separator();

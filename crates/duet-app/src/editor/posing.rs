@@ -4,12 +4,14 @@
 //! the keypose). Every change goes through [`SceneEdit::SetPose`] on the captured pose, so each
 //! gesture is one undo step and one new in-betweening request.
 
+use duet_engine::partner::{PartnerIndex, Suggestion};
 use duet_engine::posing;
 use duet_engine::scene::{SceneEdit, Who, from_frame, to_frame};
 use duet_nn::infer::Frame;
 use egui::{DragValue, Ui};
 
 use super::app::EditorApp;
+use super::dataset::DatasetSource;
 use super::gizmo::JointRings;
 
 /// The transient values of the "Turn" fields while one is dragged, and the pose an IK drag
@@ -380,5 +382,207 @@ impl EditorApp {
                 self.edit(SceneEdit::ResetPoses { key });
             }
         });
+    }
+}
+
+/// The partner-suggestion index (built on a thread of its own when the editor starts) and the
+/// last query's answers.
+#[derive(Debug, Default)]
+pub struct Partners {
+    index: Option<std::sync::Arc<PartnerIndex>>,
+    building: Option<std::sync::mpsc::Receiver<Result<PartnerIndex, String>>>,
+    /// What the index holds, for the panel ("the sparring generator's 21 bouts").
+    source: String,
+    suggestions: Vec<Suggestion>,
+    /// The keypose and character the suggestions are for.
+    asked_for: Option<(usize, usize)>,
+}
+
+/// How many partners a query lists.
+pub const SUGGESTIONS: usize = 5;
+
+impl Partners {
+    /// Starts indexing `--data` (its takes' frames, computed here) or, without it, the sparring
+    /// generator's default bouts, the data the embedded model was trained on (on a thread).
+    pub fn start(dataset: Option<&DatasetSource>) -> Self {
+        let (send, receive) = std::sync::mpsc::sync_channel(1);
+        let (takes, map, source) = match dataset {
+            Some(d) => {
+                let map = d.dataset.joint_map.clone();
+                let takes: Vec<_> = d
+                    .dataset
+                    .takes
+                    .iter()
+                    .map(|t| {
+                        (
+                            t.id.clone(),
+                            [map.clip_features(&t.a), map.clip_features(&t.b)],
+                        )
+                    })
+                    .collect();
+                let source = format!("{} ({} takes)", d.dataset.name, takes.len());
+                (Some(takes), Some(map), source)
+            }
+            None => (None, None, "the sparring generator's bouts".to_owned()),
+        };
+        let spawned = std::thread::Builder::new()
+            .name("duet-partners".into())
+            .spawn(move || {
+                let built = match (takes, map) {
+                    (Some(takes), Some(map)) => Ok(PartnerIndex::build(map.names, map.body, takes)),
+                    _ => sparring_index(),
+                };
+                let _ = send.send(built);
+            });
+        Self {
+            building: spawned.is_ok().then_some(receive),
+            source,
+            ..Self::default()
+        }
+    }
+
+    /// Picks up the index once its thread is done.
+    pub fn poll(&mut self) -> Option<String> {
+        let result = self.building.as_ref()?.try_recv().ok()?;
+        self.building = None;
+        match result {
+            Ok(index) => {
+                let note = format!("partner index: {} frames of {}", index.len(), self.source);
+                self.index = Some(std::sync::Arc::new(index));
+                Some(note)
+            }
+            Err(e) => Some(format!("no partner suggestions: {e}")),
+        }
+    }
+
+    pub fn is_ready(&self) -> bool {
+        self.index.is_some()
+    }
+}
+
+/// The sparring generator's default bouts, indexed on the Mixamo joints.
+fn sparring_index() -> Result<PartnerIndex, String> {
+    use duet_data::sparring::{SparringConfig, generate};
+    let bouts = generate(&SparringConfig::default()).map_err(|e| e.to_string())?;
+    let first = bouts.first().ok_or("the generator made no bouts")?;
+    let map = duet_data::JointMap::detect(&first.a.skeleton).map_err(|e| e.to_string())?;
+    let takes = bouts
+        .iter()
+        .map(|b| {
+            (
+                b.id.clone(),
+                [map.clip_features(&b.a), map.clip_features(&b.b)],
+            )
+        })
+        .collect();
+    Ok(PartnerIndex::build(map.names.clone(), map.body, takes))
+}
+
+impl EditorApp {
+    /// The suggestions listed for the selected keypose and character, nearest first.
+    pub fn partner_suggestions(&self) -> &[Suggestion] {
+        match (
+            self.partners.asked_for,
+            self.selection.key,
+            self.posed_character(),
+        ) {
+            (Some(asked), Some(key), Some(c)) if asked == (key, c) => &self.partners.suggestions,
+            _ => &[],
+        }
+    }
+
+    /// Whether the partner index is built.
+    pub fn partners_ready(&self) -> bool {
+        self.partners.is_ready()
+    }
+
+    /// Asks the index for partners of the selected character on the selected keypose.
+    pub fn suggest_partners(&mut self) {
+        let (Some(index), Some(rig), Some(key), Some(c)) = (
+            self.partners.index.clone(),
+            self.rig.as_ref(),
+            self.selection.key,
+            self.posed_character(),
+        ) else {
+            return;
+        };
+        if index.joints != self.doc.scene().joints {
+            self.set_error("the partner index is on other joints than this scene's");
+            return;
+        }
+        let scene = self.doc.scene();
+        let posed = scene.keypose_world(key, c, &rig.map.body);
+        let partner = scene.keypose_world(key, 1 - c, &rig.map.body);
+        self.partners.suggestions = index.query(&posed, &partner, SUGGESTIONS);
+        self.partners.asked_for = Some((key, c));
+    }
+
+    /// Gives the partner the pose of suggestion `i`, in place (as it stood in the data
+    /// relative to the posed character). One undo step, one request.
+    pub fn take_partner(&mut self, i: usize) {
+        let (Some(suggestion), Some(rig), Some(key), Some(c)) = (
+            self.partner_suggestions().get(i).cloned(),
+            self.rig.as_ref(),
+            self.selection.key,
+            self.posed_character(),
+        ) else {
+            return;
+        };
+        let other = 1 - c;
+        let keypose = &self.doc.scene().keyposes[key];
+        let hips = keypose.poses[other]
+            .get(rig.map.body.hips)
+            .copied()
+            .unwrap_or_default();
+        let origin = glam::Vec3::new(hips[0], 0.0, hips[2]);
+        let to_captured = keypose.edits[other].transform(origin).inverse();
+        let pose: Frame = suggestion
+            .partner
+            .iter()
+            .map(|f| f.transformed(&to_captured))
+            .collect();
+        self.set_pose(key, other, &pose);
+    }
+
+    /// The suggestion to draw as a ghost: the first one listed.
+    pub(super) fn partner_ghost(&self) -> Option<(usize, Frame)> {
+        let c = self.posed_character()?;
+        let first = self.partner_suggestions().first()?;
+        Some((1 - c, first.partner.clone()))
+    }
+
+    pub(super) fn partner_section(&mut self, ui: &mut Ui) {
+        if let Some(note) = self.partners.poll() {
+            self.set_info(note);
+        }
+        if self.posed_character().is_none() || self.selection.key.is_none() {
+            return;
+        }
+        ui.horizontal(|ui| {
+            let ready = self.partners.is_ready();
+            if ui
+                .add_enabled(ready, egui::Button::new("Suggest partner"))
+                .on_disabled_hover_text("indexing the data...")
+                .clicked()
+            {
+                self.suggest_partners();
+            }
+            if !ready {
+                ui.weak("indexing...");
+            }
+        });
+        let listed: Vec<String> = self
+            .partner_suggestions()
+            .iter()
+            .map(|s| format!("{} frame {}  ({:.3})", s.take, s.frame, s.distance))
+            .collect();
+        for (i, text) in listed.iter().enumerate() {
+            ui.horizontal(|ui| {
+                ui.label(format!("{}. {text}", i + 1));
+                if ui.button(format!("Take {}", i + 1)).clicked() {
+                    self.take_partner(i);
+                }
+            });
+        }
     }
 }

@@ -149,6 +149,7 @@ impl EditorApp {
                     keyposes: Vec::new(),
                     trajectories: trajectories.clone(),
                     at_keypose: key_frames.contains(&t),
+                    suggestion: None,
                 };
                 rig::build_scene(rig, camera, &content)
             })

@@ -75,6 +75,8 @@ pub struct FrameContent<'a> {
     pub trajectories: [Vec<Vec3>; 2],
     /// Draw the current pose in the solid keypose colours (the playhead sits on a keypose).
     pub at_keypose: bool,
+    /// A suggested partner pose (character, frame), drawn as a grey ghost.
+    pub suggestion: Option<(usize, Vec<JointFeature>)>,
 }
 
 /// Builds the renderer's scene: ghosts of the keyposes in the paper's keypose colours, the
@@ -108,6 +110,15 @@ pub fn build_scene(rig: &ModelRig, camera: OrbitCamera, content: &FrameContent<'
                 });
             }
         }
+    }
+    if let Some((c, frame)) = &content.suggestion
+        && let Some(joint_matrices) = rig.palette(*c, frame)
+    {
+        scene.characters.push(DrawCharacter {
+            character: *c,
+            joint_matrices,
+            color: colors::GHOST,
+        });
     }
     for (c, points) in content.trajectories.iter().enumerate() {
         if points.len() > 1 {

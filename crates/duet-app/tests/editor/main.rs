@@ -773,3 +773,56 @@ fn posing_clicking_a_joint_on_the_keypose_selects_it() {
     assert_eq!(harness.state().selection().joint, Some(elbow));
     assert!(harness.state().joint_gizmo().is_some());
 }
+
+#[test]
+fn posing_a_partner_suggestion_lists_k_candidates_by_distance_and_taking_one_changes_only_the_partner()
+ {
+    let Some(mut harness) = editor() else {
+        return;
+    };
+    step_until(&mut harness, "the first in-between", ready_and_complete);
+    step_until(&mut harness, "the partner index", EditorApp::partners_ready);
+    let before = harness.state().document().scene().keyposes[0].clone();
+    let revision = harness.state().requested_revision().unwrap();
+    harness.get_by_label("Suggest partner").click();
+    harness.step();
+    let suggestions = harness.state().partner_suggestions().to_vec();
+    assert_eq!(suggestions.len(), 5);
+    assert!(
+        suggestions
+            .windows(2)
+            .all(|w| w[0].distance <= w[1].distance),
+        "{:?}",
+        suggestions.iter().map(|s| s.distance).collect::<Vec<_>>()
+    );
+    // The default scene's keyposes are frames of the generator: the nearest is that frame.
+    assert!(
+        suggestions[0].distance < 1e-3,
+        "{}",
+        suggestions[0].distance
+    );
+    harness.get_by_label("Take 2").click();
+    harness.step();
+    let after = harness.state().document().scene().keyposes[0].clone();
+    assert_eq!(
+        after.poses[0], before.poses[0],
+        "the posed character is left alone"
+    );
+    assert_eq!(after.edits, before.edits);
+    assert_ne!(after.poses[1], before.poses[1]);
+    let model = duet_nn::infer::Inbetweener::from_bytes(
+        duet_engine::defaults::EMBEDDED_MODEL,
+        std::path::Path::new("<embedded>"),
+    )
+    .unwrap();
+    let drawn =
+        harness
+            .state()
+            .document()
+            .scene()
+            .keypose_world(0, 1, &model.meta().joint_map.body);
+    for (a, b) in drawn.iter().zip(&suggestions[1].partner) {
+        assert!(a.position.distance(b.position) < 1e-4);
+    }
+    assert!(harness.state().requested_revision().unwrap() > revision);
+}

@@ -29,6 +29,7 @@ impl EditorApp {
                 .collect(),
             trajectories: self.trajectories(),
             at_keypose: self.doc.scene().keyposes.iter().any(|k| k.frame == t),
+            suggestion: self.partner_ghost(),
         };
         Some(rig::build_scene(rig, self.camera, &content))
     }
