@@ -63,6 +63,72 @@ pub fn save_atomic(path: &Path, scene: &SceneDoc) -> Result<(), StorageError> {
         })
 }
 
+/// The user's state folder for duet: `$XDG_STATE_HOME/duet`, else `~/.local/state/duet`, else
+/// the temporary folder.
+pub fn state_dir() -> PathBuf {
+    std::env::var_os("XDG_STATE_HOME")
+        .filter(|v| !v.is_empty())
+        .map(PathBuf::from)
+        .or_else(|| {
+            std::env::var_os("HOME")
+                .filter(|v| !v.is_empty())
+                .map(|h| PathBuf::from(h).join(".local").join("state"))
+        })
+        .unwrap_or_else(std::env::temp_dir)
+        .join("duet")
+}
+
+/// The files opened or saved last (checkpoints and scenes), newest first, kept in a small JSON
+/// file (by default `recent.json` in [`state_dir`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RecentFiles {
+    path: PathBuf,
+    entries: Vec<PathBuf>,
+}
+
+impl RecentFiles {
+    /// At most this many are kept.
+    pub const MAX: usize = 8;
+
+    /// The list stored at `path`; a missing or unreadable list is an empty one.
+    pub fn load(path: PathBuf) -> Self {
+        let entries = duet_motion::budget::read_text(&path, duet_motion::budget::MAX_JSON_BYTES)
+            .ok()
+            .and_then(|t| serde_json::from_str::<Vec<PathBuf>>(&t).ok())
+            .unwrap_or_default()
+            .into_iter()
+            .take(Self::MAX)
+            .collect();
+        Self { path, entries }
+    }
+
+    pub fn entries(&self) -> &[PathBuf] {
+        &self.entries
+    }
+
+    /// Puts `file` first (once) and writes the list.
+    pub fn push(&mut self, file: &Path) -> Result<(), StorageError> {
+        let file = file.canonicalize().unwrap_or_else(|_| file.to_owned());
+        self.entries.retain(|e| e != &file);
+        self.entries.insert(0, file);
+        self.entries.truncate(Self::MAX);
+        if let Some(dir) = self.path.parent() {
+            fs::create_dir_all(dir).map_err(|source| StorageError::Write {
+                path: dir.to_owned(),
+                source,
+            })?;
+        }
+        let json = serde_json::to_vec_pretty(&self.entries).map_err(|e| StorageError::Write {
+            path: self.path.clone(),
+            source: std::io::Error::other(e),
+        })?;
+        duet_motion::output::write_atomic(&self.path, &json).map_err(|source| StorageError::Write {
+            path: self.path.clone(),
+            source,
+        })
+    }
+}
+
 /// Reads and validates a scene.
 pub fn load(path: &Path) -> Result<SceneDoc, StorageError> {
     let text = duet_motion::budget::read_text(path, duet_motion::budget::MAX_JSON_BYTES)?;
@@ -135,16 +201,7 @@ impl Autosave {
     /// Where an unsaved scene's autosave goes: the user's state folder
     /// (`$XDG_STATE_HOME/duet`, else `~/.local/state/duet`), else the temporary folder.
     pub fn unsaved_path() -> PathBuf {
-        let base = std::env::var_os("XDG_STATE_HOME")
-            .filter(|v| !v.is_empty())
-            .map(PathBuf::from)
-            .or_else(|| {
-                std::env::var_os("HOME")
-                    .filter(|v| !v.is_empty())
-                    .map(|h| PathBuf::from(h).join(".local").join("state"))
-            })
-            .unwrap_or_else(std::env::temp_dir);
-        base.join("duet").join("unsaved.autosave.json")
+        state_dir().join("unsaved.autosave.json")
     }
 
     /// An autosave for the scene at `scene` (None: not saved yet), every `interval` at most.
@@ -261,6 +318,36 @@ mod tests {
             .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
             .collect();
         assert_eq!(names, ["scene.json"]);
+    }
+
+    #[test]
+    fn recent_files_keep_the_newest_first_once_and_survive_a_reload() {
+        let d = dir("recent");
+        let list = d.join("state").join("recent.json");
+        let mut recent = RecentFiles::load(list.clone());
+        assert!(recent.entries().is_empty());
+        let files: Vec<PathBuf> = (0..10).map(|i| d.join(format!("s{i}.json"))).collect();
+        for f in &files {
+            fs::write(f, "{}").unwrap();
+            recent.push(f).unwrap();
+        }
+        recent.push(&files[3]).unwrap();
+        let again = RecentFiles::load(list.clone());
+        assert_eq!(again, recent);
+        assert_eq!(again.entries().len(), RecentFiles::MAX);
+        assert_eq!(again.entries()[0], files[3].canonicalize().unwrap());
+        assert_eq!(again.entries()[1], files[9].canonicalize().unwrap());
+        assert_eq!(
+            again
+                .entries()
+                .iter()
+                .filter(|e| e.ends_with("s3.json"))
+                .count(),
+            1
+        );
+        // A broken list is an empty one, not an error.
+        fs::write(&list, "not json").unwrap();
+        assert!(RecentFiles::load(list).entries().is_empty());
     }
 
     #[test]

@@ -342,6 +342,27 @@ impl EditorApp {
                 self.open_from_field();
             }
         });
+        let recent: Vec<PathBuf> = self
+            .recent
+            .as_ref()
+            .map(|r| r.entries().to_vec())
+            .unwrap_or_default();
+        if !recent.is_empty() {
+            ui.label("Recent");
+            for path in recent {
+                let name = path.file_name().map_or_else(
+                    || path.display().to_string(),
+                    |n| n.to_string_lossy().into_owned(),
+                );
+                if ui
+                    .button(name)
+                    .on_hover_text(path.display().to_string())
+                    .clicked()
+                {
+                    self.open_dropped(path);
+                }
+            }
+        }
         if let Some(path) = self.autosave_path() {
             ui.weak(format!("autosave: {}", path.display()));
         }
@@ -366,6 +387,7 @@ impl EditorApp {
     fn save_to(&mut self, path: PathBuf) {
         match duet_engine::storage::save_atomic(&path, self.doc.scene()) {
             Ok(()) => {
+                self.remember(&path);
                 self.set_info(format!("saved {}", path.display()));
                 self.scene_saved_to(path);
             }
@@ -409,6 +431,7 @@ impl EditorApp {
             )),
             Ok(scene) => {
                 self.replace_scene(scene);
+                self.remember(&path);
                 self.set_info(format!("opened {}", path.display()));
                 self.scene_saved_to(path);
             }

@@ -94,6 +94,7 @@ pub struct EditorApp {
     gizmo: GizmoState,
     pub(super) posing: super::posing::PosingFields,
     pub(super) partners: super::posing::Partners,
+    pub(super) recent: Option<duet_engine::storage::RecentFiles>,
     viewport_rect: Option<egui::Rect>,
     surface: Option<SurfaceInfo>,
     pub(super) status: Status,
@@ -131,6 +132,12 @@ impl EditorApp {
         let autosave = startup
             .autosave
             .then(|| Autosave::new(startup.scene_path.as_deref(), AUTOSAVE_INTERVAL));
+        // The user's recent files, with the autosave: an editor under test keeps no state.
+        let recent = startup.autosave.then(|| {
+            duet_engine::storage::RecentFiles::load(
+                duet_engine::storage::state_dir().join("recent.json"),
+            )
+        });
         let status = match &startup.notice {
             Some(text) => Status {
                 text: text.clone(),
@@ -170,6 +177,7 @@ impl EditorApp {
             gizmo: GizmoState::default(),
             posing: Default::default(),
             partners: super::posing::Partners::start(startup.dataset.as_ref()),
+            recent,
             viewport_rect: None,
             surface,
             status,
@@ -304,7 +312,17 @@ impl EditorApp {
     }
 
     /// Asks the worker to open a checkpoint; the current model stays until it answers.
+    /// Puts a file first in the recent files (when the editor keeps them).
+    pub(super) fn remember(&mut self, path: &std::path::Path) {
+        if let Some(recent) = &mut self.recent
+            && let Err(e) = recent.push(path)
+        {
+            self.set_error(format!("cannot keep the recent files: {e}"));
+        }
+    }
+
     pub(super) fn open_checkpoint(&mut self, path: PathBuf) {
+        self.remember(&path);
         self.set_info(format!("opening {}...", path.display()));
         let source = ModelSource::File(path);
         self.pending_source = Some(source.clone());
