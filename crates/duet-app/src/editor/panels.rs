@@ -245,6 +245,17 @@ impl EditorApp {
                 .labelled_by(label.id);
         });
         ui.horizontal(|ui| {
+            if ui
+                .button("Browse checkpoint")
+                .on_hover_text("choose a .safetensors checkpoint in a file dialog")
+                .clicked()
+                && let Some(path) = rfd::FileDialog::new()
+                    .add_filter("duet checkpoint", &["safetensors"])
+                    .pick_file()
+            {
+                self.fields.checkpoint = path.display().to_string();
+                self.open_checkpoint(path);
+            }
             if ui.button("Open checkpoint").clicked() {
                 let path = self.fields.checkpoint.trim().to_owned();
                 if path.is_empty() {
@@ -340,6 +351,21 @@ impl EditorApp {
             }
             if ui.button("Open").clicked() {
                 self.open_from_field();
+            }
+        });
+        ui.horizontal(|ui| {
+            let dialog = || rfd::FileDialog::new().add_filter("duet scene", &["json"]);
+            if ui.button("Open...").clicked()
+                && let Some(path) = dialog().pick_file()
+            {
+                self.fields.scene = path.display().to_string();
+                self.open_scene(path);
+            }
+            if ui.button("Save as...").clicked()
+                && let Some(path) = dialog().set_file_name("scene.json").save_file()
+            {
+                self.fields.scene = path.display().to_string();
+                self.save_to(path);
             }
         });
         let recent: Vec<PathBuf> = self

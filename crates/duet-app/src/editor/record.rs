@@ -261,6 +261,17 @@ impl EditorApp {
             let label = ui.label("Record to");
             ui.add(egui::TextEdit::singleline(&mut self.record.path).desired_width(150.0))
                 .labelled_by(label.id);
+            if ui
+                .button("...")
+                .on_hover_text("choose where to record")
+                .clicked()
+                && let Some(path) = rfd::FileDialog::new()
+                    .add_filter("GIF or MP4", &["gif", "mp4"])
+                    .set_file_name("duet.gif")
+                    .save_file()
+            {
+                self.record.path = path.display().to_string();
+            }
         });
         ui.horizontal(|ui| {
             let label = ui.label("Width");
@@ -300,6 +311,16 @@ impl EditorApp {
             let label = ui.label("Export to");
             ui.add(egui::TextEdit::singleline(&mut self.record.export).desired_width(150.0))
                 .labelled_by(label.id);
+            if ui
+                .button("Browse export")
+                .on_hover_text("choose the export's name")
+                .clicked()
+                && let Some(path) = rfd::FileDialog::new()
+                    .set_file_name("duet-export")
+                    .save_file()
+            {
+                self.record.export = path.display().to_string();
+            }
         });
         if ui
             .button("Export BVH + GLB")
