@@ -261,6 +261,27 @@ pub fn two_bone_ik(
     }
 }
 
+/// Turns `pivot`'s subtree (the neck, for the head) so that `end` (the head) points from the
+/// pivot towards `target`: the head handle aims the head by the neck.
+pub fn aim(
+    frame: &[JointFeature],
+    parents: &[Option<usize>],
+    pivot: usize,
+    end: usize,
+    target: Vec3,
+) -> Frame {
+    let (Some(p), Some(e)) = (frame.get(pivot), frame.get(end)) else {
+        return frame.to_vec();
+    };
+    let (Some(from), Some(to)) = (
+        (e.position - p.position).try_normalize(),
+        (target - p.position).try_normalize(),
+    ) else {
+        return frame.to_vec();
+    };
+    rotate_subtree(frame, parents, pivot, Quat::from_rotation_arc(from, to))
+}
+
 /// Moves the whole pose by `delta` and bends the legs (each `chain`, ending at an ankle) so that
 /// each ankle stays where it stood, turned as it was: the hips handle.
 pub fn move_hips_with_feet_pinned(
@@ -446,6 +467,18 @@ mod tests {
         assert!(folded.iter().all(JointFeature::is_finite));
         assert!(hinge_angle(&folded, arm) >= lo - 0.01);
         assert_eq!(two_bone_ik(&bent, &parents, arm, Vec3::NAN), bent);
+    }
+
+    #[test]
+    fn aiming_turns_the_pivots_subtree_towards_the_target() {
+        let (frame, parents, _) = chain();
+        // Neck (2) hangs under the spine (1); aim the spine's subtree so the neck points at +Z.
+        let target = frame[1].position + Vec3::new(0.0, 0.0, 1.0);
+        let aimed = aim(&frame, &parents, 1, 2, target);
+        let dir = (aimed[2].position - aimed[1].position).normalize_or_zero();
+        assert!(dir.distance(Vec3::Z) < 1e-5, "{dir}");
+        assert_eq!(aimed[0], frame[0]);
+        assert_eq!(aim(&frame, &parents, 1, 2, frame[1].position), frame);
     }
 
     #[test]

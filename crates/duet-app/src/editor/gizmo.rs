@@ -84,8 +84,10 @@ pub enum Handle {
     Rotate,
     /// The selected joint's ring about its local axis 0 (X), 1 (Y) or 2 (Z).
     JointRing(usize),
-    /// An inverse-kinematics handle on this joint (a hand, an ankle, the hips).
+    /// An inverse-kinematics handle on this joint (a hand, an ankle, the head, the hips).
     Effector(usize),
+    /// The free-rotation ball inside the selected joint's rings.
+    JointBall,
 }
 
 /// How close (in points) the mouse must come to an IK handle.
@@ -168,6 +170,19 @@ impl JointRings {
         (x * x + y * y > 1e-12).then(|| y.atan2(x))
     }
 
+    /// Whether `mouse` is on the ball: the middle half of the rings' radius on screen (rings
+    /// seen edge-on cross there, so the ball wins over them).
+    pub fn on_ball(&self, camera: &OrbitCamera, size: Vec2, mouse: Vec2) -> bool {
+        let (Some(c), Some(edge)) = (
+            camera.project(self.centre, size),
+            camera.project(self.centre + self.axes[1] * JOINT_RING_RADIUS_M, size),
+        ) else {
+            return false;
+        };
+        let radius = c.distance(edge).max(8.0);
+        c.distance(mouse) < 0.5 * radius
+    }
+
     /// The ring under `mouse` (viewport points), the nearest within grabbing distance.
     pub fn hover(&self, camera: &OrbitCamera, size: Vec2, mouse: Vec2) -> Option<usize> {
         (0..3)
@@ -235,6 +250,13 @@ pub enum Drag {
         point: Vec3,
         normal: Vec3,
     },
+    /// The ball: the mouse's point on the plane through the joint facing the camera, as the
+    /// last step left it.
+    Ball {
+        centre: Vec3,
+        normal: Vec3,
+        last: Vec3,
+    },
 }
 
 /// The change a drag step asks for.
@@ -247,12 +269,14 @@ pub enum Step {
     JointDegrees(usize, f32),
     /// Where an IK handle's joint is to go (world).
     Effector(usize, Vec3),
+    /// A free turn of the selected joint (world rotation).
+    Ball(glam::Quat),
 }
 
 impl Drag {
     /// Starts a drag on `handle` with the mouse ray; `None` when the ray misses the ground.
     pub fn start(handle: Handle, centre: Vec3, origin: Vec3, dir: Vec3) -> Option<Self> {
-        if let Handle::JointRing(_) | Handle::Effector(_) = handle {
+        if let Handle::JointRing(_) | Handle::Effector(_) | Handle::JointBall = handle {
             return None;
         }
         let hit = plane_hit(origin, dir, 0.0)?;
@@ -262,8 +286,20 @@ impl Drag {
                 let centre = Vec3::new(centre.x, 0.0, centre.z);
                 ring_angle(centre, hit).map(|last| Self::Rotate { centre, last })
             }
-            Handle::JointRing(_) | Handle::Effector(_) => None,
+            Handle::JointRing(_) | Handle::Effector(_) | Handle::JointBall => None,
         }
+    }
+
+    /// Starts turning a joint with the ball, the mouse ray meeting the plane through the joint
+    /// that faces the camera.
+    pub fn start_ball(centre: Vec3, camera: &OrbitCamera, origin: Vec3, dir: Vec3) -> Option<Self> {
+        let normal = (camera.eye() - camera.target).normalize_or_zero();
+        let last = ray_plane(origin, dir, centre, normal)?;
+        Some(Self::Ball {
+            centre,
+            normal,
+            last,
+        })
     }
 
     /// Starts dragging the IK handle on `joint` at `point`, in the plane facing the camera.
@@ -296,6 +332,22 @@ impl Drag {
             let hit = ray_plane(origin, dir, *point, *normal)?;
             return Some(Step::Effector(*joint, hit));
         }
+        if let Self::Ball {
+            centre,
+            normal,
+            last,
+        } = self
+        {
+            // Rolling the ball: the point under the mouse moves across the plane, the joint
+            // turns about the axis in the plane perpendicular to that motion, a radian per ring
+            // radius dragged.
+            let hit = ray_plane(origin, dir, *centre, *normal)?;
+            let moved = hit - *last;
+            *last = hit;
+            let axis = normal.cross(moved).try_normalize()?;
+            let angle = moved.length() / JOINT_RING_RADIUS_M;
+            return Some(Step::Ball(glam::Quat::from_axis_angle(axis, angle)));
+        }
         if let Self::JointRing { rings, axis, last } = self {
             let hit = ray_plane(origin, dir, rings.centre, rings.axes[*axis])?;
             let a = rings.angle(*axis, hit)?;
@@ -316,7 +368,7 @@ impl Drag {
                 *last = a;
                 Some(Step::Degrees(d.to_degrees()))
             }
-            Self::JointRing { .. } | Self::Effector { .. } => None,
+            Self::JointRing { .. } | Self::Effector { .. } | Self::Ball { .. } => None,
         }
     }
 
@@ -326,6 +378,7 @@ impl Drag {
             Self::Rotate { .. } => Handle::Rotate,
             Self::JointRing { axis, .. } => Handle::JointRing(*axis),
             Self::Effector { joint, .. } => Handle::Effector(*joint),
+            Self::Ball { .. } => Handle::JointBall,
         }
     }
 }

@@ -88,6 +88,7 @@ impl EditorApp {
             .iter()
             .copied()
             .chain(ankles(map))
+            .chain(map.parts.head.first().copied())
             .chain([map.body.hips])
             .filter_map(|j| Some((j, world.get(j)?.position)))
             .collect()
@@ -152,7 +153,14 @@ impl EditorApp {
         };
         let map = &rig.map;
         let target = start.to_captured.transform_point(target);
-        let posed = if joint == map.body.hips {
+        let head = map.parts.head.first().copied();
+        let posed = if Some(joint) == head {
+            // The head is aimed by its neck: the neck turns so the head points at the mouse.
+            let Some(neck) = map.parents[joint] else {
+                return;
+            };
+            posing::aim(&start.pose, &map.parents, neck, joint, target)
+        } else if joint == map.body.hips {
             let legs: Vec<posing::Chain> = ankles(map)
                 .filter_map(|f| posing::Chain::ending_at(&map.parents, f))
                 .collect();
@@ -200,6 +208,33 @@ impl EditorApp {
             return;
         };
         let posed = posing::rotate_about_local_axis(&pose, &parents, joint, axis, degrees);
+        if posed != pose {
+            self.set_pose(key, c, &posed);
+        }
+    }
+
+    /// Turns the selected joint freely by the world rotation `rotation` (the ball between the
+    /// rings); applied to the stored pose as the same rotation undone by the root edit's turn.
+    pub(super) fn turn_joint_freely(&mut self, rotation: glam::Quat) {
+        let (Some(key), Some(joint), Some(c)) = (
+            self.selection.key,
+            self.selection.joint,
+            self.posed_character(),
+        ) else {
+            return;
+        };
+        let Some(parents) = self.rig.as_ref().map(|r| r.map.parents.clone()) else {
+            return;
+        };
+        let Some(keypose) = self.doc.scene().keyposes.get(key) else {
+            return;
+        };
+        let yaw = glam::Quat::from_rotation_y(keypose.edits[c].yaw_degrees.to_radians());
+        let in_captured = yaw.inverse() * rotation * yaw;
+        let Some(pose) = self.stored_pose(key, c) else {
+            return;
+        };
+        let posed = posing::rotate_subtree(&pose, &parents, joint, in_captured);
         if posed != pose {
             self.set_pose(key, c, &posed);
         }

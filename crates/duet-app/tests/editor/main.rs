@@ -826,3 +826,58 @@ fn posing_a_partner_suggestion_lists_k_candidates_by_distance_and_taking_one_cha
     }
     assert!(harness.state().requested_revision().unwrap() > revision);
 }
+
+#[test]
+fn posing_the_ball_turns_the_joint_freely_and_the_head_handle_aims_the_head() {
+    let Some(mut harness) = editor() else {
+        return;
+    };
+    step_until(&mut harness, "the first in-between", ready_and_complete);
+    let app = harness.state();
+    let (shoulder, elbow, wrist, neck, head) = (
+        joint_index(app, "LeftArm"),
+        joint_index(app, "LeftForeArm"),
+        joint_index(app, "LeftHand"),
+        joint_index(app, "Neck"),
+        joint_index(app, "Head"),
+    );
+    harness.state_mut().select_joint(Some(elbow));
+    harness.step();
+    let app = harness.state();
+    let (camera, rect) = (app.camera(), app.viewport_rect().unwrap());
+    let before = drawn_keypose(app);
+    // The ball: from the elbow 24 points to the right, in six frames.
+    let from = pinhole(&camera, rect, before[elbow].position);
+    let path: Vec<egui::Pos2> = (0..=6)
+        .map(|i| from + egui::vec2(4.0 * i as f32, 0.0))
+        .collect();
+    drag_along(&mut harness, &path);
+    let after = drawn_keypose(harness.state());
+    assert_eq!(after[shoulder].position, before[shoulder].position);
+    assert!(after[elbow].position.distance(before[elbow].position) < 1e-5);
+    let bone =
+        |f: &[duet_motion::features::JointFeature]| f[wrist].position.distance(f[elbow].position);
+    assert!(
+        (bone(&after) - bone(&before)).abs() < 1e-4,
+        "the forearm kept its length"
+    );
+    assert!(
+        after[wrist].position.distance(before[wrist].position) > 0.01,
+        "the ball turned the forearm"
+    );
+    // The head handle: drag the head 6 cm to the right; the neck turns to aim it there.
+    harness.state_mut().select_joint(None);
+    harness.step();
+    let before = drawn_keypose(harness.state());
+    let (right, _) = camera_basis(&camera);
+    let target = before[head].position + 0.06 * right;
+    drag_handle(&mut harness, before[head].position, target);
+    let after = drawn_keypose(harness.state());
+    assert!(after[neck].position.distance(before[neck].position) < 1e-5);
+    let aimed = (after[head].position - after[neck].position).normalize_or_zero();
+    let wanted = (target - after[neck].position).normalize_or_zero();
+    assert!(
+        aimed.angle_between(wanted).to_degrees() < 1.0,
+        "{aimed} vs {wanted}"
+    );
+}

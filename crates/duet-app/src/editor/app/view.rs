@@ -145,6 +145,12 @@ impl EditorApp {
                 // IK handles first, then a selected joint's rings, then the root's disc and ring.
                 gizmo::hover_effector(&self.camera, size, &self.effectors(), p)
                     .map(Handle::Effector)
+                    // The ball's middle, where rings seen edge-on cross, then the rings.
+                    .or_else(|| {
+                        rings
+                            .filter(|r| r.on_ball(&self.camera, size, p))
+                            .map(|_| Handle::JointBall)
+                    })
                     .or_else(|| {
                         rings
                             .and_then(|r| r.hover(&self.camera, size, p))
@@ -226,6 +232,7 @@ impl EditorApp {
             let (o, d) = ray_at(origin);
             let drag = match (handle, self.joint_rings()) {
                 (Handle::JointRing(axis), Some(rings)) => Drag::start_ring(rings, axis, o, d),
+                (Handle::JointBall, Some(rings)) => Drag::start_ball(rings.centre, &camera, o, d),
                 (Handle::Effector(joint), _) => {
                     let at = self.effectors().into_iter().find(|e| e.0 == joint);
                     if at.is_some() {
@@ -257,6 +264,9 @@ impl EditorApp {
                     }
                     Some(gizmo::Step::Effector(joint, target)) => {
                         self.drag_ik(joint, target);
+                    }
+                    Some(gizmo::Step::Ball(rotation)) => {
+                        self.turn_joint_freely(rotation);
                     }
                     _ => {}
                 }
