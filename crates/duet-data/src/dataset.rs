@@ -106,6 +106,22 @@ impl PairDataset {
         })
     }
 
+    /// One pair of BVH files (first character, second) as a one-take data set, read at 30 fps
+    /// in metres with Y up (a `manifest.json` folder names other units).
+    pub fn from_pair(a: &Path, b: &Path) -> Result<Self, DataError> {
+        use duet_motion::UpAxis;
+        use duet_motion::bvh::UnitScale;
+        let clips = [a, b].map(|p| bvh_pairs::read_clip(p, UnitScale::Factor(1.0), UpAxis::Y));
+        let [clip_a, clip_b] = clips;
+        let (clip_a, clip_b) = (clip_a?, clip_b?);
+        let id = a
+            .file_stem()
+            .map_or_else(|| "pair".into(), |s| s.to_string_lossy().into_owned());
+        let take = Take::new(id.clone(), clip_a, clip_b, [a, b])?;
+        let dir = a.parent().unwrap_or(Path::new("."));
+        Self::assemble(id, DatasetKind::Manifest, dir, vec![take], None)
+    }
+
     /// Builds the joint map on the first clip's skeleton and checks every clip against it.
     fn assemble(
         name: String,

@@ -428,6 +428,61 @@ impl EditorApp {
         self.open_scene(path);
     }
 
+    /// Files dropped onto the window together: two BVH files are a pair, opened as the data
+    /// set keyposes are picked from; every other file is opened on its own.
+    pub(super) fn open_dropped_files(&mut self, paths: Vec<PathBuf>) {
+        use duet_motion::output::Kind;
+        let (bvh, others): (Vec<PathBuf>, Vec<PathBuf>) = paths
+            .into_iter()
+            .partition(|p| Kind::from_extension(p) == Some(Kind::Bvh));
+        match bvh.as_slice() {
+            [] => {}
+            [a, b] => self.open_bvh_pair(a, b),
+            _ => self.set_error(format!(
+                "dropped {}: drop the two BVH files of a pair together",
+                bvh.iter()
+                    .map(|p| p.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )),
+        }
+        for path in others {
+            self.open_dropped(path);
+        }
+    }
+
+    /// A BVH pair as a one-take data set for "Add from data set", refused when its joints are
+    /// not the scene's.
+    fn open_bvh_pair(&mut self, a: &std::path::Path, b: &std::path::Path) {
+        let mut sorted = [a.to_owned(), b.to_owned()];
+        sorted.sort();
+        match duet_data::PairDataset::from_pair(&sorted[0], &sorted[1]) {
+            Ok(dataset) if dataset.joint_map.names != self.doc.scene().joints => {
+                self.set_error(format!(
+                    "the pair {} and {} has other joints ({}) than this scene ({})",
+                    sorted[0].display(),
+                    sorted[1].display(),
+                    dataset.joint_map.len(),
+                    self.doc.scene().joints.len()
+                ));
+            }
+            Ok(dataset) => {
+                let frames = dataset.frame_count();
+                self.dataset = Some(super::dataset::DatasetSource {
+                    dataset,
+                    take: 0,
+                    frame: 0,
+                });
+                self.set_info(format!(
+                    "opened the pair {} and {} ({frames} frames): add keyposes from it below the list",
+                    sorted[0].display(),
+                    sorted[1].display()
+                ));
+            }
+            Err(e) => self.set_error(format!("cannot open the dropped pair: {e}")),
+        }
+    }
+
     /// A file dropped onto the window: a checkpoint is opened as the model, a scene as the
     /// scene; anything else is refused in the status line.
     pub(super) fn open_dropped(&mut self, path: PathBuf) {
@@ -442,7 +497,8 @@ impl EditorApp {
                 self.open_scene(path);
             }
             _ => self.set_error(format!(
-                "cannot open the dropped {}: drop a .safetensors checkpoint or a scene .json",
+                "cannot open the dropped {}: drop a .safetensors checkpoint, a scene .json or \
+                 the two BVH files of a pair",
                 path.display()
             )),
         }

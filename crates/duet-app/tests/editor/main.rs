@@ -654,6 +654,30 @@ fn dropping_a_checkpoint_and_a_scene_opens_each_and_refuses_another_kind() {
         "{status:?}"
     );
     assert_eq!(harness.state().document().scene(), &scene);
+    // A BVH pair dropped together: the data set keyposes are picked from.
+    let bouts = duet_data::sparring::generate(&duet_data::sparring::SparringConfig {
+        seconds: 4.0,
+        seed: 9,
+        bout_seconds: 4.0,
+    })
+    .unwrap();
+    let pair = dir.join("pair");
+    duet_data::sparring::write_bouts(&pair, &bouts).unwrap();
+    let (a, b) = (pair.join("000_a.bvh"), pair.join("000_b.bvh"));
+    harness
+        .input_mut()
+        .dropped_files
+        .extend([a, b].map(|p| std::sync::Arc::new(Dropped(p)) as egui::DroppedFileHandle));
+    harness.step();
+    let status = harness.state().status().clone();
+    assert!(
+        !status.error && status.text.contains("opened the pair"),
+        "{status:?}"
+    );
+    let keys = harness.state().document().scene().keyposes.len();
+    harness.get_by_label("Add from data set").click();
+    harness.step();
+    assert_eq!(harness.state().document().scene().keyposes.len(), keys + 1);
     let _ = std::fs::remove_dir_all(dir);
 }
 

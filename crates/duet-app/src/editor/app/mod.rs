@@ -502,9 +502,7 @@ impl EditorApp {
                 .map(|f| f.path().to_owned())
                 .collect()
         });
-        for path in dropped {
-            self.open_dropped(path);
-        }
+        self.open_dropped_files(dropped);
         self.poll_worker();
         self.record.poll(&mut self.status);
         let now = ctx.input(|i| i.time);
