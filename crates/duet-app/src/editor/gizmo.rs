@@ -118,10 +118,9 @@ pub fn paint_effectors(
     effectors: &[(usize, Vec3)],
     active: Option<Handle>,
 ) {
-    let size = Vec2::new(rect.width(), rect.height());
+    let to_screen = screen_mapper(camera, rect);
     for &(j, p) in effectors {
-        if let Some(q) = camera.project(p, size) {
-            let c = egui::pos2(rect.min.x + q.x, rect.min.y + q.y);
+        if let Some(c) = to_screen(p) {
             let fill = if active == Some(Handle::Effector(j)) {
                 egui::Color32::from_rgb(255, 200, 40)
             } else {
@@ -383,6 +382,19 @@ impl Drag {
     }
 }
 
+/// Where a world point shows in the viewport `rect` (screen points), through the camera.
+fn screen_mapper(
+    camera: &OrbitCamera,
+    rect: egui::Rect,
+) -> impl Fn(Vec3) -> Option<egui::Pos2> + '_ {
+    let size = Vec2::new(rect.width(), rect.height());
+    move |p| {
+        camera
+            .project(p, size)
+            .map(|q| egui::pos2(rect.min.x + q.x, rect.min.y + q.y))
+    }
+}
+
 /// Draws the gizmo over the viewport with egui's painter.
 pub fn paint(
     painter: &egui::Painter,
@@ -392,15 +404,10 @@ pub fn paint(
     color: egui::Color32,
     active: Option<Handle>,
 ) {
-    let size = Vec2::new(rect.width(), rect.height());
-    let to_screen = |p: Vec3| {
-        camera
-            .project(p, size)
-            .map(|q| egui::pos2(rect.min.x + q.x, rect.min.y + q.y))
-    };
+    let to_screen = screen_mapper(camera, rect);
     let ground = Vec3::new(centre.x, 0.0, centre.z);
     let highlight = egui::Color32::from_rgb(255, 200, 40);
-    let ring: Option<Vec<egui::Pos2>> = ring_points(ground).into_iter().map(to_screen).collect();
+    let ring: Option<Vec<egui::Pos2>> = ring_points(ground).into_iter().map(&to_screen).collect();
     if let Some(ring) = ring {
         let (width, c) = if active == Some(Handle::Rotate) {
             (4.0, highlight)
@@ -439,14 +446,10 @@ pub fn paint_joint_rings(
     rings: &JointRings,
     active: Option<Handle>,
 ) {
-    let size = Vec2::new(rect.width(), rect.height());
-    let to_screen = |p: Vec3| {
-        camera
-            .project(p, size)
-            .map(|q| egui::pos2(rect.min.x + q.x, rect.min.y + q.y))
-    };
+    let to_screen = screen_mapper(camera, rect);
     for axis in 0..3 {
-        let points: Option<Vec<egui::Pos2>> = rings.ring(axis).into_iter().map(to_screen).collect();
+        let points: Option<Vec<egui::Pos2>> =
+            rings.ring(axis).into_iter().map(&to_screen).collect();
         if let Some(points) = points {
             let width = if active == Some(Handle::JointRing(axis)) {
                 4.0

@@ -119,26 +119,19 @@ impl EditorApp {
 
     /// Remembers the pose an IK drag starts from.
     pub(super) fn start_ik(&mut self) {
-        let (Some(rig), Some(key), Some(c)) = (
-            self.rig.as_ref(),
-            self.selection.key,
-            self.posed_character(),
-        ) else {
+        let (Some(key), Some(c)) = (self.selection.key, self.posed_character()) else {
             return;
         };
-        let Some(keypose) = self.doc.scene().keyposes.get(key) else {
+        let (Some(to_captured), Some(keypose)) =
+            (self.to_captured(key, c), self.doc.scene().keyposes.get(key))
+        else {
             return;
         };
-        let hips = keypose.poses[c]
-            .get(rig.map.body.hips)
-            .copied()
-            .unwrap_or_default();
-        let origin = glam::Vec3::new(hips[0], 0.0, hips[2]);
         self.posing.ik = Some(IkStart {
             key,
             character: c,
             pose: to_frame(&keypose.poses[c]),
-            to_captured: keypose.edits[c].transform(origin).inverse(),
+            to_captured,
         });
     }
 
@@ -190,10 +183,27 @@ impl EditorApp {
         });
     }
 
-    /// Turns the selected joint by `degrees` about its local axis (0 X, 1 Y, 2 Z). A rotation
-    /// about a local axis is the same in the captured pose as in the edited one, so it is
-    /// applied to the stored pose directly.
-    pub(super) fn turn_joint(&mut self, axis: usize, degrees: f32) {
+    /// From the world (as drawn) to character `c`'s stored pose on keypose `key`: the inverse
+    /// of its root edit, which turns about the hips' ground point.
+    fn to_captured(&self, key: usize, c: usize) -> Option<duet_motion::Transform> {
+        let rig = self.rig.as_ref()?;
+        let keypose = self.doc.scene().keyposes.get(key)?;
+        let hips = keypose.poses[c].get(rig.map.body.hips)?;
+        let origin = glam::Vec3::new(hips[0], 0.0, hips[2]);
+        Some(keypose.edits[c].transform(origin).inverse())
+    }
+
+    /// Changes the selected joint's stored pose with `change` (pose, parents, joint, the root
+    /// edit's turn) and keeps the result when it differs: one edit.
+    fn change_selected_joint(
+        &mut self,
+        change: impl FnOnce(
+            &[duet_motion::features::JointFeature],
+            &[Option<usize>],
+            usize,
+            glam::Quat,
+        ) -> Frame,
+    ) {
         let (Some(key), Some(joint), Some(c)) = (
             self.selection.key,
             self.selection.joint,
@@ -201,43 +211,35 @@ impl EditorApp {
         ) else {
             return;
         };
-        let Some(parents) = self.rig.as_ref().map(|r| r.map.parents.clone()) else {
+        let (Some(parents), Some(pose), Some(keypose)) = (
+            self.rig.as_ref().map(|r| r.map.parents.clone()),
+            self.stored_pose(key, c),
+            self.doc.scene().keyposes.get(key),
+        ) else {
             return;
         };
-        let Some(pose) = self.stored_pose(key, c) else {
-            return;
-        };
-        let posed = posing::rotate_about_local_axis(&pose, &parents, joint, axis, degrees);
+        let yaw = glam::Quat::from_rotation_y(keypose.edits[c].yaw_degrees.to_radians());
+        let posed = change(&pose, &parents, joint, yaw);
         if posed != pose {
             self.set_pose(key, c, &posed);
         }
     }
 
+    /// Turns the selected joint by `degrees` about its local axis (0 X, 1 Y, 2 Z). A rotation
+    /// about a local axis is the same in the captured pose as in the edited one, so it is
+    /// applied to the stored pose directly.
+    pub(super) fn turn_joint(&mut self, axis: usize, degrees: f32) {
+        self.change_selected_joint(|pose, parents, joint, _| {
+            posing::rotate_about_local_axis(pose, parents, joint, axis, degrees)
+        });
+    }
+
     /// Turns the selected joint freely by the world rotation `rotation` (the ball between the
     /// rings); applied to the stored pose as the same rotation undone by the root edit's turn.
     pub(super) fn turn_joint_freely(&mut self, rotation: glam::Quat) {
-        let (Some(key), Some(joint), Some(c)) = (
-            self.selection.key,
-            self.selection.joint,
-            self.posed_character(),
-        ) else {
-            return;
-        };
-        let Some(parents) = self.rig.as_ref().map(|r| r.map.parents.clone()) else {
-            return;
-        };
-        let Some(keypose) = self.doc.scene().keyposes.get(key) else {
-            return;
-        };
-        let yaw = glam::Quat::from_rotation_y(keypose.edits[c].yaw_degrees.to_radians());
-        let in_captured = yaw.inverse() * rotation * yaw;
-        let Some(pose) = self.stored_pose(key, c) else {
-            return;
-        };
-        let posed = posing::rotate_subtree(&pose, &parents, joint, in_captured);
-        if posed != pose {
-            self.set_pose(key, c, &posed);
-        }
+        self.change_selected_joint(|pose, parents, joint, yaw| {
+            posing::rotate_subtree(pose, parents, joint, yaw.inverse() * rotation * yaw)
+        });
     }
 
     /// Mirrors the selected character's pose left to right, in place.
@@ -278,12 +280,9 @@ impl EditorApp {
         // Back to each character's captured space: undo its root edit.
         let mut poses = Vec::new();
         for (i, pose) in targets {
-            let keypose = &scene.keyposes[key];
-            let origin = {
-                let hips = keypose.poses[i].get(body.hips).copied().unwrap_or_default();
-                glam::Vec3::new(hips[0], 0.0, hips[2])
+            let Some(to_captured) = self.to_captured(key, i) else {
+                return;
             };
-            let to_captured = keypose.edits[i].transform(origin).inverse();
             let captured: Frame = pose.iter().map(|f| f.transformed(&to_captured)).collect();
             poses.push((i, captured));
         }
@@ -555,22 +554,17 @@ impl EditorApp {
     /// Gives the partner the pose of suggestion `i`, in place (as it stood in the data
     /// relative to the posed character). One undo step, one request.
     pub fn take_partner(&mut self, i: usize) {
-        let (Some(suggestion), Some(rig), Some(key), Some(c)) = (
+        let (Some(suggestion), Some(key), Some(c)) = (
             self.partner_suggestions().get(i).cloned(),
-            self.rig.as_ref(),
             self.selection.key,
             self.posed_character(),
         ) else {
             return;
         };
         let other = 1 - c;
-        let keypose = &self.doc.scene().keyposes[key];
-        let hips = keypose.poses[other]
-            .get(rig.map.body.hips)
-            .copied()
-            .unwrap_or_default();
-        let origin = glam::Vec3::new(hips[0], 0.0, hips[2]);
-        let to_captured = keypose.edits[other].transform(origin).inverse();
+        let Some(to_captured) = self.to_captured(key, other) else {
+            return;
+        };
         let pose: Frame = suggestion
             .partner
             .iter()

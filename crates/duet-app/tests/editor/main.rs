@@ -376,14 +376,18 @@ fn dragging_a_timeline_marker_retimes_its_keypose() {
     assert!(!harness.state().track().is_fallback());
 }
 
-/// The network joints' parents, from the embedded model's joint map.
-fn parents() -> Vec<Option<usize>> {
-    let model = duet_nn::infer::Inbetweener::from_bytes(
+/// The embedded model, whose joint map the default scene is on.
+fn embedded_model() -> duet_nn::infer::Inbetweener {
+    duet_nn::infer::Inbetweener::from_bytes(
         duet_engine::defaults::EMBEDDED_MODEL,
         std::path::Path::new("<embedded>"),
     )
-    .unwrap();
-    model.meta().joint_map.parents.clone()
+    .unwrap()
+}
+
+/// The network joints' parents, from the embedded model's joint map.
+fn parents() -> Vec<Option<usize>> {
+    embedded_model().meta().joint_map.parents.clone()
 }
 
 /// Whether `j` lies at or below `top` (walking up the parents, written here independently).
@@ -402,12 +406,7 @@ fn below(parents: &[Option<usize>], mut j: usize, top: usize) -> bool {
 /// Keypose 0 of character A as drawn (world space, edits applied).
 fn drawn_keypose(app: &EditorApp) -> Vec<duet_motion::features::JointFeature> {
     let scene = app.document().scene();
-    let model = duet_nn::infer::Inbetweener::from_bytes(
-        duet_engine::defaults::EMBEDDED_MODEL,
-        std::path::Path::new("<embedded>"),
-    )
-    .unwrap();
-    scene.keypose_world(0, 0, &model.meta().joint_map.body)
+    scene.keypose_world(0, 0, &embedded_model().meta().joint_map.body)
 }
 
 fn joint_index(app: &EditorApp, name: &str) -> usize {
