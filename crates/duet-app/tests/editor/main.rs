@@ -223,11 +223,12 @@ fn the_editor_matches_its_reference_image() {
     // Software rasterisers differ in the last bit of anti-aliased edges and the motion in the
     // last float digit across CPUs: allow small per-pixel differences on a few pixels. The
     // allowance is far below what a change of the window makes: one panel label relabelled
-    // ("Width" as "Wide") fails 705 pixels, removing the viewport gizmo 1750.
+    // ("Width" as "Wide") fails 705 pixels, removing the viewport gizmo 1750, one 8x8 IK
+    // handle 64.
     let options = SnapshotOptions::new()
         .output_path(&reference)
         .threshold(2.0)
-        .max_failed_pixels(100);
+        .max_failed_pixels(40);
     harness.snapshot_options("editor", &options);
 }
 
