@@ -286,3 +286,62 @@ pub fn dense(layer: &Linear, x: &Tensor) -> Result<Tensor> {
         None => Ok(y),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::Device;
+    use candle_nn::VarMap;
+
+    /// Our convolution (one product, shifted sums) against candle's own `conv1d` on the same
+    /// weights: same values for every kernel, padding and stride the networks use.
+    #[test]
+    fn conv1d_matches_candles_convolution() {
+        let device = Device::Cpu;
+        for (inputs, outputs, kernel, padding, stride) in
+            [(3, 4, 3, 1, 1), (4, 5, 3, 1, 2), (2, 3, 5, 2, 1)]
+        {
+            let vars = VarMap::new();
+            let vb = VarBuilder::from_varmap(&vars, DType::F32, &device);
+            let conv = Conv1d::new(vb, inputs, outputs, kernel, padding, stride).unwrap();
+            let (n, t) = (2, 11);
+            let x = Tensor::randn(0f32, 1.0, (n, t, inputs), &device).unwrap();
+            let ours = conv.forward(&x).unwrap();
+            // candle's layout: input (N, in, T), kernel (out, in, K) with kernel[o, i, k] the
+            // weight of tap k, which we store at weight[i, k * out + o].
+            let w = conv
+                .weight
+                .reshape((inputs, kernel, outputs))
+                .unwrap()
+                .permute((2, 0, 1))
+                .unwrap()
+                .contiguous()
+                .unwrap();
+            let theirs = x
+                .transpose(1, 2)
+                .unwrap()
+                .contiguous()
+                .unwrap()
+                .conv1d(&w, padding, stride, 1, 1)
+                .unwrap()
+                .broadcast_add(&conv.bias.reshape((outputs, 1)).unwrap())
+                .unwrap()
+                .transpose(1, 2)
+                .unwrap();
+            assert_eq!(
+                ours.dims(),
+                theirs.dims(),
+                "k {kernel} p {padding} s {stride}"
+            );
+            let diff = (ours - theirs)
+                .unwrap()
+                .abs()
+                .unwrap()
+                .max_all()
+                .unwrap()
+                .to_scalar::<f32>()
+                .unwrap();
+            assert!(diff < 1e-5, "k {kernel} p {padding} s {stride}: {diff}");
+        }
+    }
+}
