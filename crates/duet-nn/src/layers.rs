@@ -233,13 +233,11 @@ impl Conv1d {
         let (n, t, _) = x.dims3()?;
         let taps = matmul_last(x, &self.weight)?.reshape((n, t, self.kernel, self.outputs))?;
         let full = t + 2 * self.padding + 1 - self.kernel;
+        // Padded once in time for every tap; each tap is then a view.
+        let padded = taps.pad_with_zeros(1, self.padding, self.padding)?;
         let mut sum: Option<Tensor> = None;
         for k in 0..self.kernel {
-            let tap =
-                taps.narrow(2, k, 1)?
-                    .squeeze(2)?
-                    .pad_with_zeros(1, self.padding, self.padding)?;
-            let shifted = tap.narrow(1, k, full)?;
+            let shifted = padded.narrow(1, k, full)?.narrow(2, k, 1)?.squeeze(2)?;
             sum = Some(match sum {
                 Some(s) => (s + shifted)?,
                 None => shifted,
