@@ -562,6 +562,51 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn a_posed_keypose_keeps_its_capture_round_trips_and_resets() {
+        let mut s = scene();
+        let original = s.keyposes[0].clone();
+        let mut posed = original.poses[0].clone();
+        posed[3][1] += 0.1;
+        s.apply_edit(SceneEdit::SetPose {
+            key: 0,
+            character: 0,
+            pose: posed.clone(),
+        })
+        .unwrap();
+        assert_eq!(s.keyposes[0].poses[0], posed);
+        assert_eq!(s.keyposes[0].captured.as_ref(), Some(&original.poses));
+        // A second pose keeps the first capture, not the posed one.
+        let mut again = posed.clone();
+        again[4][1] += 0.1;
+        s.apply_edit(SceneEdit::SetPose {
+            key: 0,
+            character: 0,
+            pose: again,
+        })
+        .unwrap();
+        assert_eq!(s.keyposes[0].captured_poses(), &original.poses);
+        s.validate().unwrap();
+        let json = serde_json::to_string(&s).unwrap();
+        let back: SceneDoc = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, s);
+        // A scene written before posing (no `captured`) reads as never posed.
+        let old = serde_json::to_string(&scene()).unwrap();
+        assert!(!old.contains("captured"));
+        let read: SceneDoc = serde_json::from_str(&old).unwrap();
+        assert!(read.keyposes.iter().all(|k| k.captured.is_none()));
+        s.apply_edit(SceneEdit::ResetPoses { key: 0 }).unwrap();
+        assert_eq!(s.keyposes[0], original);
+        assert_eq!(
+            s.apply_edit(SceneEdit::SetPose {
+                key: 0,
+                character: 2,
+                pose: posed,
+            }),
+            Err(SceneError::NoCharacter(2))
+        );
+    }
+
+    #[test]
     fn bad_scenes_get_clear_errors() {
         let mut s = scene();
         s.format = 2;
