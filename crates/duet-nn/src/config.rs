@@ -111,6 +111,12 @@ pub struct ModelConfig {
     /// 0 keeps all of them (the first models).
     #[serde(default)]
     pub coefficients: usize,
+    /// Train the interaction latent as a conditional VAE: a posterior encoder sees the true
+    /// chunk during training and the inputs' own (prior) estimate is pulled towards it by the
+    /// KL term, so sampled z carry what differs between plausible futures. Inference samples
+    /// the prior either way. Off in every checkpoint written before it existed.
+    #[serde(default)]
+    pub posterior: bool,
 }
 
 impl Default for ModelConfig {
@@ -133,6 +139,7 @@ impl Default for ModelConfig {
             prior: Prior::Interpolation,
             activation: Activation::Relu,
             coefficients: 16,
+            posterior: false,
         }
     }
 }

@@ -27,6 +27,17 @@ pub struct StepInput {
     /// Per row: the keypose's frame counted from the first predicted frame (0: the first
     /// predicted frame is the keypose; negative: the keypose lies behind, and the chunk holds it).
     pub frames_to_key: Vec<f32>,
+    /// (2B, chunk, J, C): the true chunk, in training only, for the latent's posterior.
+    pub truth: Option<Tensor>,
+}
+
+/// The posterior of the interaction latent (training only): an encoder of the window with the
+/// true chunk in it, and its mean and log-variance layers.
+#[derive(Debug, Clone)]
+struct Posterior {
+    encoder: MotionEncoder,
+    mu: Linear,
+    logvar: Linear,
 }
 
 /// Frames of time-to-keypose that map to 1.0 at the network's input.
@@ -128,8 +139,11 @@ pub struct StepOutput {
     /// The residual weight of the chunk's frames, (2B, chunk, 1, 1): what the refiner's
     /// correction is scaled by.
     pub weight: Tensor,
+    /// The latent's prior (from the inputs): what inference samples.
     pub mu: Tensor,
     pub logvar: Tensor,
+    /// The latent's posterior mean and log-variance (training with a posterior only).
+    pub posterior: Option<(Tensor, Tensor)>,
 }
 
 /// The generator G.
@@ -145,6 +159,7 @@ pub struct CrossSpaceInbetweener {
     film_out: Linear,
     modulated_encoder: MotionEncoder,
     decoder: MotionDecoder,
+    posterior: Option<Posterior>,
     dct: Dct,
 }
 
@@ -170,6 +185,19 @@ impl CrossSpaceInbetweener {
                 C + config.time_channels(),
             )?,
             decoder: MotionDecoder::new(vb.pp("dec"), config)?,
+            posterior: if config.posterior {
+                Some(Posterior {
+                    encoder: MotionEncoder::new(
+                        vb.pp("post_enc"),
+                        config,
+                        C + config.time_channels(),
+                    )?,
+                    mu: linear(f, config.latent, vb.pp("post_mu"))?,
+                    logvar: linear(f, config.latent, vb.pp("post_logvar"))?,
+                })
+            } else {
+                None
+            },
             dct: Dct::truncated(config.window(), config.kept_coefficients(), vb.device())?,
             config: config.clone(),
         })
@@ -273,9 +301,28 @@ impl CrossSpaceInbetweener {
         let pooled = hr.mean(1)?; // (2B, F)
         let mu = crate::layers::dense(&self.mu, &pooled)?;
         let logvar = crate::layers::dense(&self.logvar, &pooled)?.clamp(-8.0, 8.0)?;
+        // In training with a posterior, z comes from the encoder that saw the true chunk.
+        let posterior = match (&self.posterior, &input.truth) {
+            (Some(post), Some(truth)) => {
+                let window = Tensor::cat(&[&input.context, truth], 1)?;
+                let hq = post.encoder.forward(
+                    &self.with_time(&window, &timing)?,
+                    &keypose,
+                    &self.dct,
+                    train,
+                )?;
+                let pooled = hq.mean(1)?;
+                Some((
+                    crate::layers::dense(&post.mu, &pooled)?,
+                    crate::layers::dense(&post.logvar, &pooled)?.clamp(-8.0, 8.0)?,
+                ))
+            }
+            _ => None,
+        };
+        let (z_mu, z_logvar) = posterior.as_ref().map_or((&mu, &logvar), |(m, l)| (m, l));
         let z = match noise {
-            Some(eps) => (&mu + eps.broadcast_mul(&(&logvar * 0.5)?.exp()?)?)?,
-            None => mu.clone(),
+            Some(eps) => (z_mu + eps.broadcast_mul(&(z_logvar * 0.5)?.exp()?)?)?,
+            None => z_mu.clone(),
         };
         let film = crate::layers::dense(
             &self.film_out,
@@ -305,6 +352,7 @@ impl CrossSpaceInbetweener {
             prior,
             mu,
             logvar,
+            posterior,
         })
     }
 }

@@ -255,6 +255,7 @@ impl Inbetweener {
             keypose_raw: keypose_raw.clone(),
             to_partner: Rigid::new(rot, trans, &self.device)?,
             frames_to_key: vec![frames_to_key as f32; 2],
+            truth: None,
         };
         let out = self
             .model

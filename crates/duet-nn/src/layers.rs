@@ -146,6 +146,21 @@ pub fn kl_divergence(mu: &Tensor, logvar: &Tensor) -> Result<Tensor> {
     inner.mean_all()?.affine(-0.5, 0.0)
 }
 
+/// KL(q || p) between diagonal Gaussians given by means and log-variances, averaged over
+/// every element: what pulls a conditional VAE's prior towards its posterior.
+pub fn kl_between(
+    mu_q: &Tensor,
+    logvar_q: &Tensor,
+    mu_p: &Tensor,
+    logvar_p: &Tensor,
+) -> Result<Tensor> {
+    let ratio = ((logvar_q.exp()? + (mu_q - mu_p)?.sqr()?)? / logvar_p.exp()?)?;
+    ((logvar_p - logvar_q)? + ratio)?
+        .affine(1.0, -1.0)?
+        .mean_all()?
+        .affine(0.5, 0.0)
+}
+
 /// A tensor of zeros shaped like `x` in f32.
 pub fn zeros_like(x: &Tensor) -> Result<Tensor> {
     Tensor::zeros(x.shape(), DType::F32, x.device())

@@ -61,7 +61,17 @@ impl Model {
             Ablation::NoInteraction => self.config.hidden * (self.config.hidden + 1),
             _ => 0,
         };
-        count(&self.vars[0]) - unused_scale + refiner
+        count(&self.vars[0]) - unused_scale - self.posterior_parameters() + refiner
+    }
+
+    /// Parameters of the latent's posterior encoder: trained, never run at inference.
+    pub fn posterior_parameters(&self) -> usize {
+        self.vars[0].data().lock().map_or(0, |vars| {
+            vars.iter()
+                .filter(|(name, _)| name.starts_with("gen.post_"))
+                .map(|(_, v)| v.elem_count())
+                .sum()
+        })
     }
 
     /// `config` with the generator's width chosen so that its ablation runs as many parameters

@@ -250,12 +250,15 @@ pub fn rollout(
             .flat_map(|&d| (0..chunk).map(move |i| f32::from(u8::from(i as f32 <= d))))
             .collect();
         let mask = Tensor::from_vec(scored, (rows, chunk, 1, 1), &device)?;
+        let truth = batch.target.narrow(1, p * chunk, chunk)?;
         let input = crate::inbetween::StepInput {
             context: context.clone(),
             keypose: batch.keypose.clone(),
             keypose_raw: batch.keypose_raw.clone(),
             to_partner: batch.to_partner.clone(),
             frames_to_key,
+            // The posterior sees the truth in training only: validation samples the prior.
+            truth: train.then(|| truth.clone()),
         };
         let noise = if train {
             Some(Tensor::randn(0f32, 1.0, (rows, config.latent), &device)?)
@@ -266,7 +269,6 @@ pub fn rollout(
         if prior_only {
             out.chunk = out.prior.clone();
         }
-        let truth = batch.target.narrow(1, p * chunk, chunk)?;
         let coarse_truth = Tensor::cat(&[&context, &truth], 1)?;
         let context_mask = Tensor::ones((rows, config.context, 1, 1), DType::F32, &device)?;
         let coarse_mask = Tensor::cat(&[&context_mask, &mask], 1)?;
@@ -349,9 +351,15 @@ pub fn rollout(
             }
         }
         losses.push(step);
-        kl_sum = Some(match kl_sum {
-            Some(k) => (k + kl_divergence(&out.mu, &out.logvar)?)?,
+        let kl = match &out.posterior {
+            Some((mu_q, logvar_q)) => {
+                crate::layers::kl_between(mu_q, logvar_q, &out.mu, &out.logvar)?
+            }
             None => kl_divergence(&out.mu, &out.logvar)?,
+        };
+        kl_sum = Some(match kl_sum {
+            Some(k) => (k + kl)?,
+            None => kl,
         });
         // Scheduled sampling, one coin per window: both characters of a window feed back the
         // same kind of frames, so their interaction stays consistent.

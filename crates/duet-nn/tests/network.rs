@@ -425,3 +425,60 @@ fn the_longest_gap_the_editor_allows_lands_on_time() {
         assert!(off < 1e-4, "character {c}: {off} m off");
     }
 }
+
+#[test]
+fn a_posterior_model_trains_loads_and_runs_only_its_prior_at_inference() {
+    let (dataset, windows, mut config) = fixture("posterior");
+    config.posterior = true;
+    let with = Model::new(&config, &Device::Cpu).unwrap();
+    let without = Model::new(
+        &ModelConfig {
+            posterior: false,
+            ..config.clone()
+        },
+        &Device::Cpu,
+    )
+    .unwrap();
+    // The posterior trains but never runs at inference: not in the inference count.
+    assert!(with.posterior_parameters() > 0);
+    assert_eq!(without.posterior_parameters(), 0);
+    assert_eq!(with.inference_parameters(), without.inference_parameters());
+    assert!(with.parameters() > without.parameters());
+
+    let handful = windows_subset(&windows, 2);
+    let dir = temp("posterior-out");
+    let out = dir.join("posterior.safetensors");
+    let train_config = TrainConfig {
+        steps: 12,
+        batch: 2,
+        rollout: 2,
+        checkpoint_every: 6,
+        validate_every: 6,
+        lambda_kl: 0.01,
+        ..TrainConfig::default()
+    };
+    let mut run = TrainRun {
+        train: &handful,
+        validation: &handful,
+        config: &train_config,
+        meta: meta(&dataset, &handful, &config),
+        out: &out,
+        csv: None,
+    };
+    let mut kls = Vec::new();
+    train(&with, &mut run, 0, &mut |r| {
+        if !r.baseline {
+            kls.push(r.kl)
+        }
+    })
+    .unwrap();
+    assert!(kls.iter().all(|k| k.is_finite() && *k >= 0.0), "{kls:?}");
+    let model = Inbetweener::load(&out).unwrap();
+    assert!(model.meta().config.posterior);
+    let (wa, wb) = (world_history(&dataset, 0), world_history(&dataset, 1));
+    let key = [wa[40].clone(), wb[40].clone()];
+    let chunk = model
+        .step([&wa[..20], &wb[..20]], [&key[0], &key[1]], 20, None)
+        .unwrap();
+    assert!(chunk.iter().flatten().flatten().all(|f| f.is_finite()));
+}
