@@ -200,3 +200,59 @@ fn shipped_ablations_run_as_many_parameters_as_the_full_model() {
         }
     }
 }
+
+/// The posterior experiment (`models/experiments/`): two seeds of its latent give visibly
+/// different in-betweens of one gap, where the full model of the same budget gives nearly the
+/// same one; both land on the keypose.
+#[test]
+fn the_posterior_experiment_samples_visibly_different_motion() {
+    use duet_data::sparring::{SparringConfig, generate};
+    use duet_nn::infer::{Noise, ReachOptions};
+    let spread = |file: &str| -> f32 {
+        let model = Inbetweener::load(&repo_root().join(file)).unwrap();
+        let bouts = generate(&SparringConfig {
+            seconds: 20.0,
+            seed: 6,
+            bout_seconds: 20.0,
+        })
+        .unwrap();
+        let map = model.joint_map();
+        let features = [&bouts[0].a, &bouts[0].b].map(|c| map.clip_features(c));
+        let (mut total, mut n) = (0.0, 0);
+        for start in [60, 200, 340, 480] {
+            let history = [0, 1].map(|c| features[c][start - 20..start].to_vec());
+            let key = [0, 1].map(|c| features[c][start + 39].clone());
+            let run = |seed| {
+                model
+                    .stream(
+                        history.clone(),
+                        &[(key.clone(), 40)],
+                        &ReachOptions::default(),
+                        Noise::Seeded(seed),
+                        |_| std::ops::ControlFlow::Continue(()),
+                    )
+                    .unwrap()
+                    .frames
+            };
+            let (a, b) = (run(1), run(2));
+            for c in 0..2 {
+                total += mean_distance(&a[c][19], &b[c][19]);
+                n += 1;
+                assert!(
+                    mean_distance(&a[c][39], &key[c]) < 1e-3,
+                    "{file} missed a keypose"
+                );
+            }
+        }
+        total / n as f32
+    };
+    let posterior = spread("models/experiments/sparring-posterior.safetensors");
+    let full = spread("models/ablations/sparring-full.safetensors");
+    println!(
+        "two seeds 20 frames into a 40-frame gap: posterior {posterior:.4} m, full {full:.4} m"
+    );
+    assert!(
+        posterior > 3.0 * full && posterior > 0.03,
+        "{posterior} vs {full}"
+    );
+}
