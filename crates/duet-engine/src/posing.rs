@@ -316,6 +316,33 @@ pub fn move_hips_with_feet_pinned(
 mod tests {
     use super::*;
 
+    /// Joints at these positions, every one facing +Z with +Y up.
+    fn facing_z(points: &[(f32, f32, f32)]) -> Frame {
+        points
+            .iter()
+            .map(|&(x, y, z)| JointFeature {
+                position: Vec3::new(x, y, z),
+                forward: Vec3::Z,
+                up: Vec3::Y,
+            })
+            .collect()
+    }
+
+    /// Every joint of `a` within `tol` of `b`'s, in position, forward and up.
+    fn assert_close(a: &[JointFeature], b: &[JointFeature], tol: f32) {
+        for (j, (x, y)) in a.iter().zip(b).enumerate() {
+            assert!(
+                x.position.distance(y.position) < tol,
+                "joint {j}: {x:?} vs {y:?}"
+            );
+            assert!(
+                x.forward.distance(y.forward) < tol,
+                "joint {j}: {x:?} vs {y:?}"
+            );
+            assert!(x.up.distance(y.up) < tol, "joint {j}: {x:?} vs {y:?}");
+        }
+    }
+
     /// A chain along +Y (0 hips, 1 spine, 2 neck) with two arms: 3 left shoulder, 4 left hand,
     /// 5 right shoulder, 6 right hand; every joint facing +Z.
     fn chain() -> (Frame, Vec<Option<usize>>, Vec<String>) {
@@ -328,14 +355,7 @@ mod tests {
             (-0.2, 1.5, 0.0),
             (-0.5, 1.5, 0.0),
         ];
-        let frame = p
-            .iter()
-            .map(|&(x, y, z)| JointFeature {
-                position: Vec3::new(x, y, z),
-                forward: Vec3::Z,
-                up: Vec3::Y,
-            })
-            .collect();
+        let frame = facing_z(&p);
         let parents = vec![None, Some(0), Some(1), Some(1), Some(3), Some(1), Some(5)];
         let names = [
             "Hips",
@@ -394,16 +414,7 @@ mod tests {
         // The arm is back to its captured rotation relative to the spine: the same as turning
         // the captured pose's spine alone.
         let expected = rotate_about_local_axis(&frame, &parents, 1, 1, 25.0);
-        for j in 0..frame.len() {
-            assert!(
-                reset[j].position.distance(expected[j].position) < 1e-5,
-                "joint {j}"
-            );
-            assert!(
-                reset[j].forward.distance(expected[j].forward) < 1e-5,
-                "joint {j}"
-            );
-        }
+        assert_close(&reset, &expected, 1e-5);
     }
 
     #[test]
@@ -418,11 +429,7 @@ mod tests {
         let r = mirrored[6].position;
         assert!(r.distance(Vec3::new(-l.x, l.y, l.z)) < 1e-5, "{r} vs {l}");
         let back = mirror(&mirrored, &map, &body());
-        for j in 0..frame.len() {
-            assert!(back[j].position.distance(raised[j].position) < 1e-5);
-            assert!(back[j].forward.distance(raised[j].forward) < 1e-5);
-            assert!(back[j].up.distance(raised[j].up) < 1e-5);
-        }
+        assert_close(&back, &raised, 1e-5);
     }
 
     #[test]
@@ -495,14 +502,7 @@ mod tests {
             (-0.1, 0.08, 0.0),
             (-0.1, 0.0, 0.15),
         ];
-        let frame: Frame = p
-            .iter()
-            .map(|&(x, y, z)| JointFeature {
-                position: Vec3::new(x, y, z),
-                forward: Vec3::Z,
-                up: Vec3::Y,
-            })
-            .collect();
+        let frame = facing_z(&p);
         let parents = vec![
             None,
             Some(0),

@@ -236,14 +236,11 @@ fn save_atomic(path: &Path, tensors: &HashMap<String, Tensor>) -> Result<(), Eva
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir).map_err(io(dir))?;
     }
-    let tmp = path.with_extension("safetensors.tmp");
-    let saved = candle_core::safetensors::save(tensors, &tmp)
-        .map_err(EvalError::from)
-        .and_then(|()| std::fs::rename(&tmp, path).map_err(io(path)));
-    if saved.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    saved
+    // candle writes the file itself: to the atomic file's temporary name, renamed when whole
+    // (and removed, with the target untouched, when anything fails).
+    let file = duet_motion::output::AtomicFile::create(path).map_err(io(path))?;
+    candle_core::safetensors::save(tensors, file.temp_path())?;
+    file.commit().map_err(io(path))
 }
 
 fn load(path: &Path) -> Option<HashMap<String, Tensor>> {

@@ -53,6 +53,15 @@ impl EditorApp {
         }
     }
 
+    /// What posing acts on: the loaded model's rig, the selected keypose and the character.
+    fn posed(&self) -> Option<(&super::rig::ModelRig, usize, usize)> {
+        Some((
+            self.rig.as_ref()?,
+            self.selection.key?,
+            self.posed_character()?,
+        ))
+    }
+
     /// The selected joint's rings, in the world as the keypose is drawn.
     pub(super) fn joint_rings(&self) -> Option<JointRings> {
         let rig = self.rig.as_ref()?;
@@ -74,11 +83,7 @@ impl EditorApp {
     /// The IK handles of the posed character: its hands, its ankles and its hips, with their
     /// world positions as drawn.
     pub(super) fn effectors(&self) -> Vec<(usize, glam::Vec3)> {
-        let (Some(rig), Some(key), Some(c)) = (
-            self.rig.as_ref(),
-            self.selection.key,
-            self.posed_character(),
-        ) else {
+        let Some((rig, key, c)) = self.posed() else {
             return Vec::new();
         };
         let map = &rig.map;
@@ -97,11 +102,7 @@ impl EditorApp {
     /// Selects the posed character's joint nearest `pixel` on the selected keypose (within
     /// [`PICK_POINTS`]), or clears the joint when none is near.
     pub(super) fn pick_joint(&mut self, pixel: glam::Vec2, size: glam::Vec2) {
-        let (Some(rig), Some(key), Some(c)) = (
-            self.rig.as_ref(),
-            self.selection.key,
-            self.posed_character(),
-        ) else {
+        let Some((rig, key, c)) = self.posed() else {
             return;
         };
         let world = self.doc.scene().keypose_world(key, c, &rig.map.body);
@@ -244,11 +245,7 @@ impl EditorApp {
 
     /// Mirrors the selected character's pose left to right, in place.
     fn mirror_pose(&mut self) {
-        let (Some(key), Some(c), Some(rig)) = (
-            self.selection.key,
-            self.posed_character(),
-            self.rig.as_ref(),
-        ) else {
+        let Some((rig, key, c)) = self.posed() else {
             return;
         };
         let (map, body) = (posing::mirror_map(&self.doc.scene().joints), rig.map.body);
@@ -261,11 +258,7 @@ impl EditorApp {
     /// Gives the other character the selected one's pose, placed at the other's root. With
     /// `swap`, the two trade poses, each staying where it stands.
     fn copy_pose(&mut self, swap: bool) {
-        let (Some(key), Some(c), Some(rig)) = (
-            self.selection.key,
-            self.posed_character(),
-            self.rig.as_ref(),
-        ) else {
+        let Some((rig, key, c)) = self.posed() else {
             return;
         };
         let body = rig.map.body;
@@ -295,12 +288,7 @@ impl EditorApp {
 
     /// Gives the selected joint back its captured rotation relative to its parent.
     fn reset_joint(&mut self) {
-        let (Some(key), Some(joint), Some(c), Some(rig)) = (
-            self.selection.key,
-            self.selection.joint,
-            self.posed_character(),
-            self.rig.as_ref(),
-        ) else {
+        let (Some((rig, key, c)), Some(joint)) = (self.posed(), self.selection.joint) else {
             return;
         };
         let parents = rig.map.parents.clone();
@@ -532,12 +520,7 @@ impl EditorApp {
 
     /// Asks the index for partners of the selected character on the selected keypose.
     pub fn suggest_partners(&mut self) {
-        let (Some(index), Some(rig), Some(key), Some(c)) = (
-            self.partners.index.clone(),
-            self.rig.as_ref(),
-            self.selection.key,
-            self.posed_character(),
-        ) else {
+        let (Some(index), Some((rig, key, c))) = (self.partners.index.clone(), self.posed()) else {
             return;
         };
         if index.joints != self.doc.scene().joints {

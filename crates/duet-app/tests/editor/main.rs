@@ -58,6 +58,14 @@ fn step_until(
     );
 }
 
+/// The editor with its first in-between complete, or `None` (with a message) when there is no
+/// graphics adapter, outside CI.
+fn ready_editor() -> Option<Harness<'static, EditorApp>> {
+    let mut harness = editor()?;
+    step_until(&mut harness, "the first in-between", ready_and_complete);
+    Some(harness)
+}
+
 fn ready_and_complete(app: &EditorApp) -> bool {
     app.model_label().is_some()
         && app.requested_revision().is_some()
@@ -76,10 +84,9 @@ fn edit_of(app: &EditorApp, key: usize, character: usize) -> RootEdit {
 
 #[test]
 fn dragging_a_keypose_field_streams_a_new_request_and_undo_restores_it() {
-    let Some(mut harness) = editor() else {
+    let Some(mut harness) = ready_editor() else {
         return;
     };
-    step_until(&mut harness, "the first in-between", ready_and_complete);
     assert!(!harness.state().track().is_fallback());
     let first_request = harness.state().track().revision();
     let before = edit_of(harness.state(), 0, 0);
@@ -162,10 +169,9 @@ fn open_bad_checkpoint(harness: &mut Harness<'static, EditorApp>, path: &str) ->
 
 #[test]
 fn a_bad_checkpoint_shows_an_error_and_keeps_the_scene() {
-    let Some(mut harness) = editor() else {
+    let Some(mut harness) = ready_editor() else {
         return;
     };
-    step_until(&mut harness, "the first in-between", ready_and_complete);
     let scene = harness.state().document().scene().clone();
     let model = harness.state().model_label().map(str::to_owned);
 
@@ -202,10 +208,9 @@ fn a_bad_checkpoint_shows_an_error_and_keeps_the_scene() {
 
 #[test]
 fn the_editor_matches_its_reference_image() {
-    let Some(mut harness) = editor() else {
+    let Some(mut harness) = ready_editor() else {
         return;
     };
-    step_until(&mut harness, "the first in-between", ready_and_complete);
     harness.step();
     let update = std::env::var("UPDATE_SNAPSHOTS").is_ok_and(|v| v != "0" && v != "false");
     if update {
@@ -271,10 +276,9 @@ fn drag_along(harness: &mut Harness<'static, EditorApp>, path: &[egui::Pos2]) {
 #[test]
 fn dragging_the_viewport_gizmo_moves_and_turns_the_keypose_by_the_drag() {
     use glam::Vec3;
-    let Some(mut harness) = editor() else {
+    let Some(mut harness) = ready_editor() else {
         return;
     };
-    step_until(&mut harness, "the first in-between", ready_and_complete);
     harness.step();
     let app = harness.state();
     let (camera, rect) = (app.camera(), app.viewport_rect().unwrap());
@@ -337,10 +341,9 @@ fn dragging_the_viewport_gizmo_moves_and_turns_the_keypose_by_the_drag() {
 
 #[test]
 fn dragging_a_timeline_marker_retimes_its_keypose() {
-    let Some(mut harness) = editor() else {
+    let Some(mut harness) = ready_editor() else {
         return;
     };
-    step_until(&mut harness, "the first in-between", ready_and_complete);
     harness.step();
     let app = harness.state();
     let bar = app.timeline_bar().unwrap();
@@ -422,10 +425,9 @@ fn joint_index(app: &EditorApp, name: &str) -> usize {
 #[test]
 fn posing_a_ring_drag_turns_the_joint_about_its_axis_and_moves_only_its_children() {
     use glam::Quat;
-    let Some(mut harness) = editor() else {
+    let Some(mut harness) = ready_editor() else {
         return;
     };
-    step_until(&mut harness, "the first in-between", ready_and_complete);
     let elbow = joint_index(harness.state(), "LeftForeArm");
     harness.state_mut().select_joint(Some(elbow));
     harness.step();
@@ -504,10 +506,9 @@ fn posing_a_ring_drag_turns_the_joint_about_its_axis_and_moves_only_its_children
 
 #[test]
 fn posing_mirror_twice_gives_the_pose_back_and_undo_restores_the_keypose_byte_for_byte() {
-    let Some(mut harness) = editor() else {
+    let Some(mut harness) = ready_editor() else {
         return;
     };
-    step_until(&mut harness, "the first in-between", ready_and_complete);
     let original = harness.state().document().scene().keyposes[0].clone();
     let revision = harness.state().requested_revision().unwrap();
     harness.get_by_label("Mirror").click();
@@ -550,10 +551,9 @@ fn posing_mirror_twice_gives_the_pose_back_and_undo_restores_the_keypose_byte_fo
 
 #[test]
 fn posing_turn_fields_copy_and_reset_each_reach_the_worker() {
-    let Some(mut harness) = editor() else {
+    let Some(mut harness) = ready_editor() else {
         return;
     };
-    step_until(&mut harness, "the first in-between", ready_and_complete);
     let elbow = joint_index(harness.state(), "LeftForeArm");
     harness.state_mut().select_joint(Some(elbow));
     harness.step();
@@ -618,10 +618,9 @@ impl egui::DroppedFile for Dropped {
 
 #[test]
 fn dropping_a_checkpoint_and_a_scene_opens_each_and_refuses_another_kind() {
-    let Some(mut harness) = editor() else {
+    let Some(mut harness) = ready_editor() else {
         return;
     };
-    step_until(&mut harness, "the first in-between", ready_and_complete);
     let dir = std::env::temp_dir().join(format!("duet-drop-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let drop = |harness: &mut Harness<'static, EditorApp>, path: &std::path::Path| {
@@ -706,10 +705,9 @@ fn drag_handle(harness: &mut Harness<'static, EditorApp>, from: glam::Vec3, to: 
 
 #[test]
 fn posing_an_ik_drag_brings_the_wrist_to_the_target_with_the_shoulder_fixed() {
-    let Some(mut harness) = editor() else {
+    let Some(mut harness) = ready_editor() else {
         return;
     };
-    step_until(&mut harness, "the first in-between", ready_and_complete);
     harness.step();
     let app = harness.state();
     let (shoulder, elbow, wrist) = (
@@ -742,10 +740,9 @@ fn posing_an_ik_drag_brings_the_wrist_to_the_target_with_the_shoulder_fixed() {
 
 #[test]
 fn posing_a_hips_drag_keeps_both_feet_within_a_centimetre() {
-    let Some(mut harness) = editor() else {
+    let Some(mut harness) = ready_editor() else {
         return;
     };
-    step_until(&mut harness, "the first in-between", ready_and_complete);
     harness.step();
     let app = harness.state();
     let hips = joint_index(app, "Hips");
@@ -774,10 +771,9 @@ fn posing_a_hips_drag_keeps_both_feet_within_a_centimetre() {
 
 #[test]
 fn posing_clicking_a_joint_on_the_keypose_selects_it() {
-    let Some(mut harness) = editor() else {
+    let Some(mut harness) = ready_editor() else {
         return;
     };
-    step_until(&mut harness, "the first in-between", ready_and_complete);
     harness.step();
     let app = harness.state();
     let elbow = joint_index(app, "LeftForeArm");
@@ -801,10 +797,9 @@ fn posing_clicking_a_joint_on_the_keypose_selects_it() {
 #[test]
 fn posing_a_partner_suggestion_lists_k_candidates_by_distance_and_taking_one_changes_only_the_partner()
  {
-    let Some(mut harness) = editor() else {
+    let Some(mut harness) = ready_editor() else {
         return;
     };
-    step_until(&mut harness, "the first in-between", ready_and_complete);
     step_until(&mut harness, "the partner index", EditorApp::partners_ready);
     let before = harness.state().document().scene().keyposes[0].clone();
     let revision = harness.state().requested_revision().unwrap();
@@ -853,10 +848,9 @@ fn posing_a_partner_suggestion_lists_k_candidates_by_distance_and_taking_one_cha
 
 #[test]
 fn posing_the_ball_turns_the_joint_freely_and_the_head_handle_aims_the_head() {
-    let Some(mut harness) = editor() else {
+    let Some(mut harness) = ready_editor() else {
         return;
     };
-    step_until(&mut harness, "the first in-between", ready_and_complete);
     let app = harness.state();
     let (shoulder, elbow, wrist, neck, head) = (
         joint_index(app, "LeftArm"),
