@@ -117,6 +117,10 @@ pub struct ModelConfig {
     /// the prior either way. Off in every checkpoint written before it existed.
     #[serde(default)]
     pub posterior: bool,
+    /// Every graph block also mixes the mean of all joints' features into each joint (a
+    /// whole-body term next to the skeleton's edges). Off in checkpoints written before it.
+    #[serde(default)]
+    pub global_mixing: bool,
 }
 
 impl Default for ModelConfig {
@@ -140,6 +144,7 @@ impl Default for ModelConfig {
             activation: Activation::Relu,
             coefficients: 16,
             posterior: false,
+            global_mixing: false,
         }
     }
 }

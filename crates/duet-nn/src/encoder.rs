@@ -51,29 +51,47 @@ impl MotionEncoder {
         })
     }
 
-    /// Joint features (B, J, F) of `motion` (B, T, J, c).
+    /// Joint features (B, J, F) of `motion` (B, T, J, c), with `time` (B, T), when the encoder
+    /// reads a time channel, the per-frame channel that follows the motion's (the same for
+    /// every joint).
+    ///
+    /// The first convolution is linear in what it reads, so its input is never assembled: the
+    /// taps of the motion's coefficients, of the time channel's coefficients (once per row,
+    /// broadcast over the joints) and of the keypose (once per joint, broadcast over the
+    /// coefficients) are added, the same values as convolving their concatenation.
     pub fn forward(
         &self,
         motion: &Tensor,
+        time: Option<&Tensor>,
         keypose: &Tensor,
         dct: &Dct,
         train: bool,
     ) -> Result<Tensor> {
-        let (b, _, j, c) = motion.dims4()?;
-        let coefficients = dct.forward(&motion.permute((0, 2, 3, 1))?.contiguous()?)?; // (B, J, c, K)
-        let t = dct.kept();
-        // Channels last for the convolutions: (B*J, T, c + C), the keypose riding along every
-        // coefficient.
+        let (b, t, j, c) = motion.dims4()?;
+        let k = dct.kept();
+        // Every joint's and channel's DCT along time in one product per row: (B, K, J, c).
+        let coefficients = dct
+            .along_axis1(&motion.reshape((b, t, j * c))?)?
+            .reshape((b, k, j, c))?;
+        let mut taps = self.conv1.taps(&coefficients, 0..c)?; // (B, K, J, taps)
+        let mut next = c;
+        if let Some(time) = time {
+            let time = dct
+                .along_axis1(&time.reshape((b, t, 1))?)?
+                .reshape((b, k, 1, 1))?;
+            taps = taps.broadcast_add(&self.conv1.taps(&time, next..next + 1)?)?;
+            next += 1;
+        }
         let kc = keypose.dim(2)?;
-        let key = keypose
-            .reshape((b, j, 1, kc))?
-            .broadcast_as((b, j, t, kc))?;
-        let x =
-            Tensor::cat(&[&coefficients.transpose(2, 3)?, &key], 3)?.reshape((b * j, t, c + kc))?;
+        let key = self
+            .conv1
+            .taps(&keypose.reshape((b, 1, j, kc))?, next..next + kc)?;
+        let taps = taps.broadcast_add(&key)?;
         let act = self.activation;
-        let x = act.apply(&self.conv1.forward(&x)?)?;
-        let x = act.apply(&self.conv2.forward(&x)?)?; // (B*J, K/2, ch)
-        let x = crate::layers::dense(&self.project, &x.flatten_from(1)?)?.reshape((b, j, ()))?; // (B, J, F)
+        let x = act.apply(&self.conv1.sum_taps(&taps)?)?;
+        let x = act.apply(&self.conv2.forward(&x)?)?; // (B, K/2, J, ch)
+        let x = x.permute((0, 2, 1, 3))?.contiguous()?.reshape((b, j, ()))?;
+        let x = crate::layers::dense(&self.project, &x)?; // (B, J, F)
         let mut h = x.broadcast_add(&self.joint_embedding.unsqueeze(0)?)?;
         for block in &self.blocks {
             h = block.forward(&h, train)?;
@@ -166,7 +184,96 @@ pub fn graph_blocks(
                 width,
                 config.dropout,
                 config.activation,
+                config.global_mixing,
             )
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::{DType, Device};
+    use candle_nn::VarMap;
+
+    fn max_difference(a: &Tensor, b: &Tensor) -> f32 {
+        (a - b)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .max_all()
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap()
+    }
+
+    /// The encoder's first convolution, fed its parts separately, gives what convolving the
+    /// assembled input gives: every joint's DCT coefficients with the time channel's next to
+    /// them and the keypose copied to every coefficient, one joint after another.
+    #[test]
+    fn the_encoder_equals_convolving_its_assembled_input() {
+        let device = Device::Cpu;
+        let config = ModelConfig {
+            joints: 5,
+            parents: vec![None, Some(0), Some(1), Some(0), Some(3)],
+            ..ModelConfig::default()
+        };
+        let (b, t, j) = (3, config.window(), config.joints);
+        for (channels, with_time) in [(C, true), (2 * C, true), (C, false)] {
+            let vars = VarMap::new();
+            let vb = VarBuilder::from_varmap(&vars, DType::F32, &device);
+            let encoder =
+                MotionEncoder::new(vb, &config, channels + usize::from(with_time)).unwrap();
+            let dct = Dct::truncated(t, config.kept_coefficients(), &device).unwrap();
+            let motion = Tensor::randn(0f32, 1.0, (b, t, j, channels), &device).unwrap();
+            let time = Tensor::randn(0f32, 1.0, (b, t), &device).unwrap();
+            let keypose = Tensor::randn(0f32, 1.0, (b, j, C + 1), &device).unwrap();
+            let time = with_time.then_some(&time);
+            let ours = encoder
+                .forward(&motion, time, &keypose, &dct, false)
+                .unwrap();
+
+            // The same, assembled: time as the last motion channel, then per joint the
+            // coefficients with the keypose beside each.
+            let mut full = motion.clone();
+            if let Some(time) = time {
+                let time = time
+                    .reshape((b, t, 1, 1))
+                    .unwrap()
+                    .broadcast_as((b, t, j, 1));
+                full = Tensor::cat(&[&full, &time.unwrap()], 3).unwrap();
+            }
+            let c = full.dim(3).unwrap();
+            let k = dct.kept();
+            let coefficients = dct
+                .forward(&full.permute((0, 2, 3, 1)).unwrap().contiguous().unwrap())
+                .unwrap()
+                .transpose(2, 3)
+                .unwrap(); // (B, J, K, c)
+            let key = keypose
+                .reshape((b, j, 1, C + 1))
+                .unwrap()
+                .broadcast_as((b, j, k, C + 1))
+                .unwrap();
+            let x = Tensor::cat(&[&coefficients, &key], 3)
+                .unwrap()
+                .reshape((b * j, k, c + C + 1))
+                .unwrap();
+            let act = config.activation;
+            let x = act.apply(&encoder.conv1.forward(&x).unwrap()).unwrap();
+            let x = act.apply(&encoder.conv2.forward(&x).unwrap()).unwrap();
+            let x = crate::layers::dense(&encoder.project, &x.flatten_from(1).unwrap())
+                .unwrap()
+                .reshape((b, j, ()))
+                .unwrap();
+            let mut h = x
+                .broadcast_add(&encoder.joint_embedding.unsqueeze(0).unwrap())
+                .unwrap();
+            for block in &encoder.blocks {
+                h = block.forward(&h, false).unwrap();
+            }
+            let diff = max_difference(&ours, &h);
+            assert!(diff < 1e-4, "{channels} channels, time {with_time}: {diff}");
+        }
+    }
 }

@@ -223,15 +223,27 @@ impl CrossSpaceInbetweener {
     }
 
     /// What an encoder reads of `motion` (N, window, J, c): its values within
-    /// [`INPUT_LIMIT`], with the per-frame time channels appended.
-    fn with_time(&self, motion: &Tensor, timing: &Timing) -> Result<Tensor> {
+    /// [`INPUT_LIMIT`], and the per-frame time channel (N, window) when the model has one.
+    fn encoder_input(&self, motion: &Tensor, timing: &Timing) -> Result<(Tensor, Option<Tensor>)> {
         let motion = motion.clamp(-INPUT_LIMIT, INPUT_LIMIT)?;
         if self.config.time_channels() == 0 {
-            return Ok(motion);
+            return Ok((motion, None));
         }
-        let (n, t, j, _) = motion.dims4()?;
-        let time = timing.frames.broadcast_as((n, t, j, 1))?;
-        Tensor::cat(&[&motion, &time], 3)
+        let (n, t, _, _) = motion.dims4()?;
+        Ok((motion, Some(timing.frames.reshape((n, t))?)))
+    }
+
+    /// Runs `encoder` on `motion` with its time channel and `keypose`.
+    fn encode(
+        &self,
+        encoder: &MotionEncoder,
+        motion: &Tensor,
+        keypose: &Tensor,
+        timing: &Timing,
+        train: bool,
+    ) -> Result<Tensor> {
+        let (motion, time) = self.encoder_input(motion, timing)?;
+        encoder.forward(&motion, time.as_ref(), keypose, &self.dct, train)
     }
 
     /// One autoregressive step. `noise`, when given, samples z = mu + eps sigma (training, or
@@ -258,17 +270,11 @@ impl CrossSpaceInbetweener {
             .reshape((rows, 1, 1))?
             .broadcast_as((rows, j, 1))?;
         let keypose = Tensor::cat(&[&input.keypose, &time], 2)?;
-        let h = self
-            .encoder
-            .forward(&self.with_time(&x, &timing)?, &keypose, &self.dct, train)?;
+        let h = self.encode(&self.encoder, &x, &keypose, &timing, train)?;
         let coarse = (&x + residual(&self.coarse_head.forward(&h)?)?)?;
 
-        let modulated_features = self.modulated_encoder.forward(
-            &self.with_time(&coarse, &timing)?,
-            &keypose,
-            &self.dct,
-            train,
-        )?;
+        let modulated_features =
+            self.encode(&self.modulated_encoder, &coarse, &keypose, &timing, train)?;
         let rows = coarse.dim(0)?;
         let half = rows / 2;
         let partner = |t: &Tensor| -> Result<Tensor> {
@@ -292,10 +298,11 @@ impl CrossSpaceInbetweener {
             // The ablation sees only the character itself: no counterpart, no cross-space.
             (Tensor::cat(&[&coarse, &coarse], 3)?, keypose.clone())
         };
-        let hr = self.relative_encoder.forward(
-            &self.with_time(&relative, &timing)?,
+        let hr = self.encode(
+            &self.relative_encoder,
+            &relative,
             &relative_key,
-            &self.dct,
+            &timing,
             train,
         )?;
         let pooled = hr.mean(1)?; // (2B, F)
@@ -305,12 +312,7 @@ impl CrossSpaceInbetweener {
         let posterior = match (&self.posterior, &input.truth) {
             (Some(post), Some(truth)) => {
                 let window = Tensor::cat(&[&input.context, truth], 1)?;
-                let hq = post.encoder.forward(
-                    &self.with_time(&window, &timing)?,
-                    &keypose,
-                    &self.dct,
-                    train,
-                )?;
+                let hq = self.encode(&post.encoder, &window, &keypose, &timing, train)?;
                 let pooled = hq.mean(1)?;
                 Some((
                     crate::layers::dense(&post.mu, &pooled)?,

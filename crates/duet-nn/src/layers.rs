@@ -32,12 +32,16 @@ pub fn skeleton_adjacency(parents: &[Option<usize>]) -> Vec<f32> {
     a
 }
 
-/// One residual block: `h + dropout(act(norm(A h W)))`, A learnable (J x J).
+/// One residual block: `h + dropout(act(norm(A h W + mean_j(h) W_g)))`, A learnable (J x J),
+/// the whole-body term `W_g` optional.
 #[derive(Debug, Clone)]
 pub struct GraphBlock {
     skeleton: Tensor,
     delta: Tensor,
     weight: Linear,
+    /// Whole-body mixing: every joint reads the mean of all joints' features through its own
+    /// weights, so a block sees the body at once instead of only its skeleton neighbours.
+    global: Option<Linear>,
     norm: Norm,
     dropout: Dropout,
     activation: Activation,
@@ -50,6 +54,7 @@ impl GraphBlock {
         width: usize,
         dropout: f32,
         activation: Activation,
+        global: bool,
     ) -> Result<Self> {
         let n = parents.len();
         let init = Tensor::from_vec(skeleton_adjacency(parents), (n, n), vb.device())?;
@@ -61,6 +66,11 @@ impl GraphBlock {
             skeleton: init,
             delta,
             weight: linear(width, width, vb.pp("w"))?,
+            global: if global {
+                Some(linear(width, width, vb.pp("global"))?)
+            } else {
+                None
+            },
             norm: Norm::new(vb.pp("norm"), width)?,
             dropout: Dropout::new(dropout),
             activation,
@@ -71,17 +81,19 @@ impl GraphBlock {
     pub fn forward(&self, h: &Tensor, train: bool) -> Result<Tensor> {
         // Summed on every call: the optimiser updates `delta` in place.
         let adjacency = (&self.skeleton + &self.delta)?;
-        // One (J x J) @ (J x B*F) product instead of B small ones.
         let (b, j, f) = h.dims3()?;
+        // One (J x J) @ (J x B*F) product instead of B small ones.
         let by_joint = h.transpose(0, 1)?.contiguous()?.reshape((j, b * f))?;
         let mixed = adjacency
             .matmul(&by_joint)?
             .reshape((j, b, f))?
             .transpose(0, 1)?
             .contiguous()?; // (B, J, F)
-        let out = self
-            .activation
-            .apply(&self.norm.forward(&dense(&self.weight, &mixed)?)?)?;
+        let mut pre = dense(&self.weight, &mixed)?;
+        if let Some(global) = &self.global {
+            pre = pre.broadcast_add(&dense(global, &h.mean_keepdim(1)?)?)?;
+        }
+        let out = self.activation.apply(&self.norm.forward(&pre)?)?;
         h + self.dropout.forward(&out, train)?
     }
 }
@@ -123,6 +135,15 @@ impl Dct {
     /// DCT along the last axis (length n).
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
         matmul_last(x, &self.forward_t)
+    }
+
+    /// DCT along axis 1 of (B, n, R): (B, keep, R), one product per batch row, no transpose.
+    pub fn along_axis1(&self, x: &Tensor) -> Result<Tensor> {
+        let (b, _, _) = x.dims3()?;
+        let (keep, n) = self.inverse_t.dims2()?;
+        self.inverse_t
+            .broadcast_as((b, keep, n))?
+            .matmul(&x.contiguous()?)
     }
 
     /// Inverse DCT along the last axis.
@@ -243,16 +264,39 @@ impl Conv1d {
         })
     }
 
-    /// (N, T, in) -> (N, T_out, out).
+    /// (N, T, ..., in) -> (N, T_out, ..., out): the convolution runs along axis 1, every other
+    /// axis between it and the channels is carried through.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let (n, t, _) = x.dims3()?;
-        let taps = matmul_last(x, &self.weight)?.reshape((n, t, self.kernel, self.outputs))?;
-        let full = t + 2 * self.padding + 1 - self.kernel;
-        // Padded once in time for every tap; each tap is then a view.
+        let inputs = x.dims().last().copied().unwrap_or(0);
+        self.sum_taps(&self.taps(x, 0..inputs)?)
+    }
+
+    /// Every tap of input channels `rows` at every position: (N, L, ..., rows) -> (N, L, ...,
+    /// kernel * out). Taps of several inputs add up (the convolution is linear), so a part of
+    /// the input that is the same at every position (a keypose) is multiplied once and
+    /// broadcast, instead of being copied to every position first.
+    pub fn taps(&self, x: &Tensor, rows: std::ops::Range<usize>) -> Result<Tensor> {
+        matmul_last(x, &self.weight.narrow(0, rows.start, rows.len())?)
+    }
+
+    /// The convolution's output from its taps ([`Conv1d::taps`]), which must cover every
+    /// position: shifted sums along axis 1 over the zero padding, the stride, the bias.
+    pub fn sum_taps(&self, taps: &Tensor) -> Result<Tensor> {
+        let dims = taps.dims();
+        let (n, l) = (dims[0], dims[1]);
+        let mut shape = dims[..dims.len() - 1].to_vec();
+        shape.extend([self.kernel, self.outputs]);
+        let taps = taps.reshape(shape)?;
+        let tap_axis = taps.rank() - 2;
+        let full = l + 2 * self.padding + 1 - self.kernel;
+        // Padded once along the sequence for every tap; each tap is then a view.
         let padded = taps.pad_with_zeros(1, self.padding, self.padding)?;
         let mut sum: Option<Tensor> = None;
         for k in 0..self.kernel {
-            let shifted = padded.narrow(1, k, full)?.narrow(2, k, 1)?.squeeze(2)?;
+            let shifted = padded
+                .narrow(1, k, full)?
+                .narrow(tap_axis, k, 1)?
+                .squeeze(tap_axis)?;
             sum = Some(match sum {
                 Some(s) => (s + shifted)?,
                 None => shifted,
@@ -260,13 +304,19 @@ impl Conv1d {
         }
         let mut y = match sum {
             Some(s) => s,
-            None => Tensor::zeros((n, full, self.outputs), DType::F32, x.device())?,
+            None => {
+                let mut out = dims[..dims.len() - 1].to_vec();
+                out[1] = full;
+                out.push(self.outputs);
+                Tensor::zeros(out, DType::F32, taps.device())?
+            }
         };
         if self.stride > 1 {
             let keep: Vec<u32> = (0..full).step_by(self.stride).map(|i| i as u32).collect();
-            let keep = Tensor::from_vec(keep.clone(), keep.len(), x.device())?;
+            let keep = Tensor::from_vec(keep.clone(), keep.len(), taps.device())?;
             y = y.contiguous()?.index_select(&keep, 1)?;
         }
+        debug_assert_eq!(y.dim(0)?, n);
         y.broadcast_add(&self.bias)
     }
 
@@ -356,5 +406,50 @@ mod tests {
                 .unwrap();
             assert!(diff < 1e-5, "k {kernel} p {padding} s {stride}: {diff}");
         }
+    }
+
+    /// How much joint `far`'s output of one graph block moves when joint 0's input does, on a
+    /// chain of six joints.
+    fn reach(global: bool, far: usize) -> f32 {
+        let device = Device::Cpu;
+        let parents: Vec<Option<usize>> = (0..6usize).map(|j| j.checked_sub(1)).collect();
+        let vars = VarMap::new();
+        let vb = VarBuilder::from_varmap(&vars, DType::F32, &device);
+        let block = GraphBlock::new(vb, &parents, 8, 0.0, Activation::Relu, global).unwrap();
+        let h = Tensor::randn(0f32, 1.0, (1, 6, 8), &device).unwrap();
+        let bump = Tensor::cat(
+            &[
+                &Tensor::ones((1, 1, 8), DType::F32, &device).unwrap(),
+                &Tensor::zeros((1, 5, 8), DType::F32, &device).unwrap(),
+            ],
+            1,
+        )
+        .unwrap();
+        let moved = (&h + bump).unwrap();
+        let (a, b) = (
+            block.forward(&h, false).unwrap(),
+            block.forward(&moved, false).unwrap(),
+        );
+        (a - b)
+            .unwrap()
+            .narrow(1, far, 1)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .max_all()
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap()
+    }
+
+    /// One block mixes along the skeleton's edges only: joint 3 is three bones from joint 0 and
+    /// does not hear of it. With the whole-body term every joint does.
+    #[test]
+    fn the_whole_body_term_reaches_joints_the_skeleton_edges_do_not() {
+        assert!(reach(false, 1) > 1e-3, "a neighbour must hear");
+        assert_eq!(reach(false, 3), 0.0);
+        assert_eq!(reach(false, 5), 0.0);
+        assert!(reach(true, 3) > 1e-3, "{}", reach(true, 3));
+        assert!(reach(true, 5) > 1e-3, "{}", reach(true, 5));
     }
 }

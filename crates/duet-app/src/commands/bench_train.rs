@@ -91,6 +91,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         prior: Prior::Hold,
         activation: Activation::Gelu,
         coefficients: 0,
+        global_mixing: false,
         ..today.clone()
     };
     let steps = args.train_steps.max(4);
