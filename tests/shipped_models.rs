@@ -201,9 +201,9 @@ fn shipped_ablations_run_as_many_parameters_as_the_full_model() {
     }
 }
 
-/// The posterior experiment (`models/experiments/`): two seeds of its latent give visibly
-/// different in-betweens of one gap, where the full model of the same budget gives nearly the
-/// same one; both land on the keypose.
+/// The posterior experiments (`models/experiments/`): two seeds of the latent give visibly
+/// different in-betweens of one gap, where the model without a posterior trained as long gives
+/// nearly the same one; both land on the keypose.
 #[test]
 fn the_posterior_experiment_samples_visibly_different_motion() {
     use duet_data::sparring::{SparringConfig, generate};
@@ -246,13 +246,25 @@ fn the_posterior_experiment_samples_visibly_different_motion() {
         }
         total / n as f32
     };
-    let posterior = spread("models/experiments/sparring-posterior.safetensors");
-    let full = spread("models/ablations/sparring-full.safetensors");
-    println!(
-        "two seeds 20 frames into a 40-frame gap: posterior {posterior:.4} m, full {full:.4} m"
-    );
-    assert!(
-        posterior > 3.0 * full && posterior > 0.03,
-        "{posterior} vs {full}"
-    );
+    // Each posterior model against the model without one trained as long: the ablations'
+    // budget, and the shipped model's.
+    for (posterior, without) in [
+        (
+            "models/experiments/sparring-posterior.safetensors",
+            "models/ablations/sparring-full.safetensors",
+        ),
+        (
+            "models/experiments/sparring-posterior-long.safetensors",
+            "models/sparring.safetensors",
+        ),
+    ] {
+        let (with, plain) = (spread(posterior), spread(without));
+        println!(
+            "two seeds 20 frames into a 40-frame gap: {posterior} {with:.4} m, {without} {plain:.4} m"
+        );
+        assert!(
+            with > 3.0 * plain && with > 0.03,
+            "{posterior}: {with} vs {plain}"
+        );
+    }
 }
