@@ -283,12 +283,23 @@ impl Conv1d {
     /// position: shifted sums along axis 1 over the zero padding, the stride, the bias.
     pub fn sum_taps(&self, taps: &Tensor) -> Result<Tensor> {
         let dims = taps.dims();
-        let (n, l) = (dims[0], dims[1]);
+        let &[_, l, .., _] = dims else {
+            candle_core::bail!("convolution taps must be (N, L, ..., taps), not {dims:?}")
+        };
         let mut shape = dims[..dims.len() - 1].to_vec();
         shape.extend([self.kernel, self.outputs]);
         let taps = taps.reshape(shape)?;
         let tap_axis = taps.rank() - 2;
-        let full = l + 2 * self.padding + 1 - self.kernel;
+        let Some(full) = (l + 2 * self.padding + 1)
+            .checked_sub(self.kernel)
+            .filter(|&full| full > 0)
+        else {
+            candle_core::bail!(
+                "a sequence of {l} padded by {} on each side is shorter than the kernel of {}",
+                self.padding,
+                self.kernel
+            )
+        };
         // Padded once along the sequence for every tap; each tap is then a view.
         let padded = taps.pad_with_zeros(1, self.padding, self.padding)?;
         let mut sum: Option<Tensor> = None;
@@ -316,7 +327,6 @@ impl Conv1d {
             let keep = Tensor::from_vec(keep.clone(), keep.len(), taps.device())?;
             y = y.contiguous()?.index_select(&keep, 1)?;
         }
-        debug_assert_eq!(y.dim(0)?, n);
         y.broadcast_add(&self.bias)
     }
 
@@ -451,5 +461,20 @@ mod tests {
         assert_eq!(reach(false, 5), 0.0);
         assert!(reach(true, 3) > 1e-3, "{}", reach(true, 3));
         assert!(reach(true, 5) > 1e-3, "{}", reach(true, 5));
+    }
+
+    /// Taps of the wrong rank, or a sequence shorter than an unpadded kernel, are errors.
+    #[test]
+    fn a_convolution_of_the_wrong_shape_is_an_error() {
+        let device = Device::Cpu;
+        let vars = VarMap::new();
+        let vb = VarBuilder::from_varmap(&vars, DType::F32, &device);
+        let conv = Conv1d::new(vb, 2, 4, 3, 0, 1).unwrap();
+        let flat = Tensor::zeros(12, DType::F32, &device).unwrap();
+        assert!(conv.sum_taps(&flat).is_err());
+        let short = Tensor::zeros((1, 2, 2), DType::F32, &device).unwrap();
+        assert!(conv.forward(&short).is_err());
+        let enough = Tensor::zeros((1, 3, 2), DType::F32, &device).unwrap();
+        assert_eq!(conv.forward(&enough).unwrap().dims(), &[1, 1, 4]);
     }
 }
