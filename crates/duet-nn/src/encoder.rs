@@ -193,19 +193,9 @@ pub fn graph_blocks(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::layers::tests::max_abs_difference;
     use candle_core::{DType, Device};
     use candle_nn::VarMap;
-
-    fn max_difference(a: &Tensor, b: &Tensor) -> f32 {
-        (a - b)
-            .unwrap()
-            .abs()
-            .unwrap()
-            .max_all()
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap()
-    }
 
     /// The encoder's first convolution, fed its parts separately, gives what convolving the
     /// assembled input gives: every joint's DCT coefficients with the time channel's next to
@@ -272,7 +262,7 @@ mod tests {
             for block in &encoder.blocks {
                 h = block.forward(&h, false).unwrap();
             }
-            let diff = max_difference(&ours, &h);
+            let diff = max_abs_difference(&ours, &h);
             assert!(diff < 1e-4, "{channels} channels, time {with_time}: {diff}");
         }
     }

@@ -361,10 +361,22 @@ pub fn dense(layer: &Linear, x: &Tensor) -> Result<Tensor> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use candle_core::Device;
     use candle_nn::VarMap;
+
+    /// The largest absolute difference between two tensors of one shape.
+    pub(crate) fn max_abs_difference(a: &Tensor, b: &Tensor) -> f32 {
+        (a - b)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .max_all()
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap()
+    }
 
     /// Our convolution (one product, shifted sums) against candle's own `conv1d` on the same
     /// weights: same values for every kernel, padding and stride the networks use.
@@ -406,14 +418,7 @@ mod tests {
                 theirs.dims(),
                 "k {kernel} p {padding} s {stride}"
             );
-            let diff = (ours - theirs)
-                .unwrap()
-                .abs()
-                .unwrap()
-                .max_all()
-                .unwrap()
-                .to_scalar::<f32>()
-                .unwrap();
+            let diff = max_abs_difference(&ours, &theirs);
             assert!(diff < 1e-5, "k {kernel} p {padding} s {stride}: {diff}");
         }
     }
@@ -440,16 +445,7 @@ mod tests {
             block.forward(&h, false).unwrap(),
             block.forward(&moved, false).unwrap(),
         );
-        (a - b)
-            .unwrap()
-            .narrow(1, far, 1)
-            .unwrap()
-            .abs()
-            .unwrap()
-            .max_all()
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap()
+        max_abs_difference(&a.narrow(1, far, 1).unwrap(), &b.narrow(1, far, 1).unwrap())
     }
 
     /// One block mixes along the skeleton's edges only: joint 3 is three bones from joint 0 and
