@@ -88,7 +88,7 @@ struct Timing {
     blend: Tensor,
     /// (2B, window, 1, 1): the residual weight, 1 on context frames.
     weight: Tensor,
-    /// (2B, window, 1, 1): frames to the keypose of every window frame, over [`TIME_SCALE`].
+    /// (2B, window): frames to the keypose of every window frame, over [`TIME_SCALE`].
     frames: Tensor,
 }
 
@@ -120,7 +120,7 @@ impl Timing {
             scalar: Tensor::from_vec(scalar, (rows, 1), device)?,
             blend: Tensor::from_vec(blend, (rows, chunk, 1, 1), device)?,
             weight: Tensor::from_vec(weight, (rows, window, 1, 1), device)?,
-            frames: Tensor::from_vec(frames, (rows, window, 1, 1), device)?,
+            frames: Tensor::from_vec(frames, (rows, window), device)?,
         })
     }
 }
@@ -222,18 +222,8 @@ impl CrossSpaceInbetweener {
         Ok((Tensor::cat(&[context, &future], 1)?, future))
     }
 
-    /// What an encoder reads of `motion` (N, window, J, c): its values within
-    /// [`INPUT_LIMIT`], and the per-frame time channel (N, window) when the model has one.
-    fn encoder_input(&self, motion: &Tensor, timing: &Timing) -> Result<(Tensor, Option<Tensor>)> {
-        let motion = motion.clamp(-INPUT_LIMIT, INPUT_LIMIT)?;
-        if self.config.time_channels() == 0 {
-            return Ok((motion, None));
-        }
-        let (n, t, _, _) = motion.dims4()?;
-        Ok((motion, Some(timing.frames.reshape((n, t))?)))
-    }
-
-    /// Runs `encoder` on `motion` with its time channel and `keypose`.
+    /// Runs `encoder` on `motion` (N, window, J, c) within [`INPUT_LIMIT`], with the per-frame
+    /// time channel when the model has one, and `keypose`.
     fn encode(
         &self,
         encoder: &MotionEncoder,
@@ -242,8 +232,9 @@ impl CrossSpaceInbetweener {
         timing: &Timing,
         train: bool,
     ) -> Result<Tensor> {
-        let (motion, time) = self.encoder_input(motion, timing)?;
-        encoder.forward(&motion, time.as_ref(), keypose, &self.dct, train)
+        let motion = motion.clamp(-INPUT_LIMIT, INPUT_LIMIT)?;
+        let time = (self.config.time_channels() > 0).then_some(&timing.frames);
+        encoder.forward(&motion, time, keypose, &self.dct, train)
     }
 
     /// One autoregressive step. `noise`, when given, samples z = mu + eps sigma (training, or
