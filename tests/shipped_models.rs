@@ -268,3 +268,50 @@ fn the_posterior_experiment_samples_visibly_different_motion() {
         );
     }
 }
+
+/// Each shipped model is drawn the way its validation takes chose (`duet drawing`): the salsa
+/// model's arms and legs reach its own hands and feet, the sparring model's hang from its
+/// rotations; and the evaluation scores a model as it is drawn.
+#[test]
+fn shipped_models_are_drawn_as_their_validation_takes_chose() {
+    use duet_eval::conditions::short;
+    use duet_eval::methods::{Method, generate, generate_as};
+    use duet_eval::motion::PairMotion;
+    let load = |name: &str| Inbetweener::load(&repo_root().join("models").join(name)).unwrap();
+    let (salsa, sparring) = (load("salsa.safetensors"), load("sparring.safetensors"));
+    assert!(salsa.meta().config.reach_limbs);
+    assert!(!sparring.meta().config.reach_limbs);
+    let Some(dir) = duet_tests::dataset("cmu-salsa") else {
+        return;
+    };
+    let dataset = duet_data::PairDataset::open(&dir).unwrap();
+    let take = dataset.take("04").unwrap();
+    let motion = PairMotion::from_take(take, &dataset.joint_map);
+    let ends: Vec<usize> = motion.limbs.iter().map(|l| l.end).collect();
+    assert_eq!(ends.len(), 4, "two arms and two legs");
+    let cond = short(std::slice::from_ref(&motion), 20, 30, 1000)[0].clone();
+    let own = generate(Method::Model(&salsa), &motion, &cond, 20, None).unwrap();
+    let drawn = generate_as(Method::Model(&salsa), &motion, &cond, 20, None, true).unwrap();
+    let from_rotations =
+        [0, 1].map(|c| duet_eval::motion::repose(motion.skeleton.as_ref().unwrap(), &[], &own[c]));
+    // Mean distance of the hands and feet from the network's own positions.
+    let off = |frames: &[Frame], c: usize| -> f32 {
+        let mut sum = 0.0;
+        for (f, o) in frames.iter().zip(&own[c]) {
+            sum += ends
+                .iter()
+                .map(|&e| f[e].position.distance(o[e].position))
+                .sum::<f32>();
+        }
+        sum / (frames.len() * ends.len()) as f32
+    };
+    for c in 0..2 {
+        let (reached, hanging) = (off(&drawn[c], c), off(&from_rotations[c], c));
+        println!("character {c}: ends {reached:.4} m off as scored, {hanging:.4} m from rotations");
+        assert!(reached < 0.005, "{reached}");
+        assert!(
+            hanging > 2.0 * reached + 0.01,
+            "{hanging} against {reached}"
+        );
+    }
+}

@@ -37,6 +37,9 @@ enum Command {
     Inbetween(commands::inbetween::Args),
     /// Score 30-frame in-betweens on the test takes against the baselines.
     Eval(commands::eval::Args),
+    /// Whether a model's arms and legs are better drawn onto its own hands and feet, on the
+    /// validation takes; `--write` stores the choice in the checkpoint.
+    Drawing(commands::drawing::Args),
     /// Write the skinned mannequin of a skeleton as a .glb.
     Mannequin(commands::mannequin::Args),
     /// Render two characters' motion headless to a GIF, an MP4 or PNG frames.
@@ -57,6 +60,7 @@ fn main() -> ExitCode {
         Some(Command::Train(args)) => commands::train::run(&args),
         Some(Command::Inbetween(args)) => commands::inbetween::run(&args),
         Some(Command::Eval(args)) => commands::eval::run(&args),
+        Some(Command::Drawing(args)) => commands::drawing::run(&args),
         Some(Command::Mannequin(args)) => commands::mannequin::run(&args),
         Some(Command::Render(args)) => commands::render::run(&args),
         Some(Command::Bench(args)) => commands::bench::run(&args),

@@ -6,7 +6,8 @@
 //! The map also names body-part roles (hands, feet, head, torso) by joint name, for the
 //! interaction statistics and the metrics.
 
-use duet_motion::features::{JointFeature, features_to_pose, pose_features};
+use duet_motion::features::{JointFeature, features_to_pose_reaching, pose_features};
+use duet_motion::reach::Limb;
 use duet_motion::root::BodyJoints;
 use duet_motion::{Clip, Joint, Pose, Skeleton, Transform};
 use glam::Vec3;
@@ -266,14 +267,21 @@ impl JointMap {
 
     /// A full-skeleton pose from world-space features of the network's joints: those joints'
     /// rotations and the root's position from the features, every other joint (fingers, eyes)
-    /// at rest. Features for fewer joints than the map leave the rest at rest too.
-    pub fn full_pose(&self, full: &Skeleton, frame: &[JointFeature]) -> Pose {
+    /// at rest; with `reach_limbs`, the arms and legs turned to reach the features' own hand
+    /// and foot positions ([`Self::limbs`]). Features for fewer joints than the map leave the
+    /// rest at rest too.
+    pub fn full_pose(&self, full: &Skeleton, frame: &[JointFeature], reach_limbs: bool) -> Pose {
         let reduced = self.reduced_skeleton(full);
         let mut pose = full.rest_pose();
         if frame.len() != self.len() {
             return pose;
         }
-        let local = features_to_pose(&reduced, frame, &Transform::IDENTITY);
+        let limbs = if reach_limbs {
+            self.limbs_of(&reduced)
+        } else {
+            Vec::new()
+        };
+        let local = features_to_pose_reaching(&reduced, frame, &Transform::IDENTITY, &limbs);
         for (r, &i) in self.indices.iter().enumerate() {
             if i >= full.len() {
                 continue;
@@ -284,6 +292,21 @@ impl JointMap {
             }
         }
         pose
+    }
+
+    /// The arms and legs, as limbs of the reduced skeleton drawn to reach their hands' and
+    /// feet's own positions: a hand or foot joint whose parent is not one too (an ankle, not
+    /// a toe) ends one.
+    pub fn limbs(&self, full: &Skeleton) -> Vec<Limb> {
+        self.limbs_of(&self.reduced_skeleton(full))
+    }
+
+    fn limbs_of(&self, reduced: &Skeleton) -> Vec<Limb> {
+        let ends = || self.parts.hands.iter().chain(&self.parts.feet);
+        ends()
+            .filter(|&&end| !ends().any(|&e| Some(e) == reduced.parent(end)))
+            .filter_map(|&end| Limb::ending_at(reduced, end))
+            .collect()
     }
 
     /// World positions of the reduced joints from the full skeleton's positions.
@@ -364,7 +387,7 @@ mod tests {
         pose.rotations[spine2] = glam::Quat::from_rotation_x(0.4);
         let features = map.features(&s, &pose);
         assert_eq!(features.len(), names.len());
-        let back = map.full_pose(&s, &features);
+        let back = map.full_pose(&s, &features, false);
         // The kept joints land where they were; a dropped joint in between (Spine, Spine1) is
         // at rest, so compare world positions of the kept ones only.
         let again = map.features(&s, &back);
@@ -373,7 +396,54 @@ mod tests {
         }
         assert!(back.translations[0].distance(pose.translations[0]) < 1e-5);
         // A frame of the wrong length gives the rest pose rather than a panic.
-        assert_eq!(map.full_pose(&s, &features[..2]), s.rest_pose());
+        assert_eq!(map.full_pose(&s, &features[..2], true), s.rest_pose());
+    }
+
+    #[test]
+    fn arms_and_legs_are_drawn_onto_their_hands_and_feet() {
+        let s = crate::mixamo::skeleton();
+        let map = JointMap::detect(&s).unwrap();
+        let name = |j: usize| map.names[j].as_str();
+        let limbs = map.limbs(&s);
+        let ends: Vec<&str> = limbs.iter().map(|l| name(l.end)).collect();
+        // Ankles end the legs, not toes.
+        assert_eq!(ends, ["LeftHand", "RightHand", "LeftFoot", "RightFoot"]);
+        let leg = limbs[2];
+        assert_eq!(
+            (name(leg.upper), name(leg.middle)),
+            ("LeftUpLeg", "LeftLeg")
+        );
+
+        // A frame whose left ankle and right wrist were predicted away from where the rotations
+        // put them: the drawn pose puts them there, bone lengths kept; consistent joints stay.
+        let mut pose = s.rest_pose();
+        pose.rotations[s.find("LeftUpLeg").unwrap()] = glam::Quat::from_rotation_x(-0.5);
+        pose.rotations[s.find("LeftLeg").unwrap()] = glam::Quat::from_rotation_x(0.8);
+        pose.rotations[s.find("RightForeArm").unwrap()] = glam::Quat::from_rotation_y(0.9);
+        let mut features = map.features(&s, &pose);
+        let ankle = map.names.iter().position(|n| n == "LeftFoot").unwrap();
+        let wrist = map.names.iter().position(|n| n == "RightHand").unwrap();
+        features[ankle].position += Vec3::new(0.04, 0.05, -0.06);
+        features[wrist].position += Vec3::new(0.0, -0.1, 0.08);
+        let drawn = map.features(&s, &map.full_pose(&s, &features, true));
+        for j in [ankle, wrist] {
+            let miss = drawn[j].position.distance(features[j].position);
+            assert!(miss < 1e-4, "{} missed by {miss}", name(j));
+        }
+        // Drawn from rotations alone, they stay where the rotations put them.
+        let rotations = map.features(&s, &map.full_pose(&s, &features, false));
+        assert!(rotations[ankle].position.distance(features[ankle].position) > 0.05);
+        let head = map.names.iter().position(|n| n == "Head").unwrap();
+        assert!(drawn[head].position.distance(features[head].position) < 1e-4);
+        let lengths = |f: &[JointFeature]| -> Vec<f32> {
+            (1..f.len())
+                .map(|j| f[j].position.distance(f[map.parents[j].unwrap()].position))
+                .collect()
+        };
+        let rest = lengths(&map.features(&s, &pose));
+        for (a, b) in lengths(&drawn).iter().zip(&rest) {
+            assert!((a - b).abs() < 1e-4, "a bone stretched: {a} against {b}");
+        }
     }
 
     #[test]

@@ -115,6 +115,9 @@ pub enum Event {
         label: String,
         joint_map: JointMap,
         skeleton: Skeleton,
+        /// Draw the arms and legs onto the frames' own hand and foot positions (the model's
+        /// choice, `ModelConfig::reach_limbs`).
+        reach_limbs: bool,
     },
     /// A model did not load; the previous model stays in use.
     ModelFailed { source: String, message: String },
@@ -552,6 +555,7 @@ impl State {
                     label,
                     joint_map: model.joint_map().clone(),
                     skeleton: model.meta().skeleton.clone(),
+                    reach_limbs: model.meta().config.reach_limbs,
                 };
                 self.refiner_default = model.use_refiner;
                 self.model = Some(model);

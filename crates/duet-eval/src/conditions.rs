@@ -109,6 +109,7 @@ mod tests {
                 vec![vec![JointFeature::default()]; frames],
             ],
             skeleton: None,
+            limbs: Vec::new(),
         }
     }
 

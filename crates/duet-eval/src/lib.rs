@@ -5,6 +5,8 @@
 //!
 //! - [`conditions`] cuts the conditions: 20 context frames, then either one keypose right after
 //!   30 or 50 frames (LaFAN1's protocol) or keyposes every 50 to 70 frames out to 200 frames;
+//! - [`drawing`] chooses, on the validation takes, whether a model's arms and legs are drawn
+//!   onto its own hands and feet;
 //! - [`linear`] fits the learned linear baseline (ridge regression in closed form);
 //! - [`methods`] generates a condition's frames with a method, chunk by chunk as the editor does;
 //! - [`nets`] trains (once, then caches) the two networks the metrics need and that must not be
@@ -14,6 +16,7 @@
 //!   draws error against horizon and the interaction signal of a generated and a true window.
 
 pub mod conditions;
+pub mod drawing;
 pub mod harness;
 pub mod linear;
 pub mod methods;

@@ -48,9 +48,15 @@ pub fn generate_as(
     reposed: bool,
 ) -> Result<[Vec<Frame>; 2], EvalError> {
     let frames = generate(method, motion, cond, context, noise)?;
-    // Every method, the ground truth too: its row then checks the re-posing itself.
+    // Every method, the ground truth too: its row then checks the re-posing itself. A model is
+    // drawn as its checkpoint chose on the validation takes; the baselines with reaching limbs,
+    // which scores them better on both data sets: the floor a model is held to is their best.
+    let limbs = match method {
+        Method::Model(model) if !model.meta().config.reach_limbs => &[],
+        _ => &motion.limbs[..],
+    };
     Ok(match &motion.skeleton {
-        Some(skeleton) if reposed => frames.map(|f| repose(skeleton, &f)),
+        Some(skeleton) if reposed => frames.map(|f| repose(skeleton, limbs, &f)),
         _ => frames,
     })
 }
@@ -181,6 +187,7 @@ mod tests {
                 (0..frames).map(|t| at(t, 1.0)).collect(),
             ],
             skeleton: None,
+            limbs: Vec::new(),
         }
     }
 

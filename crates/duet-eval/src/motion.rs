@@ -2,7 +2,8 @@
 //! for both characters, and the positions and global rotations derived from them.
 
 use duet_data::{JointMap, Take};
-use duet_motion::features::{features_to_pose, pose_features};
+use duet_motion::features::{features_to_pose_reaching, pose_features};
+use duet_motion::reach::Limb;
 use duet_motion::{Skeleton, Transform};
 use duet_nn::infer::Frame;
 use glam::{Quat, Vec3};
@@ -15,6 +16,8 @@ pub struct PairMotion {
     /// The network joints' skeleton, through which generated frames are re-posed (see
     /// [`repose`]); `None` scores frames as generated.
     pub skeleton: Option<Skeleton>,
+    /// The skeleton's arms and legs, drawn to reach their hands' and feet's own positions.
+    pub limbs: Vec<Limb>,
 }
 
 impl PairMotion {
@@ -24,6 +27,7 @@ impl PairMotion {
             id: take.id.clone(),
             frames,
             skeleton: Some(map.reduced_skeleton(&take.a.skeleton)),
+            limbs: map.limbs(&take.a.skeleton),
         }
     }
 
@@ -55,13 +59,14 @@ pub fn rotations(frames: &[Frame]) -> Vec<Vec<Quat>> {
 pub use duet_nn::infer::mean_distance;
 
 /// Frames as the editor draws them and BVH export writes them: each joint's rotation from its
-/// features, the root's position, every bone at the skeleton's length. A network predicts each
-/// joint's position on its own, so its raw positions may stretch bones; what a user sees is this.
-pub fn repose(skeleton: &Skeleton, frames: &[Frame]) -> Vec<Frame> {
+/// features, the root's position, every bone at the skeleton's length, and each of `limbs`
+/// turned to reach its hand's or foot's own position. A network predicts each joint's position
+/// on its own, so its raw positions may stretch bones; what a user sees is this.
+pub fn repose(skeleton: &Skeleton, limbs: &[Limb], frames: &[Frame]) -> Vec<Frame> {
     frames
         .iter()
         .map(|f| {
-            let pose = features_to_pose(skeleton, f, &Transform::IDENTITY);
+            let pose = features_to_pose_reaching(skeleton, f, &Transform::IDENTITY, limbs);
             pose_features(skeleton, &pose, &Transform::IDENTITY)
         })
         .collect()

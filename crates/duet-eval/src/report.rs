@@ -118,7 +118,7 @@ impl Report {
             self.seed,
             self.samples,
             if self.reposed {
-                "as drawn (rotations through the skeleton)"
+                "as drawn (rotations through the skeleton; the baselines and the models that chose it on validation with arms and legs reaching their own hands and feet)"
             } else {
                 "as the network's own joint positions"
             }

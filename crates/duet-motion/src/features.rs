@@ -15,6 +15,7 @@ use glam::{Mat3, Quat, Vec3};
 use serde::{Deserialize, Serialize};
 
 use crate::pose::Pose;
+use crate::reach::{Limb, reach};
 use crate::skeleton::Skeleton;
 use crate::transform::Transform;
 
@@ -106,7 +107,41 @@ pub fn change_frame(
 /// feature position, all others keep their rest offset so bone lengths stay those of the
 /// skeleton.
 pub fn features_to_pose(skeleton: &Skeleton, features: &[JointFeature], frame: &Transform) -> Pose {
-    let world: Vec<Transform> = features.iter().map(|f| *frame * f.to_transform()).collect();
+    features_to_pose_reaching(skeleton, features, frame, &[])
+}
+
+/// [`features_to_pose`] with each of `limbs` turned to reach its end's own position
+/// ([`crate::reach`]): the way generated frames are drawn, so that hands and feet are where
+/// the network put them. Features without a finite position leave their limb as drawn.
+pub fn features_to_pose_reaching(
+    skeleton: &Skeleton,
+    features: &[JointFeature],
+    frame: &Transform,
+    limbs: &[Limb],
+) -> Pose {
+    let mut world: Vec<Transform> = features.iter().map(|f| *frame * f.to_transform()).collect();
+    if world.len() >= skeleton.len() {
+        for limb in limbs {
+            if limb.end >= skeleton.len() {
+                continue;
+            }
+            // Positions as drawn so far: earlier limbs may carry this one's root.
+            let drawn = drawn_positions(skeleton, &world);
+            let (upper, middle) = reach(
+                drawn[limb.upper],
+                world[limb.upper].rotation,
+                world[limb.middle].rotation,
+                (
+                    skeleton.joint(limb.middle).offset,
+                    skeleton.joint(limb.end).offset,
+                ),
+                world[limb.middle].translation,
+                world[limb.end].translation,
+            );
+            world[limb.upper].rotation = upper;
+            world[limb.middle].rotation = middle;
+        }
+    }
     let mut pose = skeleton.rest_pose();
     for (j, joint) in skeleton.joints().iter().enumerate() {
         let Some(w) = world.get(j) else { break };
@@ -125,6 +160,22 @@ pub fn features_to_pose(skeleton: &Skeleton, features: &[JointFeature], frame: &
         }
     }
     pose
+}
+
+/// Joint positions drawn from world rotations: the root and joints with position channels where
+/// their features put them, every other joint at its rest offset from its parent.
+fn drawn_positions(skeleton: &Skeleton, world: &[Transform]) -> Vec<Vec3> {
+    let mut positions: Vec<Vec3> = Vec::with_capacity(skeleton.len());
+    for (j, joint) in skeleton.joints().iter().enumerate() {
+        let p = match joint.parent {
+            Some(p) if !joint.has_position_channels() => {
+                positions[p] + world[p].rotation * joint.offset
+            }
+            _ => world[j].translation,
+        };
+        positions.push(p);
+    }
+    positions
 }
 
 /// Per-joint offsets of a frame from the keypose (both in the same space): the keypose's own

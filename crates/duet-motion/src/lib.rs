@@ -13,6 +13,7 @@ pub mod mirror;
 pub mod output;
 pub mod pairwise_distance;
 pub mod pose;
+pub mod reach;
 pub mod root;
 pub mod skeleton;
 pub mod transform;

@@ -121,6 +121,12 @@ pub struct ModelConfig {
     /// whole-body term next to the skeleton's edges). Off in checkpoints written before it.
     #[serde(default)]
     pub global_mixing: bool,
+    /// Draw the arms and legs onto the network's own hand, foot, elbow and knee positions
+    /// (`duet_motion::reach`) instead of from rotations alone. Not a part of the network: it
+    /// says how its output is drawn, chosen per checkpoint on the validation takes (`duet
+    /// drawing`). Off in checkpoints written before it.
+    #[serde(default)]
+    pub reach_limbs: bool,
 }
 
 impl Default for ModelConfig {
@@ -145,6 +151,7 @@ impl Default for ModelConfig {
             coefficients: 16,
             posterior: false,
             global_mixing: false,
+            reach_limbs: false,
         }
     }
 }

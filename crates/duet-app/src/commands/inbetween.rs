@@ -113,7 +113,7 @@ pub fn run(args: &Args) -> Result<()> {
         poses.extend(
             generated.frames[c]
                 .iter()
-                .map(|f| map.full_pose(&clip.skeleton, f)),
+                .map(|f| map.full_pose(&clip.skeleton, f, model.meta().config.reach_limbs)),
         );
         let out = Clip {
             poses,
@@ -162,13 +162,14 @@ fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
             .wait_event(WORKER_TIMEOUT)
             .with_context(|| format!("the inference worker did not answer in {WORKER_TIMEOUT:?}"))
     };
-    let (map, skeleton) = loop {
+    let (map, skeleton, reach_limbs) = loop {
         match next(&mut worker)? {
             Event::ModelReady {
                 joint_map,
                 skeleton,
+                reach_limbs,
                 ..
-            } => break (joint_map, skeleton),
+            } => break (joint_map, skeleton, reach_limbs),
             Event::ModelFailed { message, .. } => bail!("cannot load {label}: {message}"),
             _ => {}
         }
@@ -211,7 +212,7 @@ fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
         let poses: Vec<Pose> = history[c]
             .iter()
             .chain(&generated[c])
-            .map(|f| map.full_pose(&skeleton, f))
+            .map(|f| map.full_pose(&skeleton, f, reach_limbs))
             .collect();
         let clip = Clip::new(skeleton.clone(), scene.fps, poses);
         let path = args.out.join(format!("{name}.bvh"));

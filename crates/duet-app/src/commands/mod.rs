@@ -8,6 +8,7 @@ pub mod bench_train;
 pub mod characters;
 pub mod convert;
 pub mod data;
+pub mod drawing;
 pub mod eval;
 pub mod inbetween;
 pub mod inspect;

@@ -281,5 +281,15 @@ pub fn run(args: &Args) -> Result<()> {
             .map_or("n/a".to_owned(), |v| format!("{v:.4}")),
         csv.display()
     );
+    // How its output is drawn is chosen on the validation takes too. The weights are the
+    // run's result either way: a split without long enough validation takes keeps the drawing
+    // from rotations, and says so.
+    if let Err(e) = super::drawing::choose(&args.out, &dataset, &split, 10, true) {
+        eprintln!(
+            "{} keeps drawing from rotations: {}",
+            args.out.display(),
+            crate::error_report(&e)
+        );
+    }
     Ok(())
 }

@@ -22,6 +22,8 @@ pub struct ModelRig {
     pub label: String,
     pub map: JointMap,
     pub skeleton: Skeleton,
+    /// Arms and legs drawn onto the frames' own hand and foot positions (the model's choice).
+    pub reach_limbs: bool,
     pub characters: [Character; 2],
     pub meshes: Arc<MeshSet>,
 }
@@ -29,7 +31,11 @@ pub struct ModelRig {
 impl ModelRig {
     /// Mannequins for `skeleton` (blue and red); `generation` tells the viewport the meshes
     /// changed.
-    pub fn new(label: String, map: JointMap, skeleton: Skeleton, generation: u64) -> Result<Self> {
+    pub fn new(
+        label: String,
+        (map, skeleton, reach_limbs): (JointMap, Skeleton, bool),
+        generation: u64,
+    ) -> Result<Self> {
         let characters = [
             crate::commands::characters::load(&skeleton, None, 0)?,
             crate::commands::characters::load(&skeleton, None, 1)?,
@@ -42,6 +48,7 @@ impl ModelRig {
             label,
             map,
             skeleton,
+            reach_limbs,
             characters,
             meshes,
         })
@@ -49,7 +56,7 @@ impl ModelRig {
 
     /// The full-skeleton pose of a network frame (fingers and eyes at rest).
     pub fn pose(&self, frame: &[JointFeature]) -> Pose {
-        self.map.full_pose(&self.skeleton, frame)
+        self.map.full_pose(&self.skeleton, frame, self.reach_limbs)
     }
 
     /// The skinning palette of character `c` in a network frame; `None` for a frame that does not

@@ -281,7 +281,8 @@ fn inbetween_a_scene_lands_every_keypose_in_the_bvh() {
             let frame = h - 1 + scene.keyposes[k].frame;
             let drawn = map.select(&clip.world_positions(frame));
             let key = scene.keypose_world(k, c, &map.body);
-            let wanted = map.select(&skeleton.world_positions(&map.full_pose(skeleton, &key)));
+            let wanted =
+                map.select(&skeleton.world_positions(&map.full_pose(skeleton, &key, false)));
             let worst = drawn
                 .iter()
                 .zip(&wanted)
@@ -312,5 +313,72 @@ fn inbetween_a_scene_lands_every_keypose_in_the_bvh() {
         String::from_utf8_lossy(&refused.stderr)
     );
     assert!(!dir.join("none").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `duet drawing` scores a checkpoint's validation in-betweens drawn from rotations and with
+/// reaching limbs, and `--write` stores the better one (the salsa model's positions are better
+/// than its rotations: reaching wins there).
+#[test]
+fn drawing_is_chosen_on_the_validation_takes_and_stored() {
+    let Some(salsa) = dataset("cmu-salsa") else {
+        return;
+    };
+    let dir = std::env::temp_dir().join(format!("duet-cli-drawing-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let copy = dir.join("salsa.safetensors");
+    let (model, mut meta) =
+        duet_nn::checkpoint::load(&repo_root().join("models/salsa.safetensors")).unwrap();
+    meta.config.reach_limbs = false;
+    duet_nn::checkpoint::save(&copy, &model, &meta).unwrap();
+    std::fs::copy(
+        repo_root().join("models/salsa.split.json"),
+        dir.join("salsa.split.json"),
+    )
+    .unwrap();
+    let reaches = |path: &Path| {
+        duet_nn::checkpoint::load(path)
+            .unwrap()
+            .1
+            .config
+            .reach_limbs
+    };
+    let args = ["drawing", "--checkpoint", s(&copy), "--data", s(&salsa)];
+    let text = ok(&duet(&args));
+    assert!(text.contains("validation takes 01"), "{text}");
+    let l2p = |label: &str| -> f64 {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(&format!("L2P 30 / 50 {label}:")))
+            .unwrap_or_else(|| panic!("no {label} line in {text}"));
+        line.rsplit(':')
+            .next()
+            .unwrap()
+            .split('/')
+            .map(|v| v.trim().parse::<f64>().unwrap())
+            .sum()
+    };
+    assert!(l2p("reaching limbs") < l2p("from rotations"), "{text}");
+    assert!(text.contains("better: reaching limbs"), "{text}");
+    assert!(!reaches(&copy), "written without --write");
+    let written = ok(&duet(&[&args[..], &["--write"]].concat()));
+    assert!(written.contains("wrote"), "{written}");
+    assert!(reaches(&copy));
+    // The weights are untouched.
+    let tensors = |p: &Path| duet_nn::checkpoint::read(p).unwrap().1;
+    let (before, after) = (
+        tensors(&repo_root().join("models/salsa.safetensors")),
+        tensors(&copy),
+    );
+    assert_eq!(before.len(), after.len());
+    for (name, t) in &before {
+        let diff = (t - &after[name])
+            .unwrap()
+            .abs()
+            .unwrap()
+            .max_all()
+            .unwrap();
+        assert_eq!(diff.to_scalar::<f32>().unwrap(), 0.0, "{name}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -37,6 +37,7 @@ impl EditorApp {
                 label,
                 joint_map,
                 skeleton,
+                reach_limbs,
             } => {
                 let source = self.pending_source.take();
                 if joint_map.names != self.doc.scene().joints {
@@ -66,8 +67,7 @@ impl EditorApp {
                 self.mesh_generation += 1;
                 match ModelRig::new(
                     label.clone(),
-                    joint_map.clone(),
-                    skeleton.clone(),
+                    (joint_map.clone(), skeleton.clone(), *reach_limbs),
                     self.mesh_generation,
                 ) {
                     Ok(rig) => {
