@@ -21,6 +21,19 @@ pub struct DrawnSkeleton {
     /// (J, J): `path[j][k]` is 1 when bone k lies between j's anchor and j.
     path: Tensor,
     joints: usize,
+    /// Limbs drawn onto their own predicted positions, as `duet_motion::reach` draws them.
+    reach: Option<Reach>,
+}
+
+/// The limbs of a [`DrawnSkeleton`] that reaches, as constant tensors.
+#[derive(Debug, Clone)]
+struct Reach {
+    limbs: Vec<duet_motion::reach::Limb>,
+    /// Per limb: the upper and lower bone's lengths.
+    lengths: Vec<(f64, f64)>,
+    /// (J, 2L): column 2l moves limb l's middle joint, column 2l + 1 its end and everything
+    /// below it.
+    moves: Tensor,
 }
 
 /// Smallest length a forward or up vector is divided by.
@@ -68,7 +81,59 @@ impl DrawnSkeleton {
             anchors: Tensor::from_vec(anchors, n, device)?,
             path: Tensor::from_vec(path, (n, n), device)?,
             joints: n,
+            reach: None,
         })
+    }
+
+    /// The same skeleton with `limbs` drawn onto their own predicted positions (see
+    /// [`duet_motion::reach::reach`]): the end on its own position, the middle joint as near
+    /// its own as the bone lengths allow. Limbs that do not fit the skeleton are left out.
+    pub fn reaching(
+        mut self,
+        skeleton: &Skeleton,
+        limbs: &[duet_motion::reach::Limb],
+    ) -> Result<Self> {
+        let n = self.joints;
+        let limbs: Vec<_> = limbs
+            .iter()
+            .copied()
+            .filter(|l| l.end < n && skeleton.parent(l.end) == Some(l.middle))
+            .filter(|l| skeleton.parent(l.middle) == Some(l.upper))
+            .collect();
+        if limbs.is_empty() {
+            self.reach = None;
+            return Ok(self);
+        }
+        let below = |end: usize, j: usize| {
+            let mut k = Some(j);
+            while let Some(i) = k {
+                if i == end {
+                    return true;
+                }
+                k = skeleton.parent(i);
+            }
+            false
+        };
+        let columns = 2 * limbs.len();
+        let mut moves = vec![0f32; n * columns];
+        for (l, limb) in limbs.iter().enumerate() {
+            moves[limb.middle * columns + 2 * l] = 1.0;
+            for j in 0..n {
+                if below(limb.end, j) {
+                    moves[j * columns + 2 * l + 1] = 1.0;
+                }
+            }
+        }
+        let length = |j: usize| f64::from(skeleton.joint(j).offset.length());
+        self.reach = Some(Reach {
+            lengths: limbs
+                .iter()
+                .map(|l| (length(l.middle), length(l.end)))
+                .collect(),
+            limbs,
+            moves: Tensor::from_vec(moves, (n, columns), self.path.device())?,
+        });
+        Ok(self)
     }
 
     pub fn joints(&self) -> usize {
@@ -107,7 +172,54 @@ impl DrawnSkeleton {
             .narrow(3, 0, 3)?
             .contiguous()?
             .index_select(&self.anchors, 2)?;
-        anchors + summed
+        let drawn = (anchors + summed)?;
+        match &self.reach {
+            Some(reach) => reach.apply(&drawn, &features.narrow(3, 0, 3)?),
+            None => Ok(drawn),
+        }
+    }
+}
+
+impl Reach {
+    /// `drawn` (N, T, J, 3) with each limb's middle joint and end (and what hangs below it)
+    /// moved to where reaching its own `predicted` positions (N, T, J, 3) puts them.
+    fn apply(&self, drawn: &Tensor, predicted: &Tensor) -> Result<Tensor> {
+        let (n, t, j, _) = drawn.dims4()?;
+        let dtype = drawn.dtype();
+        let joint = |x: &Tensor, i: usize| x.narrow(2, i, 1);
+        let dot = |a: &Tensor, b: &Tensor| (a * b)?.sum_keepdim(D::Minus1);
+        let eps = 1e-9;
+        let mut shifts = Vec::with_capacity(2 * self.limbs.len());
+        for (limb, &(l1, l2)) in self.limbs.iter().zip(&self.lengths) {
+            let root = joint(drawn, limb.upper)?;
+            let to_target = (joint(predicted, limb.end)? - &root)?;
+            let distance = (dot(&to_target, &to_target)? + eps)?.sqrt()?;
+            let dir = to_target.broadcast_div(&distance)?;
+            let d = distance.clamp((l1 - l2).abs() + 1e-6, l1 + l2)?;
+            // The middle joint's side of the line: toward its own predicted position.
+            let toward = (joint(predicted, limb.middle)? - &root)?;
+            let off_line = (&toward - dir.broadcast_mul(&dot(&toward, &dir)?)?)?;
+            let side = off_line.broadcast_div(&(dot(&off_line, &off_line)? + eps)?.sqrt()?)?;
+            let along = ((d.sqr()? + (l1 * l1 - l2 * l2))? / (&d * 2.0)?)?;
+            let across = ((along.sqr()?.neg()? + l1 * l1)?.relu()? + eps)?.sqrt()?;
+            let middle = ((&root + dir.broadcast_mul(&along)?)? + side.broadcast_mul(&across)?)?;
+            let end = (&root + dir.broadcast_mul(&d)?)?;
+            shifts.push((middle - joint(drawn, limb.middle)?)?);
+            shifts.push((end - joint(drawn, limb.end)?)?);
+        }
+        // (N, T, 2L, 3) spread over the joints they move: one (J x 2L) product.
+        let shifts = Tensor::cat(&shifts, 2)?;
+        let columns = shifts.dim(2)?;
+        let by_column = shifts
+            .permute((2, 0, 1, 3))?
+            .reshape((columns, n * t * 3))?;
+        let moved = self
+            .moves
+            .to_dtype(dtype)?
+            .matmul(&by_column)?
+            .reshape((j, n, t, 3))?
+            .permute((1, 2, 0, 3))?;
+        drawn + moved
     }
 }
 
@@ -212,8 +324,21 @@ mod tests {
     fn gradient_matches_finite_differences() {
         let s = chain();
         let drawn = DrawnSkeleton::new(&s, &Device::Cpu).unwrap_or_else(|e| panic!("{e}"));
+        check_gradient(&s, &drawn, &features_tensor(&s, &posed(&s), DType::F64));
+    }
+
+    #[test]
+    fn reaching_gradient_matches_finite_differences() {
+        let (s, limbs, x) = reaching_case(DType::F64);
+        let drawn = DrawnSkeleton::new(&s, &Device::Cpu)
+            .and_then(|d| d.reaching(&s, &limbs))
+            .unwrap_or_else(|e| panic!("{e}"));
+        check_gradient(&s, &drawn, &x);
+    }
+
+    fn check_gradient(s: &Skeleton, drawn: &DrawnSkeleton, features: &Tensor) {
         // Skewed, unnormalised vectors, as a network predicts them.
-        let base = (features_tensor(&s, &posed(&s), DType::F64)
+        let base = (features
             + Tensor::randn(0f64, 0.1, (1, 1, s.len(), 9), &Device::Cpu)
                 .unwrap_or_else(|e| panic!("{e}")))
         .unwrap_or_else(|e| panic!("{e}"));
@@ -257,5 +382,57 @@ mod tests {
         }
         // The check means something only if the loss depends on the rotations.
         assert!(largest > 1e-2, "{largest}");
+    }
+
+    /// The chain's arm as a limb (spine, arm, hand), and features whose arm and hand were
+    /// predicted away from where the rotations put them.
+    fn reaching_case(dtype: DType) -> (Skeleton, Vec<duet_motion::reach::Limb>, Tensor) {
+        let s = chain();
+        let limb = duet_motion::reach::Limb::ending_at(&s, 3).unwrap_or_else(|| panic!("no limb"));
+        let mut f = pose_features(&s, &posed(&s), &Transform::IDENTITY);
+        f[3].position += Vec3::new(-0.05, 0.04, 0.06);
+        f[2].position += Vec3::new(0.0, 0.05, -0.02);
+        let flat: Vec<f32> = f.iter().flat_map(|f| f.to_array()).collect();
+        let x = Tensor::from_vec(flat, (1, 1, s.len(), 9), &Device::Cpu)
+            .and_then(|t| t.to_dtype(dtype))
+            .unwrap_or_else(|e| panic!("{e}"));
+        (s, vec![limb], x)
+    }
+
+    #[test]
+    fn reaching_matches_the_drawing_of_duet_motion() {
+        let (s, limbs, x) = reaching_case(DType::F32);
+        let drawn = DrawnSkeleton::new(&s, &Device::Cpu)
+            .and_then(|d| d.reaching(&s, &limbs))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let got: Vec<f32> = drawn
+            .positions(&x)
+            .and_then(|p| p.flatten_all())
+            .and_then(|p| p.to_vec1())
+            .unwrap_or_else(|e| panic!("{e}"));
+        let features: Vec<duet_motion::features::JointFeature> = x
+            .flatten_all()
+            .and_then(|t| t.to_vec1::<f32>())
+            .unwrap_or_else(|e| panic!("{e}"))
+            .chunks_exact(9)
+            .map(|c| {
+                let mut a = [0f32; 9];
+                a.copy_from_slice(c);
+                duet_motion::features::JointFeature::from_slice(&a)
+            })
+            .collect();
+        let pose = duet_motion::features::features_to_pose_reaching(
+            &s,
+            &features,
+            &Transform::IDENTITY,
+            &limbs,
+        );
+        for (j, p) in s.world_positions(&pose).iter().enumerate() {
+            let q = Vec3::new(got[j * 3], got[j * 3 + 1], got[j * 3 + 2]);
+            assert!(p.distance(q) < 1e-4, "joint {j}: {p} vs {q}");
+        }
+        // The hand is where it was predicted, not where the rotations put it.
+        let hand = Vec3::new(got[9], got[10], got[11]);
+        assert!(hand.distance(features[3].position) < 1e-4);
     }
 }

@@ -150,8 +150,15 @@ impl Objective {
         let reduced = meta.joint_map.reduced_skeleton(&meta.skeleton);
         let need_drawn = config.lambda_drawn > 0.0 || config.lambda_foot > 0.0;
         Ok(Self {
+            // Drawn as the editor draws this model: a model that reaches its limbs is trained
+            // and validated with them reaching.
             drawn: if need_drawn && reduced.len() == meta.config.joints {
-                Some(DrawnSkeleton::new(&reduced, &Device::Cpu)?)
+                let drawn = DrawnSkeleton::new(&reduced, &Device::Cpu)?;
+                Some(if meta.config.reach_limbs {
+                    drawn.reaching(&reduced, &meta.joint_map.limbs(&meta.skeleton))?
+                } else {
+                    drawn
+                })
             } else {
                 None
             },

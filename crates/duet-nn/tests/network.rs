@@ -482,3 +482,36 @@ fn a_posterior_model_trains_loads_and_runs_only_its_prior_at_inference() {
         .unwrap();
     assert!(chunk.iter().flatten().flatten().all(|f| f.is_finite()));
 }
+
+/// A model that reaches its limbs is trained and validated as it is drawn: the objective's
+/// drawn hands and feet are the predicted ones; a model drawn from rotations keeps them where
+/// the rotations put them.
+#[test]
+fn the_drawn_loss_reaches_the_limbs_of_a_model_that_reaches() {
+    let (dataset, windows, mut config) = fixture("reach-loss");
+    let frame = world_history(&dataset, 0)[30].clone();
+    let map = &dataset.joint_map;
+    let ankle = map.parts.feet[0];
+    let mut moved = frame.clone();
+    moved[ankle].position += glam::Vec3::new(0.03, 0.04, -0.05);
+    let flat: Vec<f32> = moved.iter().flat_map(|f| f.to_array()).collect();
+    let x = Tensor::from_vec(flat, (1, 1, moved.len(), 9), &Device::Cpu).unwrap();
+    let mut drawn_ankle = |reach: bool| -> glam::Vec3 {
+        config.reach_limbs = reach;
+        let objective =
+            Objective::new(&meta(&dataset, &windows, &config), &TrainConfig::default()).unwrap();
+        let p: Vec<f32> = objective
+            .drawn
+            .unwrap()
+            .positions(&x)
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap();
+        glam::Vec3::new(p[ankle * 3], p[ankle * 3 + 1], p[ankle * 3 + 2])
+    };
+    let (reached, hanging) = (drawn_ankle(true), drawn_ankle(false));
+    assert!(reached.distance(moved[ankle].position) < 1e-4, "{reached}");
+    assert!(hanging.distance(frame[ankle].position) < 1e-3, "{hanging}");
+}
