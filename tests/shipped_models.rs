@@ -269,8 +269,9 @@ fn the_posterior_experiment_samples_visibly_different_motion() {
     }
 }
 
-/// Each shipped model is drawn the way its validation takes chose (`duet drawing`): the salsa
-/// model's arms and legs reach its own hands and feet, the sparring model's hang from its
+/// Each shipped model is drawn the way its validation takes chose (`duet drawing`): both were
+/// trained with their arms and legs reaching their own hands and feet and are drawn so, while
+/// the budget-matched sparring ablations, trained drawn from rotations, hang from their
 /// rotations; and the evaluation scores a model as it is drawn.
 #[test]
 fn shipped_models_are_drawn_as_their_validation_takes_chose() {
@@ -280,7 +281,13 @@ fn shipped_models_are_drawn_as_their_validation_takes_chose() {
     let load = |name: &str| Inbetweener::load(&repo_root().join("models").join(name)).unwrap();
     let (salsa, sparring) = (load("salsa.safetensors"), load("sparring.safetensors"));
     assert!(salsa.meta().config.reach_limbs);
-    assert!(!sparring.meta().config.reach_limbs);
+    assert!(sparring.meta().config.reach_limbs);
+    assert!(
+        !load("ablations/sparring-full.safetensors")
+            .meta()
+            .config
+            .reach_limbs
+    );
     let Some(dir) = duet_tests::dataset("cmu-salsa") else {
         return;
     };
