@@ -1,7 +1,8 @@
 //! The motion of a take as the evaluation sees it: world-space features of the network's joints
 //! for both characters, and the positions and global rotations derived from them.
 
-use duet_data::{JointMap, Take};
+use duet_data::split::{Part, Split};
+use duet_data::{JointMap, PairDataset, Take};
 use duet_motion::features::{features_to_pose_reaching, pose_features};
 use duet_motion::reach::Limb;
 use duet_motion::{Skeleton, Transform};
@@ -29,6 +30,16 @@ impl PairMotion {
             skeleton: Some(map.reduced_skeleton(&take.a.skeleton)),
             limbs: map.limbs(&take.a.skeleton),
         }
+    }
+
+    /// Every take of `dataset` in `part` of `split`.
+    pub fn of_part(dataset: &PairDataset, split: &Split, part: Part) -> Vec<Self> {
+        split
+            .part(part)
+            .iter()
+            .filter_map(|id| dataset.take(id))
+            .map(|take| Self::from_take(take, &dataset.joint_map))
+            .collect()
     }
 
     pub fn len(&self) -> usize {

@@ -112,7 +112,8 @@ pub fn features_to_pose(skeleton: &Skeleton, features: &[JointFeature], frame: &
 
 /// [`features_to_pose`] with each of `limbs` turned to reach its end's own position
 /// ([`crate::reach`]): the way generated frames are drawn, so that hands and feet are where
-/// the network put them. Features without a finite position leave their limb as drawn.
+/// the network put them. Features without a finite position leave their limb as drawn. No limb
+/// may hang below another (arms and legs do not).
 pub fn features_to_pose_reaching(
     skeleton: &Skeleton,
     features: &[JointFeature],
@@ -120,13 +121,14 @@ pub fn features_to_pose_reaching(
     limbs: &[Limb],
 ) -> Pose {
     let mut world: Vec<Transform> = features.iter().map(|f| *frame * f.to_transform()).collect();
-    if world.len() >= skeleton.len() {
+    if world.len() >= skeleton.len() && !limbs.is_empty() {
+        // Arms and legs do not carry one another, so each limb's root is where the rotations
+        // alone put it.
+        let drawn = drawn_positions(skeleton, &world);
         for limb in limbs {
             if limb.end >= skeleton.len() {
                 continue;
             }
-            // Positions as drawn so far: earlier limbs may carry this one's root.
-            let drawn = drawn_positions(skeleton, &world);
             let (upper, middle) = reach(
                 drawn[limb.upper],
                 world[limb.upper].rotation,

@@ -144,7 +144,7 @@ impl DrawnSkeleton {
     /// Works in the dtype of `features` (f64 for gradient checks).
     pub fn positions(&self, features: &Tensor) -> Result<Tensor> {
         let dtype = features.dtype();
-        let (n, t, j, _) = features.dims4()?;
+        features.dims4()?; // (N, T, J, 9), or an error
         let unit = |v: &Tensor| -> Result<Tensor> {
             let length = (v.sqr()?.sum_keepdim(D::Minus1)? + EPS)?.sqrt()?;
             v.broadcast_div(&length)
@@ -161,13 +161,7 @@ impl DrawnSkeleton {
             + parent(&up)?.broadcast_mul(&o(1)?)?)?
             + parent(&forward)?.broadcast_mul(&o(2)?)?)?;
         // Sum the bones from each joint's anchor: one (J x J) product over all frames.
-        let by_joint = bones.permute((2, 0, 1, 3))?.reshape((j, n * t * 3))?;
-        let summed = self
-            .path
-            .to_dtype(dtype)?
-            .matmul(&by_joint)?
-            .reshape((j, n, t, 3))?
-            .permute((1, 2, 0, 3))?;
+        let summed = spread(&self.path.to_dtype(dtype)?, &bones)?;
         let anchors = features
             .narrow(3, 0, 3)?
             .contiguous()?
@@ -184,7 +178,6 @@ impl Reach {
     /// `drawn` (N, T, J, 3) with each limb's middle joint and end (and what hangs below it)
     /// moved to where reaching its own `predicted` positions (N, T, J, 3) puts them.
     fn apply(&self, drawn: &Tensor, predicted: &Tensor) -> Result<Tensor> {
-        let (n, t, j, _) = drawn.dims4()?;
         let dtype = drawn.dtype();
         let joint = |x: &Tensor, i: usize| x.narrow(2, i, 1);
         let dot = |a: &Tensor, b: &Tensor| (a * b)?.sum_keepdim(D::Minus1);
@@ -208,19 +201,19 @@ impl Reach {
             shifts.push((end - joint(drawn, limb.end)?)?);
         }
         // (N, T, 2L, 3) spread over the joints they move: one (J x 2L) product.
-        let shifts = Tensor::cat(&shifts, 2)?;
-        let columns = shifts.dim(2)?;
-        let by_column = shifts
-            .permute((2, 0, 1, 3))?
-            .reshape((columns, n * t * 3))?;
-        let moved = self
-            .moves
-            .to_dtype(dtype)?
-            .matmul(&by_column)?
-            .reshape((j, n, t, 3))?
-            .permute((1, 2, 0, 3))?;
-        drawn + moved
+        drawn + spread(&self.moves.to_dtype(dtype)?, &Tensor::cat(&shifts, 2)?)?
     }
+}
+
+/// `matrix` (J, K) applied along the joint axis of `x` (N, T, K, 3): (N, T, J, 3), every frame
+/// and axis in one product.
+fn spread(matrix: &Tensor, x: &Tensor) -> Result<Tensor> {
+    let (n, t, k, _) = x.dims4()?;
+    let j = matrix.dim(0)?;
+    matrix
+        .matmul(&x.permute((2, 0, 1, 3))?.reshape((k, n * t * 3))?)?
+        .reshape((j, n, t, 3))?
+        .permute((1, 2, 0, 3))
 }
 
 /// Cross product along the last axis (length 3).

@@ -63,14 +63,7 @@ pub fn choose(
     let model =
         Inbetweener::load(path).with_context(|| format!("cannot load {}", path.display()))?;
     checkpoint::check_skeleton(path, model.meta(), &dataset.joint_map.names)?;
-    let motions = |part: Part| -> Vec<PairMotion> {
-        split
-            .part(part)
-            .iter()
-            .filter_map(|id| dataset.take(id))
-            .map(|take| PairMotion::from_take(take, &dataset.joint_map))
-            .collect()
-    };
+    let motions = |part: Part| PairMotion::of_part(dataset, split, part);
     let (train, validation) = (motions(Part::Train), motions(Part::Validation));
     if train.is_empty() || validation.is_empty() {
         bail!("the split needs training and validation takes of this data set");

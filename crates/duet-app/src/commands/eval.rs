@@ -150,14 +150,7 @@ pub fn run(args: &Args) -> Result<()> {
         .unwrap_or_else(|| args.checkpoint[0].with_extension("split.json"));
     let split = Split::read(&split_path, &dataset.take_ids())
         .with_context(|| format!("cannot read the split {}", split_path.display()))?;
-    let motions = |part: Part| -> Vec<PairMotion> {
-        split
-            .part(part)
-            .iter()
-            .filter_map(|id| dataset.take(id))
-            .map(|take| PairMotion::from_take(take, &dataset.joint_map))
-            .collect()
-    };
+    let motions = |part: Part| PairMotion::of_part(&dataset, &split, part);
     let (train, test) = (motions(Part::Train), motions(Part::Test));
     if test.is_empty() {
         bail!(
