@@ -126,7 +126,10 @@ pub fn features_to_pose_reaching(
         // alone put it.
         let drawn = drawn_positions(skeleton, &world);
         for limb in limbs {
-            if limb.end >= skeleton.len() {
+            if [limb.upper, limb.middle, limb.end]
+                .iter()
+                .any(|&j| j >= skeleton.len())
+            {
                 continue;
             }
             let (upper, middle) = reach(
