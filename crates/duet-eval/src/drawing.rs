@@ -9,15 +9,14 @@
 //! test takes) once and scores L2P both ways; the checkpoint keeps the better one
 //! (`ModelConfig::reach_limbs`).
 
-use duet_motion::metrics::{PositionStats, l2p};
+use duet_motion::metrics::l2p;
 use duet_nn::infer::Inbetweener;
-use glam::Vec3;
 
 use crate::EvalError;
 use crate::conditions;
 use crate::harness::SHORT;
 use crate::methods::{Method, generate, truth};
-use crate::motion::{PairMotion, positions, repose};
+use crate::motion::{PairMotion, position_stats, positions, repose};
 
 /// L2P at 30 and 50 frames of one model drawn from rotations alone and with reaching limbs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -44,11 +43,7 @@ pub fn score_drawings(
     context: usize,
     stride: usize,
 ) -> Result<DrawingScores, EvalError> {
-    let sequences: Vec<Vec<Vec<Vec3>>> = train
-        .iter()
-        .flat_map(|m| m.frames.iter().map(|f| positions(f)))
-        .collect();
-    let stats = PositionStats::from_sequences(&sequences)?;
+    let stats = position_stats(train)?;
     let mut scores = DrawingScores {
         rotations: [0.0; 2],
         reach: [0.0; 2],

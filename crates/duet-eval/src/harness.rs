@@ -16,7 +16,7 @@ use glam::{Quat, Vec3};
 use crate::EvalError;
 use crate::conditions::{self, Condition};
 use crate::methods::{Method, generate, generate_as, truth};
-use crate::motion::{PairMotion, mean_distance, positions, rotations};
+use crate::motion::{PairMotion, mean_distance, position_stats, positions, rotations};
 use crate::nets::{InteractionEvaluator, MotionAutoencoder, NetInfo, WINDOW, describe};
 use crate::report::{MethodScores, NetSummary, Report};
 
@@ -173,12 +173,7 @@ impl<'a> Bench<'a> {
                 "evaluation needs at least one training and one test take".into(),
             ));
         }
-        let sequences: Vec<Vec<Vec<Vec3>>> = inputs
-            .train
-            .iter()
-            .flat_map(|m| m.frames.iter().map(|f| positions(f)))
-            .collect();
-        let stats = PositionStats::from_sequences(&sequences)?;
+        let stats = position_stats(inputs.train)?;
         let feet = &inputs.joint_map.parts.feet;
         let planted = inputs
             .test

@@ -4,6 +4,7 @@
 use duet_data::split::{Part, Split};
 use duet_data::{JointMap, PairDataset, Take};
 use duet_motion::features::{features_to_pose_reaching, pose_features};
+use duet_motion::metrics::{MetricError, PositionStats};
 use duet_motion::reach::Limb;
 use duet_motion::{Skeleton, Transform};
 use duet_nn::infer::Frame;
@@ -57,6 +58,16 @@ pub fn positions(frames: &[Frame]) -> Vec<Vec<Vec3>> {
         .iter()
         .map(|f| f.iter().map(|j| j.position).collect())
         .collect()
+}
+
+/// Per-joint position statistics of both characters of `motions` (L2P's normalisation; the
+/// training takes').
+pub fn position_stats(motions: &[PairMotion]) -> Result<PositionStats, MetricError> {
+    let sequences: Vec<Vec<Vec<Vec3>>> = motions
+        .iter()
+        .flat_map(|m| m.frames.iter().map(|f| positions(f)))
+        .collect();
+    PositionStats::from_sequences(&sequences)
 }
 
 /// Global joint rotations of each frame.

@@ -235,7 +235,7 @@ fn cross(a: &Tensor, b: &Tensor) -> Result<Tensor> {
 mod tests {
     use super::*;
     use candle_core::{DType, Var};
-    use duet_motion::features::pose_features;
+    use duet_motion::features::{JointFeature, pose_features};
     use duet_motion::skeleton::{Channel, Joint};
     use duet_motion::{Pose, Transform};
     use glam::{Quat, Vec3};
@@ -277,11 +277,13 @@ mod tests {
     }
 
     fn features_tensor(s: &Skeleton, pose: &Pose, dtype: DType) -> Tensor {
-        let f: Vec<f32> = pose_features(s, pose, &Transform::IDENTITY)
-            .iter()
-            .flat_map(|f| f.to_array())
-            .collect();
-        Tensor::from_vec(f, (1, 1, s.len(), 9), &Device::Cpu)
+        to_tensor(&pose_features(s, pose, &Transform::IDENTITY), dtype)
+    }
+
+    /// One frame of features as a (1, 1, J, 9) tensor.
+    fn to_tensor(features: &[JointFeature], dtype: DType) -> Tensor {
+        let f: Vec<f32> = features.iter().flat_map(|f| f.to_array()).collect();
+        Tensor::from_vec(f, (1, 1, features.len(), 9), &Device::Cpu)
             .and_then(|t| t.to_dtype(dtype))
             .unwrap_or_else(|e| panic!("{e}"))
     }
@@ -322,11 +324,12 @@ mod tests {
 
     #[test]
     fn reaching_gradient_matches_finite_differences() {
-        let (s, limbs, x) = reaching_case(DType::F64);
-        let drawn = DrawnSkeleton::new(&s, &Device::Cpu)
-            .and_then(|d| d.reaching(&s, &limbs))
-            .unwrap_or_else(|e| panic!("{e}"));
-        check_gradient(&s, &drawn, &x);
+        let case = reaching_case();
+        check_gradient(
+            &case.skeleton,
+            &case.drawn,
+            &to_tensor(&case.features, DType::F64),
+        );
     }
 
     fn check_gradient(s: &Skeleton, drawn: &DrawnSkeleton, features: &Tensor) {
@@ -377,43 +380,46 @@ mod tests {
         assert!(largest > 1e-2, "{largest}");
     }
 
-    /// The chain's arm as a limb (spine, arm, hand), and features whose arm and hand were
-    /// predicted away from where the rotations put them.
-    fn reaching_case(dtype: DType) -> (Skeleton, Vec<duet_motion::reach::Limb>, Tensor) {
+    /// The chain's arm as a limb (spine, arm, hand), its drawn skeleton reaching it, and features
+    /// whose arm and hand were predicted away from where the rotations put them.
+    struct ReachingCase {
+        skeleton: Skeleton,
+        limbs: Vec<duet_motion::reach::Limb>,
+        drawn: DrawnSkeleton,
+        features: Vec<JointFeature>,
+    }
+
+    fn reaching_case() -> ReachingCase {
         let s = chain();
-        let limb = duet_motion::reach::Limb::ending_at(&s, 3).unwrap_or_else(|| panic!("no limb"));
-        let mut f = pose_features(&s, &posed(&s), &Transform::IDENTITY);
-        f[3].position += Vec3::new(-0.05, 0.04, 0.06);
-        f[2].position += Vec3::new(0.0, 0.05, -0.02);
-        let flat: Vec<f32> = f.iter().flat_map(|f| f.to_array()).collect();
-        let x = Tensor::from_vec(flat, (1, 1, s.len(), 9), &Device::Cpu)
-            .and_then(|t| t.to_dtype(dtype))
+        let limbs =
+            vec![duet_motion::reach::Limb::ending_at(&s, 3).unwrap_or_else(|| panic!("no limb"))];
+        let mut features = pose_features(&s, &posed(&s), &Transform::IDENTITY);
+        features[3].position += Vec3::new(-0.05, 0.04, 0.06);
+        features[2].position += Vec3::new(0.0, 0.05, -0.02);
+        let drawn = DrawnSkeleton::new(&s, &Device::Cpu)
+            .and_then(|d| d.reaching(&s, &limbs))
             .unwrap_or_else(|e| panic!("{e}"));
-        (s, vec![limb], x)
+        ReachingCase {
+            skeleton: s,
+            limbs,
+            drawn,
+            features,
+        }
     }
 
     #[test]
     fn reaching_matches_the_drawing_of_duet_motion() {
-        let (s, limbs, x) = reaching_case(DType::F32);
-        let drawn = DrawnSkeleton::new(&s, &Device::Cpu)
-            .and_then(|d| d.reaching(&s, &limbs))
-            .unwrap_or_else(|e| panic!("{e}"));
+        let ReachingCase {
+            skeleton: s,
+            limbs,
+            drawn,
+            features,
+        } = reaching_case();
         let got: Vec<f32> = drawn
-            .positions(&x)
+            .positions(&to_tensor(&features, DType::F32))
             .and_then(|p| p.flatten_all())
             .and_then(|p| p.to_vec1())
             .unwrap_or_else(|e| panic!("{e}"));
-        let features: Vec<duet_motion::features::JointFeature> = x
-            .flatten_all()
-            .and_then(|t| t.to_vec1::<f32>())
-            .unwrap_or_else(|e| panic!("{e}"))
-            .chunks_exact(9)
-            .map(|c| {
-                let mut a = [0f32; 9];
-                a.copy_from_slice(c);
-                duet_motion::features::JointFeature::from_slice(&a)
-            })
-            .collect();
         let pose = duet_motion::features::features_to_pose_reaching(
             &s,
             &features,

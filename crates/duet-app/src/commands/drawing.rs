@@ -60,8 +60,10 @@ pub fn choose(
     stride: usize,
     write: bool,
 ) -> Result<()> {
-    let model =
-        Inbetweener::load(path).with_context(|| format!("cannot load {}", path.display()))?;
+    let (weights, meta) =
+        checkpoint::load(path).with_context(|| format!("cannot load {}", path.display()))?;
+    let model = Inbetweener::new(weights, meta)
+        .with_context(|| format!("cannot load {}", path.display()))?;
     checkpoint::check_skeleton(path, model.meta(), &dataset.joint_map.names)?;
     let motions = |part: Part| PairMotion::of_part(dataset, split, part);
     let (train, validation) = (motions(Part::Train), motions(Part::Validation));
@@ -95,10 +97,9 @@ pub fn choose(
         describe(current)
     );
     if write && better != current {
-        let (model, mut meta) =
-            checkpoint::load(path).with_context(|| format!("cannot load {}", path.display()))?;
+        let mut meta = model.meta().clone();
         meta.config.reach_limbs = better;
-        checkpoint::save(path, &model, &meta)
+        checkpoint::save(path, model.model(), &meta)
             .with_context(|| format!("cannot write {}", path.display()))?;
         println!("wrote {}: {}", path.display(), describe(better));
     }
