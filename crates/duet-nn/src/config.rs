@@ -223,6 +223,14 @@ pub struct TrainConfig {
     /// At most this many validation windows, evenly spread (0: all).
     pub validation_windows: usize,
     pub seed: u64,
+    /// Decoupled (AdamW) weight decay of the generator and the refiner: each step multiplies
+    /// their weights by `1 - learning_rate * weight_decay`. 0 (the first runs) is plain Adam.
+    pub weight_decay: f64,
+    /// Exponential moving average of the generator's and refiner's weights with this decay per
+    /// step (0: off, as in the first runs). When on, validation scores the averaged weights and
+    /// the best checkpoint holds them; the `.last` checkpoint keeps the raw weights a resumed run
+    /// continues from (its average starts afresh from them).
+    pub ema: f64,
 }
 
 impl Default for TrainConfig {
@@ -246,6 +254,8 @@ impl Default for TrainConfig {
             validate_every: 0,
             validation_windows: 0,
             seed: 0,
+            weight_decay: 0.0,
+            ema: 0.0,
         }
     }
 }
@@ -387,6 +397,9 @@ impl TrainConfig {
         in_range("checkpoint_every", self.checkpoint_every, 1, 10_000_000)?;
         in_range("validate_every", self.validate_every, 0, 10_000_000)?;
         in_range("validation_windows", self.validation_windows, 0, 100_000)?;
+        in_range("weight_decay", self.weight_decay, 0.0, 100.0)?;
+        // Below 1, so the average moves; 0 turns it off.
+        in_range("ema", self.ema, 0.0, 0.9999)?;
         Ok(())
     }
 }

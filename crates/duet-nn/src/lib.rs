@@ -6,6 +6,7 @@
 //! - [`refiner`]: the Motion Refiner (Sec. 4.2.2);
 //! - [`checkpoint`]: one `.safetensors` file per model, config and statistics in its metadata.
 
+pub mod average;
 pub mod batch;
 pub mod checkpoint;
 pub mod config;

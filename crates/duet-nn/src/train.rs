@@ -15,6 +15,7 @@ use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use duet_data::rng::SplitMix64;
 use duet_data::windows::Windows;
 
+use crate::average::WeightAverage;
 use crate::batch::{Batch, make_batch};
 use crate::checkpoint::{self, CheckpointError, CheckpointMeta, TrainState};
 use crate::config::{Ablation, TrainConfig};
@@ -107,7 +108,7 @@ pub struct TrainRun<'a> {
     pub csv: Option<&'a Path>,
 }
 
-fn adam(vars: Vec<candle_core::Var>, lr: f64) -> candle_core::Result<AdamW> {
+fn adam(vars: Vec<candle_core::Var>, lr: f64, weight_decay: f64) -> candle_core::Result<AdamW> {
     AdamW::new(
         vars,
         ParamsAdamW {
@@ -115,7 +116,7 @@ fn adam(vars: Vec<candle_core::Var>, lr: f64) -> candle_core::Result<AdamW> {
             beta1: 0.9,
             beta2: 0.999,
             eps: 1e-8,
-            weight_decay: 0.0,
+            weight_decay,
         },
     )
 }
@@ -446,7 +447,7 @@ pub fn train_pae(
     config: &TrainConfig,
     rng: &mut SplitMix64,
 ) -> Result<f32, TrainError> {
-    let mut opt = adam(model.vars[1].all_vars(), 1e-3)?;
+    let mut opt = adam(model.vars[1].all_vars(), 1e-3, 0.0)?;
     let mut last = f32::NAN;
     for _ in 0..config.pae_steps {
         let batch = make_batch(
@@ -569,9 +570,18 @@ pub fn train(
     if start_step == 0 && use_gan {
         train_pae(model, run.train, &norm, &config, &mut rng)?;
     }
-    let mut gen_opt = adam(model.vars[0].all_vars(), config.learning_rate)?;
-    let mut disc_opt = adam(model.vars[2].all_vars(), config.learning_rate)?;
-    let mut ref_opt = adam(model.vars[3].all_vars(), config.learning_rate)?;
+    let decay = config.weight_decay;
+    let mut gen_opt = adam(model.vars[0].all_vars(), config.learning_rate, decay)?;
+    let mut disc_opt = adam(model.vars[2].all_vars(), config.learning_rate, 0.0)?;
+    let mut ref_opt = adam(model.vars[3].all_vars(), config.learning_rate, decay)?;
+    // What is scored and kept as the best: the trained weights, or their running average.
+    let mut average = if config.ema > 0.0 {
+        let mut vars = model.vars[0].all_vars();
+        vars.extend(model.vars[3].all_vars());
+        Some(WeightAverage::new(vars, config.ema)?)
+    } else {
+        None
+    };
     let mut csv = match run.csv {
         Some(path) => {
             let exists = path.exists() && start_step > 0;
@@ -709,20 +719,20 @@ pub fn train(
         let ref_loss = masked_mse(&refined, &truth, &free)?;
         let ref_loss_value = scalar(&ref_loss)?;
         ref_opt.backward_step(&ref_loss)?;
+        if let Some(average) = &mut average {
+            average.update()?;
+        }
         let elapsed = tick.elapsed().as_secs_f32().max(1e-6);
         let every = match config.validate_every {
             0 => epoch,
             n => n,
         };
         let validation = if step % every == 0 || step == total {
-            Some(validate(
-                model,
-                run.validation,
-                &norm,
-                &objective,
-                &config,
-                false,
-            )?)
+            let score = || validate(model, run.validation, &norm, &objective, &config, false);
+            Some(match &average {
+                Some(average) => average.with_average(score)?,
+                None => score()?,
+            })
         } else {
             None
         };
@@ -774,7 +784,11 @@ pub fn train(
             state.best_score = best;
             state.best_step = Some(step);
             run.meta.state = state.clone();
-            checkpoint::save(run.out, model, &run.meta)?;
+            let save = || checkpoint::save(run.out, model, &run.meta).map_err(TrainError::from);
+            match &average {
+                Some(average) => average.with_average(save)?,
+                None => save()?,
+            }
         }
         if step % config.checkpoint_every.max(1) == 0 || step == total {
             run.meta.state = state.clone();

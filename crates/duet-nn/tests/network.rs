@@ -515,3 +515,106 @@ fn the_drawn_loss_reaches_the_limbs_of_a_model_that_reaches() {
     assert!(reached.distance(moved[ankle].position) < 1e-4, "{reached}");
     assert!(hanging.distance(frame[ankle].position) < 1e-3, "{hanging}");
 }
+
+/// Every generator weight of a model, by name, as plain numbers.
+fn generator_weights(model: &Model) -> std::collections::BTreeMap<String, Vec<f32>> {
+    let data = model.vars[0].data().lock().unwrap();
+    data.iter()
+        .map(|(name, var)| {
+            let flat = var
+                .as_tensor()
+                .flatten_all()
+                .unwrap()
+                .to_vec1::<f32>()
+                .unwrap();
+            (name.clone(), flat)
+        })
+        .collect()
+}
+
+/// Largest absolute difference between two sets of weights.
+fn weight_gap(
+    a: &std::collections::BTreeMap<String, Vec<f32>>,
+    b: &std::collections::BTreeMap<String, Vec<f32>>,
+) -> f32 {
+    a.iter()
+        .flat_map(|(name, x)| x.iter().zip(&b[name]).map(|(x, y)| (x - y).abs()))
+        .fold(0.0, f32::max)
+}
+
+#[test]
+fn weight_averaging_scores_and_keeps_the_average_and_decay_shrinks_weights() {
+    let (dataset, windows, mut config) = fixture("average");
+    config.ablation = Ablation::NoGan;
+    let handful = windows_subset(&windows, 2);
+    let dir = temp("average-out");
+    // One step, validated: the best checkpoint is step 1's and the `.last` one too.
+    let run_once = |train_config: &TrainConfig, name: &str| {
+        let model = Model::new(&config, &Device::Cpu).unwrap();
+        let before = generator_weights(&model);
+        let out = dir.join(format!("{name}.safetensors"));
+        let mut run = TrainRun {
+            train: &handful,
+            validation: &handful,
+            config: train_config,
+            meta: meta(&dataset, &handful, &config),
+            out: &out,
+            csv: None,
+        };
+        train(&model, &mut run, 0, &mut |_| {}).unwrap();
+        let best = generator_weights(&checkpoint::load(&out).unwrap().0);
+        let last = generator_weights(
+            &checkpoint::load(&duet_nn::train::last_checkpoint(&out))
+                .unwrap()
+                .0,
+        );
+        (before, best, last)
+    };
+    let one_step = TrainConfig {
+        steps: 1,
+        batch: 2,
+        rollout: 1,
+        learning_rate: 1e-2,
+        final_learning_rate: 1e-2,
+        validate_every: 1,
+        checkpoint_every: 1,
+        ..TrainConfig::default()
+    };
+    let averaged = TrainConfig {
+        ema: 0.75,
+        ..one_step.clone()
+    };
+    let (before, best, last) = run_once(&averaged, "ema");
+    let moved = weight_gap(&before, &last);
+    assert!(moved > 1e-3, "one step moved the weights by {moved}");
+    // The best checkpoint holds a quarter of the way from the start to the trained weights.
+    let expected: std::collections::BTreeMap<_, _> = before
+        .iter()
+        .map(|(name, b)| {
+            let mixed = b.iter().zip(&last[name]);
+            (
+                name.clone(),
+                mixed.map(|(b, l)| 0.75 * b + 0.25 * l).collect(),
+            )
+        })
+        .collect();
+    let off = weight_gap(&best, &expected);
+    assert!(off < 1e-5, "best checkpoint is {off} off the average");
+
+    // Decoupled weight decay: the same step with decay ends with smaller weights.
+    let norm = |w: &std::collections::BTreeMap<String, Vec<f32>>| -> f32 {
+        w.values().flatten().map(|x| x * x).sum()
+    };
+    let (_, _, plain) = run_once(&one_step, "plain");
+    let decayed = TrainConfig {
+        weight_decay: 10.0,
+        ..one_step.clone()
+    };
+    let (_, _, shrunk) = run_once(&decayed, "decay");
+    assert!(
+        norm(&shrunk) < 0.95 * norm(&plain),
+        "{} against {}",
+        norm(&shrunk),
+        norm(&plain)
+    );
+}
