@@ -7,7 +7,8 @@
 use std::path::{Path, PathBuf};
 
 use duet_data::interhuman::{SMPL_JOINTS, SMPL_PARENTS, SMPL_PELVIS_OFFSETS};
-use duet_data::windows::{self, WindowConfig};
+use duet_data::rng::SplitMix64;
+use duet_data::windows::{self, WindowConfig, WindowSource};
 use duet_data::{DataError, DatasetKind, PairDataset};
 use duet_motion::bvh::write_file;
 use duet_motion::features::{CHANNELS, JointFeature};
@@ -490,5 +491,65 @@ fn windows_on_synthetic_pairs() {
     };
     assert!(windows::sample(&data, &ids, &bad).is_err());
     assert!(windows::sample(&data, &["nope".into()], &config).is_err());
+
+    // Drawn afresh: any start, a new keyframe each draw, each window the one `sample` cuts
+    // for that start and keyframe.
+    let redraw = WindowConfig {
+        mirror: true,
+        redraw: true,
+        ..config.clone()
+    };
+    let source = WindowSource::new(&data, &ids, &redraw).unwrap();
+    // Starts 0..=79 (a keyframe at +50 inside 130 frames), as recorded and mirrored.
+    assert_eq!(source.len(), 2 * 80);
+    let mut rng = SplitMix64::new(11);
+    let drawn = source.draw(&mut rng, 400);
+    assert_eq!(drawn.len(), 400);
+    let pairs: std::collections::BTreeSet<_> = drawn
+        .specs
+        .iter()
+        .map(|s| (s.mirrored, s.start, s.keyframe))
+        .collect();
+    let starts: std::collections::BTreeSet<_> =
+        drawn.specs.iter().map(|s| (s.mirrored, s.start)).collect();
+    assert!(
+        pairs.len() > starts.len() + 100,
+        "{} start-keyframe pairs from {} starts: keyframes are redrawn",
+        pairs.len(),
+        starts.len()
+    );
+    assert!(starts.iter().all(|&(_, s)| s <= 79) && starts.len() > 120);
+    for (n, spec) in drawn.specs.iter().enumerate().take(40) {
+        let offset = spec.keyframe - spec.start;
+        assert!(
+            (50..=70).contains(&offset) && spec.keyframe < 130,
+            "{spec:?}"
+        );
+        let exact = WindowConfig {
+            stride: 1,
+            key_min: offset,
+            key_max: offset,
+            ..redraw.clone()
+        };
+        let cut = windows::sample(&data, &ids, &exact).unwrap();
+        let m = cut
+            .specs
+            .iter()
+            .position(|s| s == spec)
+            .expect("sample cuts the same window");
+        for c in 0..2 {
+            assert_eq!(drawn.keypose(n, c), cut.keypose(m, c));
+            for t in [0, 19, 20, 49] {
+                assert_eq!(
+                    drawn.frame(n, t, c),
+                    cut.frame(m, t, c),
+                    "{spec:?} frame {t}"
+                );
+            }
+        }
+    }
+    let again = source.draw(&mut SplitMix64::new(11), 400);
+    assert_eq!(again, drawn, "the same stream draws the same windows");
+    assert!(WindowSource::new(&data, &["nope".into()], &redraw).is_err());
     let _ = std::fs::remove_dir_all(&dir);
 }

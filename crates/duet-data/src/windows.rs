@@ -48,6 +48,10 @@ pub struct WindowConfig {
     /// Also sample the mirrored takes (both characters mirrored).
     pub mirror: bool,
     pub seed: u64,
+    /// Train on windows drawn afresh for every batch ([`WindowSource`]): any start frame, a new
+    /// keyframe each time, instead of the fixed windows every `stride` frames. Validation keeps
+    /// fixed windows. Off in the first runs.
+    pub redraw: bool,
 }
 
 impl Default for WindowConfig {
@@ -60,6 +64,7 @@ impl Default for WindowConfig {
             stride: 10,
             mirror: true,
             seed: 0,
+            redraw: false,
         }
     }
 }
@@ -109,6 +114,20 @@ pub struct Windows {
 }
 
 impl Windows {
+    /// No windows yet, for `joints` joints cut as `config` says.
+    pub fn empty(config: &WindowConfig, joints: usize) -> Self {
+        Self {
+            config: config.clone(),
+            joints,
+            specs: Vec::new(),
+            context: Vec::new(),
+            target: Vec::new(),
+            keypose: Vec::new(),
+            keypose_root: Vec::new(),
+            partner_root: Vec::new(),
+        }
+    }
+
     pub fn len(&self) -> usize {
         self.specs.len()
     }
@@ -149,29 +168,10 @@ pub fn sample(
 ) -> Result<Windows, DataError> {
     config.check()?;
     let map = &dataset.joint_map;
-    let mut out = Windows {
-        config: config.clone(),
-        joints: map.len(),
-        specs: Vec::new(),
-        context: Vec::new(),
-        target: Vec::new(),
-        keypose: Vec::new(),
-        keypose_root: Vec::new(),
-        partner_root: Vec::new(),
-    };
+    let mut out = Windows::empty(config, map.len());
     for id in take_ids {
-        let take = dataset.take(id).ok_or_else(|| {
-            DataError::Parameter(format!(
-                "dataset {} has no take '{id}'",
-                dataset.dir.display()
-            ))
-        })?;
-        let mirrors: &[bool] = if config.mirror {
-            &[false, true]
-        } else {
-            &[false]
-        };
-        for &mirrored in mirrors {
+        let take = find_take(dataset, id)?;
+        for mirrored in mirrors(config) {
             let world = world_features(take, map, mirrored);
             for spec in plan(take, mirrored, config) {
                 push_window(&mut out, &world, map, spec);
@@ -187,24 +187,142 @@ pub fn plan(take: &Take, mirrored: bool, config: &WindowConfig) -> Vec<WindowSpe
     let n = take.frame_count();
     let mut specs = Vec::new();
     let mut start = 0;
-    while start + config.frames() <= n && start + config.key_min < n {
-        let hi = config.key_max.min(n - 1 - start);
+    while let Some((lo, hi)) = key_range(n, start, config) {
         let mut rng = SplitMix64::new(
             config.seed ^ fnv1a(take.id.as_bytes()) ^ ((start as u64) << 1 | u64::from(mirrored)),
         );
         // Two draws so that nearby seeds decorrelate before the one that counts.
         rng.next_u64();
-        let span = (hi - config.key_min + 1) as u64;
-        let offset = config.key_min + (rng.next_u64() % span) as usize;
+        let keyframe = lo + (rng.next_u64() % (hi - lo + 1) as u64) as usize;
         specs.push(WindowSpec {
             take: take.id.clone(),
             mirrored,
             start,
-            keyframe: start + offset,
+            keyframe,
         });
         start += config.stride;
     }
     specs
+}
+
+fn find_take<'a>(dataset: &'a PairDataset, id: &str) -> Result<&'a Take, DataError> {
+    dataset.take(id).ok_or_else(|| {
+        DataError::Parameter(format!(
+            "dataset {} has no take '{id}'",
+            dataset.dir.display()
+        ))
+    })
+}
+
+/// The takes as recorded, then mirrored when the config asks for it.
+fn mirrors(config: &WindowConfig) -> impl Iterator<Item = bool> {
+    [false, true]
+        .into_iter()
+        .take(1 + usize::from(config.mirror))
+}
+
+/// The keyframes a window starting at `start` of an `n`-frame take may have (inclusive), or
+/// `None` when the window or a keyframe at `key_min` does not fit in the take.
+fn key_range(n: usize, start: usize, config: &WindowConfig) -> Option<(usize, usize)> {
+    (start + config.frames() <= n && start + config.key_min < n).then(|| {
+        (
+            start + config.key_min,
+            start + config.key_max.min(n - 1 - start),
+        )
+    })
+}
+
+/// One take (or its mirror image) a [`WindowSource`] draws from: its joints in world.
+#[derive(Clone, Debug)]
+struct SourceTake {
+    id: String,
+    mirrored: bool,
+    frames: usize,
+    world: [Vec<Vec<JointFeature>>; 2],
+}
+
+/// Training windows drawn afresh: every frame of every take (and its mirror) a window fits at
+/// may start one, and each draw picks a new keyframe in `key_min..=key_max`, so the network
+/// sees each stretch of motion aimed at many keyposes rather than one per `stride` frames.
+/// Holds the takes' joints in world, not the windows, so it is small.
+#[derive(Clone, Debug)]
+pub struct WindowSource {
+    config: WindowConfig,
+    map: JointMap,
+    takes: Vec<SourceTake>,
+    /// (take, start frame) of every window that fits.
+    starts: Vec<(usize, usize)>,
+}
+
+impl WindowSource {
+    pub fn new(
+        dataset: &PairDataset,
+        take_ids: &[String],
+        config: &WindowConfig,
+    ) -> Result<Self, DataError> {
+        config.check()?;
+        let map = dataset.joint_map.clone();
+        let mut takes = Vec::new();
+        let mut starts = Vec::new();
+        for id in take_ids {
+            let take = find_take(dataset, id)?;
+            let n = take.frame_count();
+            for mirrored in mirrors(config) {
+                let index = takes.len();
+                starts.extend(
+                    (0..n)
+                        .take_while(|&s| key_range(n, s, config).is_some())
+                        .map(|s| (index, s)),
+                );
+                takes.push(SourceTake {
+                    id: id.clone(),
+                    mirrored,
+                    frames: n,
+                    world: world_features(take, &map, mirrored),
+                });
+            }
+        }
+        Ok(Self {
+            config: config.clone(),
+            map,
+            takes,
+            starts,
+        })
+    }
+
+    /// Start frames a window may be drawn at, over all takes.
+    pub fn len(&self) -> usize {
+        self.starts.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.starts.is_empty()
+    }
+
+    /// `count` windows, each at a start drawn uniformly and aimed at a keyframe drawn uniformly
+    /// from those its start allows; empty when no window fits.
+    pub fn draw(&self, rng: &mut SplitMix64, count: usize) -> Windows {
+        let mut out = Windows::empty(&self.config, self.map.len());
+        if self.starts.is_empty() {
+            return out;
+        }
+        for _ in 0..count {
+            let (t, start) = self.starts[(rng.next_u64() % self.starts.len() as u64) as usize];
+            let take = &self.takes[t];
+            let Some((lo, hi)) = key_range(take.frames, start, &self.config) else {
+                continue;
+            };
+            let keyframe = lo + (rng.next_u64() % (hi - lo + 1) as u64) as usize;
+            let spec = WindowSpec {
+                take: take.id.clone(),
+                mirrored: take.mirrored,
+                start,
+                keyframe,
+            };
+            push_window(&mut out, &take.world, &self.map, spec);
+        }
+        out
+    }
 }
 
 /// FNV-1a, to turn a take id into seed bits that do not depend on the take's position.

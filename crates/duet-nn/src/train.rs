@@ -13,7 +13,7 @@ use candle_nn::loss::mse;
 use crate::losses::bce_with_logits;
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use duet_data::rng::SplitMix64;
-use duet_data::windows::Windows;
+use duet_data::windows::{WindowSource, Windows};
 
 use crate::average::WeightAverage;
 use crate::batch::{Batch, make_batch};
@@ -100,7 +100,11 @@ impl StepReport {
 /// What a training run needs besides the model.
 #[derive(Debug)]
 pub struct TrainRun<'a> {
+    /// The fixed training windows: the periodic autoencoder's, and the generator's unless
+    /// `source` draws them afresh.
     pub train: &'a Windows,
+    /// Draws every batch of the generator's windows anew (`WindowConfig::redraw`).
+    pub source: Option<&'a WindowSource>,
     pub validation: &'a Windows,
     pub config: &'a TrainConfig,
     pub meta: CheckpointMeta,
@@ -645,12 +649,23 @@ pub fn train(
         }
         let sampling = config.scheduled_sampling_max * progress;
         let tick = Instant::now();
-        let batch = make_batch(
-            run.train,
-            &sample_indices(&mut rng, run.train.len(), config.batch),
-            &norm,
-            &device,
-        )?;
+        let batch = match run.source {
+            Some(source) => {
+                let drawn = source.draw(&mut rng, config.batch);
+                make_batch(
+                    &drawn,
+                    &(0..drawn.len()).collect::<Vec<_>>(),
+                    &norm,
+                    &device,
+                )?
+            }
+            None => make_batch(
+                run.train,
+                &sample_indices(&mut rng, run.train.len(), config.batch),
+                &norm,
+                &device,
+            )?,
+        };
         let how = Free {
             steps: config.rollout,
             sampling,

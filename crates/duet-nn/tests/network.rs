@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use candle_core::{Device, Tensor};
 use duet_data::PairDataset;
 use duet_data::sparring::{self, SparringConfig};
-use duet_data::windows::{self, WindowConfig, Windows};
+use duet_data::windows::{self, WindowConfig, WindowSource, Windows};
 use duet_nn::batch::make_batch;
 use duet_nn::checkpoint::{self, CheckpointError, CheckpointMeta};
 use duet_nn::infer::Inbetweener;
@@ -177,6 +177,7 @@ fn a_tiny_model_overfits_a_handful_of_windows() {
     };
     let mut run = TrainRun {
         train: &handful,
+        source: None,
         validation: &handful,
         config: &train_config,
         meta: meta(&dataset, &handful, &config),
@@ -459,6 +460,7 @@ fn a_posterior_model_trains_loads_and_runs_only_its_prior_at_inference() {
     };
     let mut run = TrainRun {
         train: &handful,
+        source: None,
         validation: &handful,
         config: &train_config,
         meta: meta(&dataset, &handful, &config),
@@ -555,6 +557,7 @@ fn weight_averaging_scores_and_keeps_the_average_and_decay_shrinks_weights() {
         let out = dir.join(format!("{name}.safetensors"));
         let mut run = TrainRun {
             train: &handful,
+            source: None,
             validation: &handful,
             config: train_config,
             meta: meta(&dataset, &handful, &config),
@@ -617,4 +620,48 @@ fn weight_averaging_scores_and_keeps_the_average_and_decay_shrinks_weights() {
         norm(&shrunk),
         norm(&plain)
     );
+}
+
+#[test]
+fn redrawn_windows_are_what_the_generator_trains_on() {
+    let (dataset, windows, mut config) = fixture("redraw");
+    config.ablation = Ablation::NoGan;
+    let handful = windows_subset(&windows, 2);
+    // Fixed training windows the generator cannot train on: their targets are NaN.
+    let mut poisoned = handful.clone();
+    poisoned.target.iter_mut().for_each(|x| *x = f32::NAN);
+    let dir = temp("redraw-out");
+    let redraw = WindowConfig {
+        redraw: true,
+        ..windows.config.clone()
+    };
+    let source = WindowSource::new(&dataset, &dataset.take_ids(), &redraw).unwrap();
+    assert!(source.len() > handful.len());
+    let train_config = TrainConfig {
+        steps: 2,
+        batch: 4,
+        rollout: 1,
+        checkpoint_every: 1,
+        ..TrainConfig::default()
+    };
+    let run_with = |source: Option<&WindowSource>, name: &str| {
+        let model = Model::new(&config, &Device::Cpu).unwrap();
+        let mut run = TrainRun {
+            train: &poisoned,
+            source,
+            validation: &handful,
+            config: &train_config,
+            meta: meta(&dataset, &handful, &config),
+            out: &dir.join(format!("{name}.safetensors")),
+            csv: None,
+        };
+        train(&model, &mut run, 0, &mut |_| {})
+    };
+    let fixed = run_with(None, "fixed");
+    assert!(
+        matches!(fixed, Err(duet_nn::train::TrainError::Diverged(1))),
+        "{fixed:?}"
+    );
+    let state = run_with(Some(&source), "drawn").expect("trains on the drawn windows");
+    assert_eq!(state.step, 2);
 }

@@ -44,6 +44,7 @@ fn samples_per_second(
     let model = Model::new(model_config, &candle_core::Device::Cpu)?;
     let mut run = TrainRun {
         train: windows,
+        source: None,
         validation: windows,
         config: train_config,
         meta,

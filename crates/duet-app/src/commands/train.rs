@@ -8,7 +8,7 @@ use duet_motion::output::{self, Kind};
 use anyhow::{Context, Result, bail};
 use duet_data::PairDataset;
 use duet_data::split::{Part, Split};
-use duet_data::windows::{self, WindowConfig};
+use duet_data::windows::{self, WindowConfig, WindowSource};
 use duet_nn::checkpoint::{self, CheckpointMeta};
 use duet_nn::train::{StepReport, TrainRun, train};
 use duet_nn::{Ablation, Model, ModelConfig, TrainConfig};
@@ -177,6 +177,12 @@ pub fn run(args: &Args) -> Result<()> {
         );
     }
 
+    let source = window_config
+        .redraw
+        .then(|| WindowSource::new(&dataset, split.part(Part::Train), &window_config))
+        .transpose()
+        .context("cannot set up the training windows")?;
+
     // A run resumes from its latest checkpoint (`NAME.last.safetensors`), else from `--out`.
     let latest = duet_nn::train::last_checkpoint(&args.out);
     let resume_from = if latest.exists() { &latest } else { &args.out };
@@ -200,8 +206,14 @@ pub fn run(args: &Args) -> Result<()> {
             0,
         )
     };
+    let drawn = source.as_ref().map_or(String::new(), |s| {
+        format!(
+            ", drawn afresh from {} starts with a new keyframe each time",
+            s.len()
+        )
+    });
     eprintln!(
-        "training on {} ({} training windows from {} takes, {} validation windows); {} parameters ({} at inference); {} steps from step {start}",
+        "training on {} ({} training windows{drawn} from {} takes, {} validation windows); {} parameters ({} at inference); {} steps from step {start}",
         dataset.name,
         train_windows.len(),
         split.part(Part::Train).len(),
@@ -212,6 +224,7 @@ pub fn run(args: &Args) -> Result<()> {
     );
     let mut run = TrainRun {
         train: &train_windows,
+        source: source.as_ref(),
         validation: &validation_windows,
         config: &train_config,
         meta,
