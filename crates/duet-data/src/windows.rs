@@ -193,7 +193,7 @@ pub fn plan(take: &Take, mirrored: bool, config: &WindowConfig) -> Vec<WindowSpe
         );
         // Two draws so that nearby seeds decorrelate before the one that counts.
         rng.next_u64();
-        let keyframe = lo + (rng.next_u64() % (hi - lo + 1) as u64) as usize;
+        let keyframe = draw_keyframe(&mut rng, (lo, hi));
         specs.push(WindowSpec {
             take: take.id.clone(),
             mirrored,
@@ -232,12 +232,16 @@ fn key_range(n: usize, start: usize, config: &WindowConfig) -> Option<(usize, us
     })
 }
 
+/// A keyframe drawn uniformly from the inclusive range `lo..=hi`.
+fn draw_keyframe(rng: &mut SplitMix64, (lo, hi): (usize, usize)) -> usize {
+    lo + (rng.next_u64() % (hi - lo + 1) as u64) as usize
+}
+
 /// One take (or its mirror image) a [`WindowSource`] draws from: its joints in world.
 #[derive(Clone, Debug)]
 struct SourceTake {
     id: String,
     mirrored: bool,
-    frames: usize,
     world: [Vec<Vec<JointFeature>>; 2],
 }
 
@@ -250,8 +254,8 @@ pub struct WindowSource {
     config: WindowConfig,
     map: JointMap,
     takes: Vec<SourceTake>,
-    /// (take, start frame) of every window that fits.
-    starts: Vec<(usize, usize)>,
+    /// (take, start frame, its keyframe range) of every window that fits.
+    starts: Vec<(usize, usize, (usize, usize))>,
 }
 
 impl WindowSource {
@@ -269,15 +273,10 @@ impl WindowSource {
             let n = take.frame_count();
             for mirrored in mirrors(config) {
                 let index = takes.len();
-                starts.extend(
-                    (0..n)
-                        .take_while(|&s| key_range(n, s, config).is_some())
-                        .map(|s| (index, s)),
-                );
+                starts.extend((0..n).map_while(|s| key_range(n, s, config).map(|r| (index, s, r))));
                 takes.push(SourceTake {
                     id: id.clone(),
                     mirrored,
-                    frames: n,
                     world: world_features(take, &map, mirrored),
                 });
             }
@@ -307,12 +306,10 @@ impl WindowSource {
             return out;
         }
         for _ in 0..count {
-            let (t, start) = self.starts[(rng.next_u64() % self.starts.len() as u64) as usize];
+            let (t, start, range) =
+                self.starts[(rng.next_u64() % self.starts.len() as u64) as usize];
             let take = &self.takes[t];
-            let Some((lo, hi)) = key_range(take.frames, start, &self.config) else {
-                continue;
-            };
-            let keyframe = lo + (rng.next_u64() % (hi - lo + 1) as u64) as usize;
+            let keyframe = draw_keyframe(rng, range);
             let spec = WindowSpec {
                 take: take.id.clone(),
                 mirrored: take.mirrored,

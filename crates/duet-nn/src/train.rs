@@ -551,6 +551,18 @@ pub fn validate(
     })
 }
 
+/// Runs `f` on the weights a run scores and keeps: their running average when there is one,
+/// else the trained weights themselves.
+fn kept_weights<T>(
+    average: Option<&WeightAverage>,
+    f: impl FnOnce() -> Result<T, TrainError>,
+) -> Result<T, TrainError> {
+    match average {
+        Some(average) => average.with_average(f),
+        None => f(),
+    }
+}
+
 /// Where a run keeps its latest checkpoint, beside the best one at `out`: `NAME.last.safetensors`.
 pub fn last_checkpoint(out: &Path) -> PathBuf {
     out.with_extension("last.safetensors")
@@ -744,10 +756,7 @@ pub fn train(
         };
         let validation = if step % every == 0 || step == total {
             let score = || validate(model, run.validation, &norm, &objective, &config, false);
-            Some(match &average {
-                Some(average) => average.with_average(score)?,
-                None => score()?,
-            })
+            Some(kept_weights(average.as_ref(), score)?)
         } else {
             None
         };
@@ -800,10 +809,7 @@ pub fn train(
             state.best_step = Some(step);
             run.meta.state = state.clone();
             let save = || checkpoint::save(run.out, model, &run.meta).map_err(TrainError::from);
-            match &average {
-                Some(average) => average.with_average(save)?,
-                None => save()?,
-            }
+            kept_weights(average.as_ref(), save)?;
         }
         if step % config.checkpoint_every.max(1) == 0 || step == total {
             run.meta.state = state.clone();
