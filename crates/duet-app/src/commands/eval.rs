@@ -48,6 +48,10 @@ pub struct Args {
     /// skeleton (what the editor draws and BVH export writes).
     #[arg(long)]
     network_positions: bool,
+    /// Also score each checkpoint with its motion refiner switched off (a row labelled
+    /// `NAME without refiner`): what the refiner adds at inference, on the same weights.
+    #[arg(long)]
+    without_refiner: bool,
     /// Where the interaction evaluator and motion autoencoder are cached (default:
     /// $DUET_CACHE, else ~/.cache/duet/eval).
     #[arg(long)]
@@ -142,7 +146,15 @@ pub fn run(args: &Args) -> Result<()> {
         let model =
             Inbetweener::load(path).with_context(|| format!("cannot load {}", path.display()))?;
         duet_nn::checkpoint::check_skeleton(path, model.meta(), &dataset.joint_map.names)?;
-        models.push((label(path), model));
+        if args.without_refiner && model.use_refiner {
+            let mut bare = Inbetweener::load(path)
+                .with_context(|| format!("cannot load {}", path.display()))?;
+            bare.use_refiner = false;
+            models.push((label(path), model));
+            models.push((format!("{} without refiner", label(path)), bare));
+        } else {
+            models.push((label(path), model));
+        }
     }
     let split_path = args
         .split

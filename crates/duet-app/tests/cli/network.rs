@@ -236,6 +236,42 @@ fn inbetween_and_eval_on_a_salsa_take() {
             }
         }
     }
+    // The same weights with the refiner switched off: a second row, its own figures.
+    let bare_json = dir.join("bare.json");
+    ok(&duet(&[
+        "eval",
+        "--data",
+        s(&salsa),
+        "--checkpoint",
+        s(&model),
+        "--without-refiner",
+        "--samples",
+        "1",
+        "--diversity-conditions",
+        "1",
+        "--stride",
+        "80",
+        "--net-steps",
+        "200",
+        "--cache",
+        s(&cache),
+        "--json",
+        s(&bare_json),
+    ]));
+    let bare: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&bare_json).unwrap()).unwrap();
+    let labels: Vec<&str> = bare["methods"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|m| m["label"].as_str())
+        .collect();
+    assert_eq!(labels, ["salsa", "salsa without refiner"], "{bare}");
+    let (with, without) = (&bare["methods"][0]["l2p"], &bare["methods"][1]["l2p"]);
+    assert_ne!(
+        with, without,
+        "the refiner changed nothing: L2P {with} and {without}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
