@@ -270,9 +270,10 @@ fn the_posterior_experiment_samples_visibly_different_motion() {
 }
 
 /// Each shipped model is drawn the way its validation takes chose (`duet drawing`): both were
-/// trained with their arms and legs reaching their own hands and feet and are drawn so, while
-/// the budget-matched sparring ablations, trained drawn from rotations, hang from their
-/// rotations; and the evaluation scores a model as it is drawn.
+/// trained with their arms and legs reaching their own hands and feet and are drawn so, as are
+/// the budget-matched ablations trained on their settings, while the first posterior
+/// experiment, trained drawn from rotations, hangs from its rotations; and the evaluation scores
+/// a model as it is drawn.
 #[test]
 fn shipped_models_are_drawn_as_their_validation_takes_chose() {
     use duet_eval::conditions::short;
@@ -282,8 +283,14 @@ fn shipped_models_are_drawn_as_their_validation_takes_chose() {
     let (salsa, sparring) = (load("salsa.safetensors"), load("sparring.safetensors"));
     assert!(salsa.meta().config.reach_limbs);
     assert!(sparring.meta().config.reach_limbs);
+    for data in ["salsa", "sparring"] {
+        for ablation in ["full", "no-interaction", "no-gan", "no-refiner"] {
+            let name = format!("ablations/{data}-{ablation}.safetensors");
+            assert!(load(&name).meta().config.reach_limbs, "{name}");
+        }
+    }
     assert!(
-        !load("ablations/sparring-full.safetensors")
+        !load("experiments/sparring-posterior.safetensors")
             .meta()
             .config
             .reach_limbs
