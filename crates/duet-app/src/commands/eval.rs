@@ -146,14 +146,13 @@ pub fn run(args: &Args) -> Result<()> {
         let model =
             Inbetweener::load(path).with_context(|| format!("cannot load {}", path.display()))?;
         duet_nn::checkpoint::check_skeleton(path, model.meta(), &dataset.joint_map.names)?;
-        if args.without_refiner && model.use_refiner {
+        let refined = model.use_refiner;
+        models.push((label(path), model));
+        if args.without_refiner && refined {
             let mut bare = Inbetweener::load(path)
                 .with_context(|| format!("cannot load {}", path.display()))?;
             bare.use_refiner = false;
-            models.push((label(path), model));
             models.push((format!("{} without refiner", label(path)), bare));
-        } else {
-            models.push((label(path), model));
         }
     }
     let split_path = args
