@@ -329,3 +329,68 @@ fn shipped_models_are_drawn_as_their_validation_takes_chose() {
         );
     }
 }
+
+/// The foot experiment (`models/experiments/sparring-foot.safetensors`, the foot term weighted
+/// 20 times more) slides its feet along the floor markedly less than the shipped sparring model
+/// on a bout neither was trained on, and lands its keyposes as exactly.
+#[test]
+fn the_foot_experiment_slides_its_feet_less() {
+    use duet_data::sparring::{SparringConfig, generate};
+    use duet_data::stats::planted_heights;
+    use duet_motion::metrics::{FOOT_CONTACT_HEIGHT, foot_sliding};
+    use duet_nn::infer::ReachOptions;
+    let bouts = generate(&SparringConfig {
+        seconds: 20.0,
+        seed: 8,
+        bout_seconds: 20.0,
+    })
+    .unwrap();
+    let clips = [&bouts[0].a, &bouts[0].b];
+    let sliding = |file: &str| -> f32 {
+        let model = Inbetweener::load(&repo_root().join(file)).unwrap();
+        let map = model.joint_map();
+        let feet = &map.parts.feet;
+        let features = clips.map(|c| map.clip_features(c));
+        let foot_positions = |frames: &[Frame]| -> Vec<Vec<Vec3>> {
+            frames
+                .iter()
+                .map(|f| feet.iter().map(|&j| f[j].position).collect())
+                .collect()
+        };
+        let heights = features
+            .each_ref()
+            .map(|f| planted_heights(&foot_positions(f)));
+        let mut total = 0.0;
+        for start in [60, 160, 260, 360, 460] {
+            let history = [0, 1].map(|c| features[c][start - 20..start].to_vec());
+            let key = [0, 1].map(|c| features[c][start + 49].clone());
+            let made = model
+                .inbetween(history, &[(key.clone(), 50)], &ReachOptions::default())
+                .unwrap()
+                .frames;
+            for c in 0..2 {
+                assert!(
+                    mean_distance(&made[c][49], &key[c]) < 1e-3,
+                    "{file} missed a key"
+                );
+                let fps = clips[c].fps;
+                total += foot_sliding(
+                    &foot_positions(&made[c]),
+                    &heights[c],
+                    fps,
+                    FOOT_CONTACT_HEIGHT,
+                )
+                .unwrap();
+            }
+        }
+        total / 10.0
+    };
+    let (foot, shipped) = (
+        sliding("models/experiments/sparring-foot.safetensors"),
+        sliding("models/sparring.safetensors"),
+    );
+    println!(
+        "foot sliding (m/s, the network's own feet): foot experiment {foot:.3}, shipped {shipped:.3}"
+    );
+    assert!(foot < 0.8 * shipped, "{foot} against {shipped}");
+}
