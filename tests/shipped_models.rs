@@ -206,18 +206,12 @@ fn shipped_ablations_run_as_many_parameters_as_the_full_model() {
 /// nearly the same one; both land on the keypose.
 #[test]
 fn the_posterior_experiment_samples_visibly_different_motion() {
-    use duet_data::sparring::{SparringConfig, generate};
     use duet_nn::infer::{Noise, ReachOptions};
     let spread = |file: &str| -> f32 {
         let model = Inbetweener::load(&repo_root().join(file)).unwrap();
-        let bouts = generate(&SparringConfig {
-            seconds: 20.0,
-            seed: 6,
-            bout_seconds: 20.0,
-        })
-        .unwrap();
+        let bout = unseen_bout(6);
         let map = model.joint_map();
-        let features = [&bouts[0].a, &bouts[0].b].map(|c| map.clip_features(c));
+        let features = [&bout[0], &bout[1]].map(|c| map.clip_features(c));
         let (mut total, mut n) = (0.0, 0);
         for start in [60, 200, 340, 480] {
             let history = [0, 1].map(|c| features[c][start - 20..start].to_vec());
@@ -335,17 +329,12 @@ fn shipped_models_are_drawn_as_their_validation_takes_chose() {
 /// on a bout neither was trained on, and lands its keyposes as exactly.
 #[test]
 fn the_foot_experiment_slides_its_feet_less() {
-    use duet_data::sparring::{SparringConfig, generate};
     use duet_data::stats::planted_heights;
     use duet_motion::metrics::{FOOT_CONTACT_HEIGHT, foot_sliding};
     use duet_nn::infer::ReachOptions;
-    let bouts = generate(&SparringConfig {
-        seconds: 20.0,
-        seed: 8,
-        bout_seconds: 20.0,
-    })
-    .unwrap();
-    let clips = [&bouts[0].a, &bouts[0].b];
+    let bout = unseen_bout(8);
+    let clips = [&bout[0], &bout[1]];
+    const STARTS: [usize; 5] = [60, 160, 260, 360, 460];
     let sliding = |file: &str| -> f32 {
         let model = Inbetweener::load(&repo_root().join(file)).unwrap();
         let map = model.joint_map();
@@ -361,7 +350,7 @@ fn the_foot_experiment_slides_its_feet_less() {
             .each_ref()
             .map(|f| planted_heights(&foot_positions(f)));
         let mut total = 0.0;
-        for start in [60, 160, 260, 360, 460] {
+        for start in STARTS {
             let history = [0, 1].map(|c| features[c][start - 20..start].to_vec());
             let key = [0, 1].map(|c| features[c][start + 49].clone());
             let made = model
@@ -383,7 +372,7 @@ fn the_foot_experiment_slides_its_feet_less() {
                 .unwrap();
             }
         }
-        total / 10.0
+        total / (2 * STARTS.len()) as f32
     };
     let (foot, shipped) = (
         sliding("models/experiments/sparring-foot.safetensors"),
@@ -393,4 +382,17 @@ fn the_foot_experiment_slides_its_feet_less() {
         "foot sliding (m/s, the network's own feet): foot experiment {foot:.3}, shipped {shipped:.3}"
     );
     assert!(foot < 0.8 * shipped, "{foot} against {shipped}");
+}
+
+/// Both fighters of a 20-second generated bout from `seed`, a seed no shipped split contains.
+fn unseen_bout(seed: u64) -> [duet_motion::Clip; 2] {
+    use duet_data::sparring::{SparringConfig, generate};
+    let bout = generate(&SparringConfig {
+        seconds: 20.0,
+        seed,
+        bout_seconds: 20.0,
+    })
+    .unwrap()
+    .swap_remove(0);
+    [bout.a, bout.b]
 }
