@@ -67,7 +67,7 @@ impl Activation {
     pub fn apply(self, x: &candle_core::Tensor) -> candle_core::Result<candle_core::Tensor> {
         match self {
             Activation::Gelu => x.gelu(),
-            Activation::Relu => x.relu(),
+            Activation::Relu => crate::fused::relu(x),
         }
     }
 }

@@ -6,6 +6,7 @@ use candle_core::{Result, Tensor};
 use candle_nn::{Linear, VarBuilder, linear};
 
 use crate::config::{Activation, ModelConfig};
+use crate::fused;
 use crate::layers::{Conv1d, Dct, GraphBlock};
 
 /// Channels per joint of a pose feature (position, forward, up).
@@ -79,20 +80,20 @@ impl MotionEncoder {
             let time = dct
                 .along_axis1(&time.reshape((b, t, 1))?)?
                 .reshape((b, k, 1, 1))?;
-            taps = taps.broadcast_add(&self.conv1.taps(&time, next..next + 1)?)?;
+            taps = fused::broadcast_add(&taps, &self.conv1.taps(&time, next..next + 1)?)?;
             next += 1;
         }
         let kc = keypose.dim(2)?;
         let key = self
             .conv1
             .taps(&keypose.reshape((b, 1, j, kc))?, next..next + kc)?;
-        let taps = taps.broadcast_add(&key)?;
+        let taps = fused::broadcast_add(&taps, &key)?;
         let act = self.activation;
         let x = act.apply(&self.conv1.sum_taps(&taps)?)?;
         let x = act.apply(&self.conv2.forward(&x)?)?; // (B, K/2, J, ch)
         let x = x.permute((0, 2, 1, 3))?.contiguous()?.reshape((b, j, ()))?;
         let x = crate::layers::dense(&self.project, &x)?; // (B, J, F)
-        let mut h = x.broadcast_add(&self.joint_embedding.unsqueeze(0)?)?;
+        let mut h = fused::broadcast_add(&x, &self.joint_embedding.unsqueeze(0)?)?;
         for block in &self.blocks {
             h = block.forward(&h, train)?;
         }

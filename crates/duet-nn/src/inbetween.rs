@@ -232,7 +232,7 @@ impl CrossSpaceInbetweener {
         timing: &Timing,
         train: bool,
     ) -> Result<Tensor> {
-        let motion = motion.clamp(-INPUT_LIMIT, INPUT_LIMIT)?;
+        let motion = crate::fused::clamp(motion, -INPUT_LIMIT, INPUT_LIMIT)?;
         let time = (self.config.time_channels() > 0).then_some(&timing.frames);
         encoder.forward(&motion, time, keypose, &self.dct, train)
     }
@@ -250,9 +250,12 @@ impl CrossSpaceInbetweener {
         let timing = Timing::new(&self.config, &input.frames_to_key, device)?;
         let (x, prior) = self.prior(&input.context, &timing)?;
         let residual = |coefficients: &Tensor| -> Result<Tensor> {
-            to_motion(coefficients, &self.dct)?
-                .clamp(-INPUT_LIMIT, INPUT_LIMIT)?
-                .broadcast_mul(&timing.weight)
+            crate::fused::clamp(
+                &to_motion(coefficients, &self.dct)?,
+                -INPUT_LIMIT,
+                INPUT_LIMIT,
+            )?
+            .broadcast_mul(&timing.weight)
         };
         // The keypose and how long is left to reach it ride along every coefficient.
         let (rows, j, _) = input.keypose.dims3()?;
@@ -329,11 +332,9 @@ impl CrossSpaceInbetweener {
         let beta = film.narrow(D::Minus1, f, f)?.unsqueeze(1)?;
         let modulated = if interaction {
             // FiLM: h * gamma + beta, written as h * (1 + gamma) so a fresh layer is the identity.
-            modulated_features
-                .broadcast_mul(&(gamma + 1.0)?)?
-                .broadcast_add(&beta)?
+            crate::fused::broadcast_add(&modulated_features.broadcast_mul(&(gamma + 1.0)?)?, &beta)?
         } else {
-            modulated_features.broadcast_add(&beta)?
+            crate::fused::broadcast_add(&modulated_features, &beta)?
         };
         let refined_window = (&coarse + residual(&self.decoder.forward(&modulated, train)?)?)?;
         let (context, chunk) = (self.config.context, self.config.chunk);

@@ -91,7 +91,7 @@ impl GraphBlock {
             .contiguous()?; // (B, J, F)
         let mut pre = dense(&self.weight, &mixed)?;
         if let Some(global) = &self.global {
-            pre = pre.broadcast_add(&dense(global, &h.mean_keepdim(1)?)?)?;
+            pre = crate::fused::broadcast_add(&pre, &dense(global, &h.mean_keepdim(1)?)?)?;
         }
         let out = self.activation.apply(&self.norm.forward(&pre)?)?;
         h + self.dropout.forward(&out, train)?
@@ -134,21 +134,17 @@ impl Dct {
 
     /// DCT along the last axis (length n).
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        matmul_last(x, &self.forward_t)
+        crate::fused::matmul_constant(x, &self.forward_t)
     }
 
     /// DCT along axis 1 of (B, n, R): (B, keep, R), one product per batch row, no transpose.
     pub fn along_axis1(&self, x: &Tensor) -> Result<Tensor> {
-        let (b, _, _) = x.dims3()?;
-        let (keep, n) = self.inverse_t.dims2()?;
-        self.inverse_t
-            .broadcast_as((b, keep, n))?
-            .matmul(&x.contiguous()?)
+        crate::fused::matmul_constant_axis1(&self.inverse_t, x)
     }
 
     /// Inverse DCT along the last axis.
     pub fn inverse(&self, c: &Tensor) -> Result<Tensor> {
-        matmul_last(c, &self.inverse_t)
+        crate::fused::matmul_constant(c, &self.inverse_t)
     }
 
     pub fn len(&self) -> usize {
@@ -187,8 +183,9 @@ pub fn zeros_like(x: &Tensor) -> Result<Tensor> {
     Tensor::zeros(x.shape(), DType::F32, x.device())
 }
 
-/// Layer normalisation over the last axis, written with plain tensor operations: candle-nn's
-/// fused `LayerNorm` kernel has no backward pass, which would stop every gradient at it.
+/// Layer normalisation over the last axis, through [`crate::fused::layer_norm`]: candle-nn's
+/// fused `LayerNorm` kernel has no backward pass, which would stop every gradient at it, and
+/// written with tensor operations it is ten graph nodes.
 #[derive(Debug, Clone)]
 pub struct Norm {
     weight: Tensor,
@@ -204,13 +201,7 @@ impl Norm {
     }
 
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let mean = x.mean_keepdim(candle_core::D::Minus1)?;
-        let centred = x.broadcast_sub(&mean)?;
-        let var = centred.sqr()?.mean_keepdim(candle_core::D::Minus1)?;
-        let normed = centred.broadcast_div(&(var + 1e-5)?.sqrt()?)?;
-        normed
-            .broadcast_mul(&self.weight)?
-            .broadcast_add(&self.bias)
+        crate::fused::layer_norm(x, &self.weight, &self.bias)
     }
 }
 
@@ -218,7 +209,8 @@ impl Norm {
 /// shifted sums: `y[t] = b + sum_k W_k x[t + k - padding]`. candle's CPU kernel for the
 /// transposed convolution that a convolution's backward pass needs is a direct loop, and
 /// unfolding the input (im2col) moves k times the data; one product and k additions of the
-/// (smaller) output are cheap both ways.
+/// (smaller) output are cheap both ways; the sums are one fused kernel each way
+/// ([`crate::fused::shift_sum`]).
 #[derive(Debug, Clone)]
 pub struct Conv1d {
     /// (in, kernel * out): the kernel's taps side by side.
@@ -227,7 +219,6 @@ pub struct Conv1d {
     kernel: usize,
     padding: usize,
     stride: usize,
-    outputs: usize,
 }
 
 impl Conv1d {
@@ -260,7 +251,6 @@ impl Conv1d {
             kernel,
             padding,
             stride: stride.max(1),
-            outputs,
         })
     }
 
@@ -282,52 +272,7 @@ impl Conv1d {
     /// The convolution's output from its taps ([`Conv1d::taps`]), which must cover every
     /// position: shifted sums along axis 1 over the zero padding, the stride, the bias.
     pub fn sum_taps(&self, taps: &Tensor) -> Result<Tensor> {
-        let dims = taps.dims();
-        let &[_, l, .., _] = dims else {
-            candle_core::bail!("convolution taps must be (N, L, ..., taps), not {dims:?}")
-        };
-        let mut shape = dims[..dims.len() - 1].to_vec();
-        shape.extend([self.kernel, self.outputs]);
-        let taps = taps.reshape(shape)?;
-        let tap_axis = taps.rank() - 2;
-        let Some(full) = (l + 2 * self.padding + 1)
-            .checked_sub(self.kernel)
-            .filter(|&full| full > 0)
-        else {
-            candle_core::bail!(
-                "a sequence of {l} padded by {} on each side is shorter than the kernel of {}",
-                self.padding,
-                self.kernel
-            )
-        };
-        // Padded once along the sequence for every tap; each tap is then a view.
-        let padded = taps.pad_with_zeros(1, self.padding, self.padding)?;
-        let mut sum: Option<Tensor> = None;
-        for k in 0..self.kernel {
-            let shifted = padded
-                .narrow(1, k, full)?
-                .narrow(tap_axis, k, 1)?
-                .squeeze(tap_axis)?;
-            sum = Some(match sum {
-                Some(s) => (s + shifted)?,
-                None => shifted,
-            });
-        }
-        let mut y = match sum {
-            Some(s) => s,
-            None => {
-                let mut out = dims[..dims.len() - 1].to_vec();
-                out[1] = full;
-                out.push(self.outputs);
-                Tensor::zeros(out, DType::F32, taps.device())?
-            }
-        };
-        if self.stride > 1 {
-            let keep: Vec<u32> = (0..full).step_by(self.stride).map(|i| i as u32).collect();
-            let keep = Tensor::from_vec(keep.clone(), keep.len(), taps.device())?;
-            y = y.contiguous()?.index_select(&keep, 1)?;
-        }
-        y.broadcast_add(&self.bias)
+        crate::fused::shift_sum(taps, &self.bias, self.kernel, self.padding, self.stride)
     }
 
     /// The same on channels-first input: (N, in, T) -> (N, out, T_out).
@@ -355,7 +300,7 @@ pub fn matmul_last(x: &Tensor, w: &Tensor) -> Result<Tensor> {
 pub fn dense(layer: &Linear, x: &Tensor) -> Result<Tensor> {
     let y = matmul_last(x, &layer.weight().t()?)?;
     match layer.bias() {
-        Some(b) => y.broadcast_add(b),
+        Some(b) => crate::fused::add_bias(&y, b),
         None => Ok(y),
     }
 }

@@ -11,6 +11,7 @@ pub mod batch;
 pub mod checkpoint;
 pub mod config;
 pub mod encoder;
+pub mod fused;
 pub mod inbetween;
 pub mod infer;
 pub mod kinematics;

@@ -23,6 +23,7 @@ pub fn run(args: &Args) -> Result<()> {
     super::check_flag("--frames", args.render.frames, 1, 100_000)?;
     super::check_flag("--edits", args.editor.edits, 1, 100_000)?;
     super::check_flag("--train-steps", args.train.train_steps, 1, 100_000)?;
+    super::check_flag("--rounds", args.train.rounds, 1, 1000)?;
     args.network.check()?;
     if args.train.train {
         if args.network.checkpoint.is_some() || args.render.render || args.editor.editor {

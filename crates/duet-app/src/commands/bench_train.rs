@@ -1,7 +1,8 @@
 //! `duet bench --train --data DIR [--train-steps 30]`: training samples per second of the
 //! first models' network and objective (zero-velocity prior, GELU, every DCT coefficient, no
-//! drawn or foot loss) against today's, side by side on the same windows in one run, one
-//! compute thread each.
+//! drawn or foot loss, every layer a composition of candle operations) against today's, on
+//! candle's compositions and on the fused kernels (`duet_nn::fused`), side by side on the same
+//! windows in one run, one compute thread each.
 
 use std::path::PathBuf;
 
@@ -19,18 +20,23 @@ pub struct TrainArgs {
     pub train: bool,
     #[arg(long, requires = "train")]
     pub data: Option<PathBuf>,
-    /// Steps timed per configuration (the median step is reported).
+    /// Steps timed per configuration and round (the median step over all rounds is reported).
     #[arg(long, default_value_t = 30, requires = "train")]
     pub train_steps: usize,
+    /// Rounds of the three configurations, run in turn so that a change in the machine's load
+    /// falls on all of them.
+    #[arg(long, default_value_t = 2, requires = "train")]
+    pub rounds: usize,
 }
 
-/// The median samples per second of `steps` training steps of `model_config`.
-fn samples_per_second(
+/// The samples per second of every timed training step of `model_config` (the first three,
+/// which warm the allocator up, left out).
+fn step_rates(
     dataset: &PairDataset,
     windows: &windows::Windows,
     model_config: &ModelConfig,
     train_config: &TrainConfig,
-) -> Result<f64> {
+) -> Result<Vec<f64>> {
     let meta = CheckpointMeta::for_training(
         model_config,
         &dataset.joint_map,
@@ -58,13 +64,15 @@ fn samples_per_second(
         }
     })?;
     let _ = std::fs::remove_dir_all(&dir);
-    // The first steps warm the allocator up.
-    let mut timed: Vec<f64> = rates.into_iter().skip(3).collect();
-    if timed.is_empty() {
+    Ok(rates.into_iter().skip(3).collect())
+}
+
+fn median(mut rates: Vec<f64>) -> Result<f64> {
+    if rates.is_empty() {
         bail!("--train-steps must be at least 4");
     }
-    timed.sort_by(f64::total_cmp);
-    Ok(timed[timed.len() / 2])
+    rates.sort_by(f64::total_cmp);
+    Ok(rates[rates.len() / 2])
 }
 
 pub fn run(args: &TrainArgs) -> Result<()> {
@@ -114,24 +122,42 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         .num_threads(1)
         .build()
         .context("cannot start a one-thread pool")?;
-    let (old, new) = pool.install(|| -> Result<(f64, f64)> {
-        Ok((
-            samples_per_second(&dataset, &windows, &first, &first_train)?,
-            samples_per_second(&dataset, &windows, &today, &base)?,
-        ))
-    })?;
+    let configurations = [
+        (false, &first, &first_train),
+        (false, &today, &base),
+        (true, &today, &base),
+    ];
+    let mut rates = [Vec::new(), Vec::new(), Vec::new()];
+    for _ in 0..args.rounds {
+        for ((fused, model, train), rates) in configurations.iter().zip(&mut rates) {
+            duet_nn::fused::set_enabled(*fused);
+            let round = pool.install(|| step_rates(&dataset, &windows, model, train));
+            duet_nn::fused::set_enabled(true);
+            rates.extend(round?);
+        }
+    }
+    let [old, composed, new] = rates;
+    let (old, composed, new) = (median(old)?, median(composed)?, median(new)?);
     println!(
-        "training on {} ({} joints, {} windows, batch 16, 3 rollout steps, one thread), median of {} steps:",
+        "training on {} ({} joints, {} windows, batch 16, 3 rollout steps, one thread), median of {} steps in {} rounds:",
         dataset.name,
         dataset.joint_map.len(),
         windows.len(),
-        steps - 3
+        steps - 3,
+        args.rounds
     );
-    println!("  first models (hold prior, GELU, 30 DCT coefficients): {old:.1} samples/s");
+    let ratio = |rate: f64| rate / old.max(1e-9);
     println!(
-        "  today (interpolation prior, ReLU, {} coefficients, drawn and foot losses): {new:.1} samples/s ({:.2}x)",
+        "  first models (hold prior, GELU, 30 DCT coefficients, composed layers): {old:.1} samples/s"
+    );
+    println!(
+        "  today (interpolation prior, ReLU, {} coefficients, drawn and foot losses), composed layers: {composed:.1} samples/s ({:.2}x)",
         today.kept_coefficients(),
-        new / old.max(1e-9)
+        ratio(composed)
+    );
+    println!(
+        "  today, fused kernels: {new:.1} samples/s ({:.2}x)",
+        ratio(new)
     );
     Ok(())
 }
