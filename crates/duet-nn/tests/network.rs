@@ -2,60 +2,17 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
 
-use std::path::PathBuf;
+mod support;
+use support::{fixture, meta, temp, world_history};
 
 use candle_core::{Device, Tensor};
-use duet_data::PairDataset;
-use duet_data::sparring::{self, SparringConfig};
-use duet_data::windows::{self, WindowConfig, WindowSource, Windows};
+use duet_data::windows::{WindowConfig, WindowSource, Windows};
 use duet_nn::batch::make_batch;
-use duet_nn::checkpoint::{self, CheckpointError, CheckpointMeta};
+use duet_nn::checkpoint::{self, CheckpointError};
 use duet_nn::infer::Inbetweener;
 use duet_nn::normalise::Normaliser;
 use duet_nn::train::{Free, Objective, TrainRun, rollout, train};
 use duet_nn::{Ablation, Model, ModelConfig, TrainConfig};
-
-fn temp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("duet-nn-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-/// A short sparring bout, its windows, and a small model for it.
-fn fixture(name: &str) -> (PairDataset, Windows, ModelConfig) {
-    let dir = temp(name);
-    let bouts = sparring::generate(&SparringConfig {
-        seconds: 12.0,
-        seed: 3,
-        bout_seconds: 12.0,
-    })
-    .unwrap();
-    sparring::write_bouts(&dir, &bouts).unwrap();
-    let dataset = PairDataset::open(&dir).unwrap();
-    let config = WindowConfig {
-        stride: 20,
-        mirror: false,
-        ..WindowConfig::default()
-    };
-    let windows = windows::sample(&dataset, &dataset.take_ids(), &config).unwrap();
-    let mut model = ModelConfig::for_joint_map(&dataset.joint_map);
-    model.hidden = 16;
-    model.conv_channels = 4;
-    model.latent = 8;
-    model.gcn_blocks = 1;
-    model.dropout = 0.0;
-    (dataset, windows, model)
-}
-
-fn meta(dataset: &PairDataset, windows: &Windows, config: &ModelConfig) -> CheckpointMeta {
-    CheckpointMeta::for_training(
-        config,
-        &dataset.joint_map,
-        &dataset.takes[0].a.skeleton,
-        windows,
-        &dataset.name,
-    )
-}
 
 #[test]
 fn shapes_gradients_and_checkpoints() {
@@ -141,21 +98,6 @@ fn shapes_gradients_and_checkpoints() {
     // And a file that is not a checkpoint at all.
     std::fs::write(dir.join("junk.safetensors"), b"not a checkpoint").unwrap();
     assert!(checkpoint::load(&dir.join("junk.safetensors")).is_err());
-}
-
-fn world_history(dataset: &PairDataset, c: usize) -> Vec<Vec<duet_motion::features::JointFeature>> {
-    let clip = dataset.takes[0].clips()[c];
-    let map = &dataset.joint_map;
-    (0..clip.frame_count())
-        .map(|f| {
-            let all = duet_motion::features::pose_features(
-                &clip.skeleton,
-                &clip.poses[f],
-                &duet_motion::Transform::IDENTITY,
-            );
-            map.indices.iter().map(|&i| all[i]).collect()
-        })
-        .collect()
 }
 
 #[test]
