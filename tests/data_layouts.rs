@@ -467,7 +467,7 @@ fn windows_on_synthetic_pairs() {
         key_min: 60,
         key_max: 60,
         mirror: true,
-        ..config
+        ..config.clone()
     };
     let m = windows::sample(&data, &ids, &fixed).unwrap();
     // Starts 0..=63 leave room for a keyframe at +60: 10 windows, each also mirrored.
@@ -550,6 +550,42 @@ fn windows_on_synthetic_pairs() {
     }
     let again = source.draw(&mut SplitMix64::new(11), 400);
     assert_eq!(again, drawn, "the same stream draws the same windows");
+
+    // At other speeds: the take resampled, so that at twice the speed its frame k is the
+    // capture's frame 2k. Every keypose drawn lies on the capture's frame k or 2k, both occur,
+    // and the sped-up take adds its starts (a keyframe at +50 inside 65 frames: 0..=14).
+    let twice = WindowConfig {
+        mirror: false,
+        speeds: vec![2.0],
+        ..redraw.clone()
+    };
+    let source = WindowSource::new(&data, &ids, &twice).unwrap();
+    assert_eq!(source.len(), 80 + 15);
+    let root_at = |c: usize, f: usize| {
+        let world = data.takes[0].clips()[c].world_positions(f);
+        let positions: Vec<Vec3> = data.joint_map.indices.iter().map(|&i| world[i]).collect();
+        character_root(&positions, &data.joint_map.body).translation
+    };
+    let drawn = source.draw(&mut SplitMix64::new(12), 200);
+    let (mut plain, mut fast) = (0, 0);
+    for (n, spec) in drawn.specs.iter().enumerate() {
+        let root = root7(&drawn.keypose_root[n * 2 * 7..]).translation;
+        let k = spec.keyframe;
+        if (root - root_at(0, k)).length() < 1e-4 {
+            plain += 1;
+        } else {
+            assert!((root - root_at(0, 2 * k)).length() < 1e-4, "{spec:?}");
+            fast += 1;
+        }
+    }
+    assert!(plain > 100 && fast > 5, "{plain} and {fast}");
+    for bad in [0.0, -1.0, f32::NAN, 10.0] {
+        let config = WindowConfig {
+            speeds: vec![bad],
+            ..twice.clone()
+        };
+        assert!(WindowSource::new(&data, &ids, &config).is_err(), "{bad}");
+    }
     assert!(WindowSource::new(&data, &["nope".into()], &redraw).is_err());
     let _ = std::fs::remove_dir_all(&dir);
 }

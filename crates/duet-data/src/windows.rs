@@ -52,6 +52,11 @@ pub struct WindowConfig {
     /// keyframe each time, instead of the fixed windows every `stride` frames. Validation keeps
     /// fixed windows. Off in the first runs.
     pub redraw: bool,
+    /// Also draw from every take played at these speeds (1.25: a quarter faster), resampled
+    /// from the capture (translations lerped, rotations slerped) when windows are drawn afresh
+    /// (`redraw`): the same moves at other tempi. Empty (the capture's own speed only) unless
+    /// set; fixed windows ignore it.
+    pub speeds: Vec<f32>,
 }
 
 impl Default for WindowConfig {
@@ -65,6 +70,7 @@ impl Default for WindowConfig {
             mirror: true,
             seed: 0,
             redraw: false,
+            speeds: Vec::new(),
         }
     }
 }
@@ -78,6 +84,15 @@ impl WindowConfig {
         if self.frames() == 0 || self.stride == 0 || self.key_min > self.key_max {
             return Err(DataError::Parameter(format!(
                 "window config needs context + target > 0, stride > 0 and key_min <= key_max: {self:?}"
+            )));
+        }
+        if let Some(bad) = self
+            .speeds
+            .iter()
+            .find(|s| !(s.is_finite() && (0.25..=4.0).contains(*s)))
+        {
+            return Err(DataError::Parameter(format!(
+                "window speeds must lie in 0.25..=4, not {bad}"
             )));
         }
         if self.frames() > 2048 || self.key_max > 10_000 {
@@ -172,7 +187,7 @@ pub fn sample(
     for id in take_ids {
         let take = find_take(dataset, id)?;
         for mirrored in mirrors(config) {
-            let world = world_features(take, map, mirrored);
+            let world = world_features(take, map, mirrored, 1.0);
             for spec in plan(take, mirrored, config) {
                 push_window(&mut out, &world, map, spec);
             }
@@ -268,17 +283,25 @@ impl WindowSource {
         let map = dataset.joint_map.clone();
         let mut takes = Vec::new();
         let mut starts = Vec::new();
+        let speeds: Vec<f32> = std::iter::once(1.0)
+            .chain(config.speeds.iter().copied())
+            .collect();
         for id in take_ids {
             let take = find_take(dataset, id)?;
-            let n = take.frame_count();
             for mirrored in mirrors(config) {
-                let index = takes.len();
-                starts.extend((0..n).map_while(|s| key_range(n, s, config).map(|r| (index, s, r))));
-                takes.push(SourceTake {
-                    id: id.clone(),
-                    mirrored,
-                    world: world_features(take, &map, mirrored),
-                });
+                for &speed in &speeds {
+                    let world = world_features(take, &map, mirrored, speed);
+                    let n = world[0].len().min(world[1].len());
+                    let index = takes.len();
+                    starts.extend(
+                        (0..n).map_while(|s| key_range(n, s, config).map(|r| (index, s, r))),
+                    );
+                    takes.push(SourceTake {
+                        id: id.clone(),
+                        mirrored,
+                        world,
+                    });
+                }
             }
         }
         Ok(Self {
@@ -331,12 +354,25 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 
 /// Per character, per frame, the map's joints in world. Computed once per take, since windows
 /// overlap; equal to `pose_features(skeleton, pose, &IDENTITY)` restricted to the map.
-fn world_features(take: &Take, map: &JointMap, mirrored: bool) -> [Vec<Vec<JointFeature>>; 2] {
+///
+/// At `speed` other than 1 the clips are resampled first, so that the motion plays `speed`
+/// times as fast at the capture's frame rate.
+fn world_features(
+    take: &Take,
+    map: &JointMap,
+    mirrored: bool,
+    speed: f32,
+) -> [Vec<Vec<JointFeature>>; 2] {
     take.clips().map(|clip| {
         let clip = if mirrored {
             mirror_clip(clip)
         } else {
             clip.clone()
+        };
+        let clip = if speed == 1.0 {
+            clip
+        } else {
+            clip.resampled(clip.fps / speed)
         };
         clip.poses
             .iter()
