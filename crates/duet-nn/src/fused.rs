@@ -172,12 +172,11 @@ enum ConstantProduct {
 impl ConstantProduct {
     /// The product on `x` detached from the graph, then tied back to `x` by this op.
     fn apply(self, x: &Tensor) -> Result<Tensor> {
-        let product = self.product(&x.detach())?;
-        if enabled() {
-            x.apply_op2(&product, self)
-        } else {
-            self.product(x)
+        if !enabled() {
+            return self.product(x);
         }
+        let product = self.product(&x.detach())?;
+        x.apply_op2(&product, self)
     }
 
     fn product(&self, x: &Tensor) -> Result<Tensor> {
