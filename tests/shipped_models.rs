@@ -251,6 +251,10 @@ fn the_posterior_experiment_samples_visibly_different_motion() {
             "models/experiments/sparring-posterior-long.safetensors",
             "models/sparring.safetensors",
         ),
+        (
+            "models/experiments/sparring-posterior-average.safetensors",
+            "models/sparring.safetensors",
+        ),
     ] {
         let (with, plain) = (spread(posterior), spread(without));
         println!(
