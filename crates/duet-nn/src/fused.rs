@@ -251,55 +251,12 @@ fn column_sums(g: &[f32], width: usize) -> Vec<f32> {
     sums
 }
 
-/// `x + bias` with `bias` (W) added along the last axis of `x` (..., W).
+/// `x + bias` with `bias` (W) added along the last axis of `x` (..., W): a
+/// [`broadcast_add`] of the bias shaped (1, .., 1, W).
 pub fn add_bias(x: &Tensor, bias: &Tensor) -> Result<Tensor> {
-    if enabled() {
-        fused_add_bias(x, bias)
-    } else {
-        x.broadcast_add(bias)
-    }
-}
-
-fn fused_add_bias(x: &Tensor, bias: &Tensor) -> Result<Tensor> {
-    x.contiguous()?.apply_op2(&bias.contiguous()?, AddBias)
-}
-
-struct AddBias;
-
-impl CustomOp2 for AddBias {
-    fn name(&self) -> &'static str {
-        "duet-add-bias"
-    }
-
-    fn cpu_fwd(
-        &self,
-        s1: &CpuStorage,
-        l1: &Layout,
-        s2: &CpuStorage,
-        l2: &Layout,
-    ) -> Result<(CpuStorage, Shape)> {
-        let (x, b) = (elements(s1, l1)?, elements(s2, l2)?);
-        rows_of(l1.shape(), b.len())?;
-        let mut y = x.to_vec();
-        for row in y.chunks_exact_mut(b.len()) {
-            for (v, &b) in row.iter_mut().zip(b) {
-                *v += b;
-            }
-        }
-        Ok((CpuStorage::F32(y), l1.shape().clone()))
-    }
-
-    fn bwd(
-        &self,
-        _x: &Tensor,
-        bias: &Tensor,
-        _res: &Tensor,
-        grad: &Tensor,
-    ) -> Result<(Option<Tensor>, Option<Tensor>)> {
-        let width = bias.elem_count();
-        let db = with_elements(grad, |g| Ok(column_sums(g, width)))?;
-        Ok((Some(grad.clone()), Some(tensor_like(db, bias)?)))
-    }
+    let mut dims = vec![1; x.rank().saturating_sub(1)];
+    dims.push(bias.elem_count());
+    broadcast_add(x, &bias.reshape(dims)?)
 }
 
 /// `x + y` with `y` broadcast along any axes of `x` (of the same rank, `y` 1 or `x`'s size
@@ -810,7 +767,7 @@ mod tests {
         let (x, b) = (random(&[3, 5, 6], 2), random(&[6], 3));
         agree(
             &[&x, &b],
-            || fused_add_bias(&x, &b).unwrap(),
+            || add_bias(&x, &b).unwrap(),
             || x.broadcast_add(&b).unwrap(),
             1e-5,
         );
