@@ -104,6 +104,55 @@ fn train_writes_a_checkpoint_that_resumes_and_loads() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `duet bench --train` times the first models' network, today's on candle's compositions and
+/// today's on the fused kernels, and prints a rate for each.
+#[test]
+fn bench_train_times_three_configurations() {
+    let dir = std::env::temp_dir().join(format!("duet-cli-bench-train-{}", std::process::id()));
+    let data = dir.join("data");
+    ok(&duet(&[
+        "synth",
+        "--seconds",
+        "8",
+        "--bout-seconds",
+        "4",
+        "--seed",
+        "3",
+        "--out",
+        s(&data),
+    ]));
+    let out = ok(&duet(&[
+        "bench",
+        "--train",
+        "--data",
+        s(&data),
+        "--train-steps",
+        "4",
+        "--rounds",
+        "1",
+    ]));
+    let rates: Vec<f64> = out
+        .lines()
+        .filter_map(|l| {
+            l.split_once("samples/s")?
+                .0
+                .rsplit(' ')
+                .nth(1)?
+                .parse()
+                .ok()
+        })
+        .collect();
+    assert_eq!(rates.len(), 3, "{out}");
+    assert!(rates.iter().all(|&r| r > 0.0), "{out}");
+    assert!(
+        out.contains("composed layers") && out.contains("fused kernels"),
+        "{out}"
+    );
+    let refused = duet(&["bench", "--train", "--data", s(&data), "--rounds", "0"]);
+    assert_eq!(refused.status.code(), Some(1));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn inbetween_and_eval_on_a_salsa_take() {
     let Some(salsa) = dataset("cmu-salsa") else {
