@@ -73,35 +73,10 @@ pub fn relu(x: &Tensor) -> Result<Tensor> {
     if enabled() { fused_relu(x) } else { x.relu() }
 }
 
+/// ReLU is clamping to `[0, inf)`: the same forward pass, and the gradient passed where
+/// `x >= 0`, as candle's own ReLU passes it.
 fn fused_relu(x: &Tensor) -> Result<Tensor> {
-    x.contiguous()?.apply_op1(Relu)
-}
-
-struct Relu;
-
-impl CustomOp1 for Relu {
-    fn name(&self) -> &'static str {
-        "duet-relu"
-    }
-
-    fn cpu_fwd(&self, storage: &CpuStorage, layout: &Layout) -> Result<(CpuStorage, Shape)> {
-        let x = elements(storage, layout)?;
-        let y = x.iter().map(|&v| v.max(0.0)).collect();
-        Ok((CpuStorage::F32(y), layout.shape().clone()))
-    }
-
-    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<Option<Tensor>> {
-        let grad = grad.contiguous()?;
-        let masked = with_elements(arg, |x| {
-            with_elements(&grad, |g| {
-                Ok(x.iter()
-                    .zip(g)
-                    .map(|(&x, &g)| if x >= 0.0 { g } else { 0.0 })
-                    .collect::<Vec<f32>>())
-            })
-        })?;
-        Ok(Some(tensor_like(masked, arg)?))
-    }
+    fused_clamp(x, 0.0, f32::INFINITY)
 }
 
 /// `x` clamped to `[lo, hi]`, the gradient passed where `lo <= x <= hi`, as candle's own
