@@ -240,8 +240,8 @@ fn the_posterior_experiment_samples_visibly_different_motion() {
         }
         total / n as f32
     };
-    // Each posterior model against the model without one trained as long: the ablations'
-    // budget, and the shipped model's.
+    // Each posterior model against a model without one: the budget-matched full model, and
+    // the shipped model trained as long.
     for (posterior, without) in [
         (
             "models/experiments/sparring-posterior.safetensors",
