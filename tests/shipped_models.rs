@@ -329,8 +329,10 @@ fn shipped_models_are_drawn_as_their_validation_takes_chose() {
 }
 
 /// The foot experiment (`models/experiments/sparring-foot.safetensors`, the foot term weighted
-/// 20 times more) slides its feet along the floor markedly less than the shipped sparring model
-/// on a bout neither was trained on, and lands its keyposes as exactly.
+/// 20 times more) slides its feet along the floor markedly less than the recipe it changes
+/// (`models/train-average.json`, here its budget-matched full model) on a bout neither was
+/// trained on, and lands its keyposes as exactly. The shipped model, with a lighter adversary,
+/// slides less than that recipe too and is printed for comparison.
 #[test]
 fn the_foot_experiment_slides_its_feet_less() {
     use duet_data::stats::planted_heights;
@@ -378,14 +380,16 @@ fn the_foot_experiment_slides_its_feet_less() {
         }
         total / (2 * STARTS.len()) as f32
     };
-    let (foot, shipped) = (
+    let (foot, recipe, shipped) = (
         sliding("models/experiments/sparring-foot.safetensors"),
+        sliding("models/ablations/sparring-full.safetensors"),
         sliding("models/sparring.safetensors"),
     );
     println!(
-        "foot sliding (m/s, the network's own feet): foot experiment {foot:.3}, shipped {shipped:.3}"
+        "foot sliding (m/s, the network's own feet): foot experiment {foot:.3}, \
+         its recipe's full model {recipe:.3}, shipped {shipped:.3}"
     );
-    assert!(foot < 0.8 * shipped, "{foot} against {shipped}");
+    assert!(foot < 0.8 * recipe, "{foot} against {recipe}");
 }
 
 /// Both fighters of a 20-second generated bout from `seed`, a seed no shipped split contains.
