@@ -3,10 +3,16 @@
 
 use std::path::PathBuf;
 
-/// The repository root.
+/// The repository root: the nearest folder above the running test's package that holds
+/// `crates/` and `models/`. Read at run time (cargo sets `CARGO_MANIFEST_DIR` for every test
+/// it runs): a target folder shared between two checkouts reuses test binaries built in the
+/// other one, and a path fixed at compile time would read that checkout's files.
 pub fn repo_root() -> PathBuf {
-    let here = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    here.parent().map(PathBuf::from).unwrap_or(here)
+    let here = std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from);
+    here.ancestors()
+        .find(|dir| dir.join("crates").is_dir() && dir.join("models").is_dir())
+        .map_or_else(|| here.join(".."), PathBuf::from)
 }
 
 /// The shared data folder: `$DUET_DATA_DIR`, else `../shared/data` beside the repository.

@@ -13,10 +13,16 @@ use duet_engine::scene::{MIN_HISTORY, SceneDoc};
 use duet_engine::storage;
 use duet_nn::infer::{Inbetweener, ReachOptions};
 
-fn asset() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+/// The repository root, from the package folder cargo names at run time (a path fixed at
+/// compile time would be another checkout's when two share a target folder).
+fn repo() -> PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
         .join("../..")
-        .join(DEFAULT_SCENE_ASSET)
+}
+
+fn asset() -> PathBuf {
+    repo().join(DEFAULT_SCENE_ASSET)
 }
 
 /// Writes `assets/scenes/default.json` from the generator.

@@ -14,8 +14,12 @@ use duet_nn::infer::{Inbetweener, ReachOptions};
 
 const WAIT: Duration = Duration::from_secs(180);
 
+/// The repository root, from the package folder cargo names at run time (a path fixed at
+/// compile time would be another checkout's when two share a target folder).
 fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
+        .join("../..")
 }
 
 fn temp(name: &str) -> PathBuf {

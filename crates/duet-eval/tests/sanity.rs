@@ -132,7 +132,14 @@ fn ground_truth_is_zero_against_itself_and_the_evaluator_prefers_it() {
 #[test]
 fn one_seed_gives_one_report_and_the_metric_networks_are_cached() {
     let f = fixture();
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/sparring.safetensors");
+    // Read at run time: a path fixed at compile time is another checkout's when two share a
+    // target folder.
+    let path = std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or_else(
+            || env!("CARGO_MANIFEST_DIR").into(),
+            PathBuf::from,
+        )
+        .join("../../models/sparring.safetensors");
     let model = Inbetweener::load(&path).unwrap();
     let methods = [("sparring".to_owned(), Method::Model(&model))];
     let (cache_a, cache_b) = (temp("seed-a"), temp("seed-b"));

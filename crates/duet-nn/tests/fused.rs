@@ -83,11 +83,7 @@ fn the_fused_kernels_train_and_run_a_network_as_the_compositions_do() {
     }
 
     // The shipped sparring model in-betweens the same frames either way.
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../models/sparring.safetensors"
-    );
-    let shipped = Inbetweener::load(std::path::Path::new(path)).unwrap();
+    let shipped = Inbetweener::load(&support::repo().join("models/sparring.safetensors")).unwrap();
     let (wa, wb) = (
         support::world_history(&dataset, 0),
         support::world_history(&dataset, 1),

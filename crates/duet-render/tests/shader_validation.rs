@@ -4,8 +4,16 @@
 
 use std::path::PathBuf;
 
+/// The repository root, from the package folder cargo names at run time (a path fixed at
+/// compile time would be another checkout's when two share a target folder).
+fn repo() -> PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
+        .join("../..")
+}
+
 fn shader_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shaders")
+    repo().join("shaders")
 }
 
 #[test]

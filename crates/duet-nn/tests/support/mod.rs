@@ -11,6 +11,14 @@ use duet_data::windows::{self, WindowConfig, Windows};
 use duet_nn::ModelConfig;
 use duet_nn::checkpoint::CheckpointMeta;
 
+/// The repository root, from the package folder cargo names at run time (a path fixed at
+/// compile time would be another checkout's when two share a target folder).
+pub fn repo() -> PathBuf {
+    std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
+        .join("../..")
+}
+
 pub fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("duet-nn-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
