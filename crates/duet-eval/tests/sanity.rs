@@ -135,10 +135,7 @@ fn one_seed_gives_one_report_and_the_metric_networks_are_cached() {
     // Read at run time: a path fixed at compile time is another checkout's when two share a
     // target folder.
     let path = std::env::var_os("CARGO_MANIFEST_DIR")
-        .map_or_else(
-            || env!("CARGO_MANIFEST_DIR").into(),
-            PathBuf::from,
-        )
+        .map_or_else(|| env!("CARGO_MANIFEST_DIR").into(), PathBuf::from)
         .join("../../models/sparring.safetensors");
     let model = Inbetweener::load(&path).unwrap();
     let methods = [("sparring".to_owned(), Method::Model(&model))];
