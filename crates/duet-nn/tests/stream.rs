@@ -4,6 +4,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
 
+mod support;
+
 use std::ops::ControlFlow;
 use std::path::PathBuf;
 
@@ -11,16 +13,8 @@ use duet_data::sparring::{self, SparringConfig};
 use duet_nn::checkpoint;
 use duet_nn::infer::{Frame, Inbetweener, Noise, ReachOptions};
 
-/// The repository root, from the package folder cargo names at run time (a path fixed at
-/// compile time would be another checkout's when two share a target folder).
-fn repo() -> PathBuf {
-    std::env::var_os("CARGO_MANIFEST_DIR")
-        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from)
-        .join("../..")
-}
-
 fn model_path() -> PathBuf {
-    repo().join("models/sparring.safetensors")
+    support::repo().join("models/sparring.safetensors")
 }
 
 type Keys = Vec<([Frame; 2], usize)>;
