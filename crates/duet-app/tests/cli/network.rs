@@ -20,21 +20,27 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// Generated sparring bouts of 4 s, `seconds` in all, into `data`.
+fn synth(data: &Path, seconds: u32, seed: u64) {
+    let (seconds, seed) = (seconds.to_string(), seed.to_string());
+    ok(&duet(&[
+        "synth",
+        "--seconds",
+        &seconds,
+        "--bout-seconds",
+        "4",
+        "--seed",
+        &seed,
+        "--out",
+        s(data),
+    ]));
+}
+
 #[test]
 fn train_writes_a_checkpoint_that_resumes_and_loads() {
     let dir = std::env::temp_dir().join(format!("duet-cli-train-{}", std::process::id()));
     let data = dir.join("data");
-    ok(&duet(&[
-        "synth",
-        "--seconds",
-        "12",
-        "--bout-seconds",
-        "4",
-        "--seed",
-        "2",
-        "--out",
-        s(&data),
-    ]));
+    synth(&data, 12, 2);
     let config = dir.join("tiny.json");
     std::fs::write(
         &config,
@@ -110,17 +116,7 @@ fn train_writes_a_checkpoint_that_resumes_and_loads() {
 fn bench_train_times_three_configurations() {
     let dir = std::env::temp_dir().join(format!("duet-cli-bench-train-{}", std::process::id()));
     let data = dir.join("data");
-    ok(&duet(&[
-        "synth",
-        "--seconds",
-        "8",
-        "--bout-seconds",
-        "4",
-        "--seed",
-        "3",
-        "--out",
-        s(&data),
-    ]));
+    synth(&data, 8, 3);
     let out = ok(&duet(&[
         "bench",
         "--train",
