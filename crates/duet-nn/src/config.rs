@@ -208,6 +208,11 @@ pub struct TrainConfig {
     pub lambda_drawn: f64,
     /// Weight of the drawn feet's speed on the frames where the data's feet are planted.
     pub lambda_foot: f64,
+    /// Weight of the drawn feet's own sliding, counted as the foot-sliding metric counts it:
+    /// each foot's horizontal speed times its contact weight at its own drawn height, wherever
+    /// that is (the foot term above only sees the frames where the data's feet are planted).
+    /// 0 (every run before it) is off.
+    pub lambda_contact: f64,
     /// The adversarial weight grows linearly from 0 to `lambda_adv` over these steps, so the
     /// discriminator judges motion that is already near the data.
     pub adversarial_warmup: usize,
@@ -247,6 +252,7 @@ impl Default for TrainConfig {
             lambda_adv: 0.05,
             lambda_drawn: 1.0,
             lambda_foot: 0.5,
+            lambda_contact: 0.0,
             adversarial_warmup: 0,
             scheduled_sampling_max: 0.5,
             pae_steps: 300,
@@ -384,6 +390,7 @@ impl TrainConfig {
             ("lambda_adv", self.lambda_adv),
             ("lambda_drawn", self.lambda_drawn),
             ("lambda_foot", self.lambda_foot),
+            ("lambda_contact", self.lambda_contact),
         ] {
             in_range(field, v, 0.0, 1e6)?;
         }

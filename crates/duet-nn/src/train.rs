@@ -14,6 +14,7 @@ use crate::losses::bce_with_logits;
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use duet_data::rng::SplitMix64;
 use duet_data::windows::{WindowSource, Windows};
+use duet_motion::metrics::FOOT_CONTACT_HEIGHT;
 
 use crate::average::WeightAverage;
 use crate::batch::{Batch, make_batch};
@@ -62,6 +63,8 @@ pub struct StepReport {
     pub validation_drawn: Option<f32>,
     pub drawn: f32,
     pub foot: f32,
+    /// The drawn feet's own sliding where they are on the ground.
+    pub contact: f32,
     /// The interpolation prior's feature MSE and drawn loss on the same batch.
     pub prior_mse: f32,
     pub prior_drawn: f32,
@@ -70,11 +73,11 @@ pub struct StepReport {
 }
 
 impl StepReport {
-    pub const CSV_HEADER: &'static str = "step,loss,mse,coarse,kl,adversarial,discriminator,refiner,learning_rate,scheduled_sampling,samples_per_second,validation,drawn,foot,validation_drawn,prior_mse,prior_drawn";
+    pub const CSV_HEADER: &'static str = "step,loss,mse,coarse,kl,adversarial,discriminator,refiner,learning_rate,scheduled_sampling,samples_per_second,validation,drawn,foot,validation_drawn,prior_mse,prior_drawn,contact";
 
     pub fn csv(&self) -> String {
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.step,
             self.loss,
             self.mse,
@@ -92,7 +95,8 @@ impl StepReport {
             self.validation_drawn
                 .map_or(String::new(), |v| v.to_string()),
             self.prior_mse,
-            self.prior_drawn
+            self.prior_drawn,
+            self.contact
         )
     }
 }
@@ -145,6 +149,7 @@ pub struct Objective {
     pub position_std: Tensor,
     pub lambda_drawn: f64,
     pub lambda_foot: f64,
+    pub lambda_contact: f64,
 }
 
 /// A foot moving less than this share of the position scale per frame in the data is planted.
@@ -153,7 +158,8 @@ const PLANTED_SPEED: f32 = 0.02;
 impl Objective {
     pub fn new(meta: &CheckpointMeta, config: &TrainConfig) -> candle_core::Result<Self> {
         let reduced = meta.joint_map.reduced_skeleton(&meta.skeleton);
-        let need_drawn = config.lambda_drawn > 0.0 || config.lambda_foot > 0.0;
+        let need_drawn =
+            config.lambda_drawn > 0.0 || config.lambda_foot > 0.0 || config.lambda_contact > 0.0;
         Ok(Self {
             // Drawn as the editor draws this model: a model that reaches its limbs is trained
             // and validated with them reaching.
@@ -183,8 +189,39 @@ impl Objective {
             },
             lambda_drawn: config.lambda_drawn,
             lambda_foot: config.lambda_foot,
+            lambda_contact: config.lambda_contact,
         })
     }
+}
+
+/// Sliding as the foot-sliding metric counts it (`duet_motion::metrics::foot_sliding`), on the
+/// drawn feet themselves: each foot's horizontal speed over `scale`, times its contact weight
+/// `clamp(2 - 2^(h / H), 0, 1)` at its own height `h` above `rest`, averaged over the frames
+/// where `mask` is 1. `feet` and `velocity` are (rows, frames, feet, 3) in metres, `rest` is
+/// (rows, 1, feet, 1). The weight is held constant: the term stops a foot that is on the ground
+/// from moving, it does not lift it off the ground to hide the motion.
+fn contact_sliding(
+    feet: &Tensor,
+    velocity: &Tensor,
+    rest: &Tensor,
+    mask: &Tensor,
+    scale: f64,
+) -> candle_core::Result<Tensor> {
+    // A floor under the speed keeps its square root differentiable at rest.
+    const FLOOR: f64 = 1e-4;
+    let height = feet.narrow(3, 1, 1)?.broadcast_sub(rest)?.relu()?;
+    let contact = (height * (std::f64::consts::LN_2 / f64::from(FOOT_CONTACT_HEIGHT)))?
+        .exp()?
+        .affine(-1.0, 2.0)?
+        .clamp(0f32, 1f32)?
+        .detach();
+    let horizontal = Tensor::cat(&[velocity.narrow(3, 0, 1)?, velocity.narrow(3, 2, 1)?], 3)?;
+    let speed = ((horizontal / scale)?.sqr()?.sum_keepdim(3)? + FLOOR * FLOOR)?
+        .sqrt()?
+        .affine(1.0, -FLOOR)?;
+    let total = (speed * contact)?.broadcast_mul(mask)?.sum_all()?;
+    let count = (mask.sum_all()? * feet.dim(2)? as f64)?.maximum(1.0)?;
+    total.div(&count)
 }
 
 /// Mean of `(a - b)^2` over the entries where `mask` (broadcast to the shape) is 1.
@@ -219,6 +256,7 @@ struct StepLosses {
     drawn: Option<Tensor>,
     prior_drawn: Option<Tensor>,
     foot: Option<Tensor>,
+    contact: Option<Tensor>,
     /// L2P-like error as drawn over the scored frames (see [`Rollout::drawn_distance`]).
     drawn_distance: Option<Tensor>,
 }
@@ -250,6 +288,25 @@ pub fn rollout(
     let mut losses: Vec<StepLosses> = Vec::with_capacity(steps);
     let mut kl_sum = None::<Tensor>;
     let mut previous_drawn: Option<(Tensor, Tensor)> = None;
+    let feet = if objective.feet.is_empty() {
+        None
+    } else {
+        let ids: Vec<u32> = objective.feet.iter().map(|&f| f as u32).collect();
+        Some(Tensor::from_vec(ids.clone(), ids.len(), &device)?)
+    };
+    // Each foot's planted height in each window: its lowest point in the data over the window.
+    let rest = match &feet {
+        Some(ids) if objective.lambda_contact > 0.0 && objective.drawn.is_some() => {
+            let window = Tensor::cat(&[&batch.context, &batch.target], 1)?;
+            let heights = norm
+                .offsets_to_absolute(&window, &batch.keypose_raw)?
+                .narrow(3, 1, 1)?
+                .contiguous()?
+                .index_select(ids, 2)?;
+            Some(heights.min_keepdim(1)?)
+        }
+        _ => None,
+    };
     for p in 0..steps {
         let frames_to_key: Vec<f32> = batch
             .frames_to_key
@@ -291,6 +348,7 @@ pub fn rollout(
             drawn: None,
             prior_drawn: None,
             foot: None,
+            contact: None,
             drawn_distance: None,
         };
         if let Some(drawn) = &objective.drawn {
@@ -327,12 +385,11 @@ pub fn rollout(
                 .broadcast_mul(&mask)?
                 .sum_all()?;
             step.drawn_distance = Some(per_frame.div(&mask.sum_all()?.maximum(1.0)?)?);
-            if objective.lambda_foot > 0.0 && !objective.feet.is_empty() {
-                let ids: Vec<u32> = objective.feet.iter().map(|&f| f as u32).collect();
-                let ids = Tensor::from_vec(ids.clone(), ids.len(), &device)?;
+            let feet_loss = objective.lambda_foot > 0.0 || rest.is_some();
+            if let (Some(ids), true) = (&feet, feet_loss) {
                 let (pf, af) = (
-                    predicted.contiguous()?.index_select(&ids, 2)?,
-                    actual.contiguous()?.index_select(&ids, 2)?,
+                    predicted.contiguous()?.index_select(ids, 2)?,
+                    actual.contiguous()?.index_select(ids, 2)?,
                 );
                 // Speeds from the frame before the chunk (the last context frame, or the
                 // previous chunk) through the chunk.
@@ -341,7 +398,7 @@ pub fn rollout(
                     None => {
                         let last = context.narrow(1, config.context - 1, 1)?;
                         let abs = norm.offsets_to_absolute(&last, &batch.keypose_raw)?;
-                        let first = abs.narrow(3, 0, 3)?.contiguous()?.index_select(&ids, 2)?;
+                        let first = abs.narrow(3, 0, 3)?.contiguous()?.index_select(ids, 2)?;
                         (first.clone(), first)
                     }
                 };
@@ -354,11 +411,16 @@ pub fn rollout(
                     .lt(PLANTED_SPEED * objective.position_scale)?
                     .to_dtype(DType::F32)?
                     .broadcast_mul(&mask)?;
-                step.foot = Some(masked_mse(
-                    &(&pv / scale)?,
-                    &pv.zeros_like()?,
-                    &planted.detach(),
-                )?);
+                if objective.lambda_foot > 0.0 {
+                    step.foot = Some(masked_mse(
+                        &(&pv / scale)?,
+                        &pv.zeros_like()?,
+                        &planted.detach(),
+                    )?);
+                }
+                if let Some(rest) = &rest {
+                    step.contact = Some(contact_sliding(&pf, &pv, rest, &mask, scale)?);
+                }
                 previous_drawn = Some((pf.narrow(1, chunk - 1, 1)?, af.narrow(1, chunk - 1, 1)?));
             }
         }
@@ -410,6 +472,7 @@ pub fn rollout(
         kl: (kl_sum.map_or_else(zero, Ok)? / n)?,
         drawn: mean(&|l| l.drawn.as_ref())?,
         foot: mean(&|l| l.foot.as_ref())?,
+        contact: mean(&|l| l.contact.as_ref())?,
         drawn_distance: mean(&|l| l.drawn_distance.as_ref())?,
     })
 }
@@ -432,6 +495,8 @@ pub struct Rollout {
     pub drawn: Option<Tensor>,
     /// Drawn feet's squared speed where the data's are planted, over the squared scale.
     pub foot: Option<Tensor>,
+    /// The drawn feet's own sliding (see `contact_sliding`), over the scale.
+    pub contact: Option<Tensor>,
     /// The error as drawn in L2P's form: per frame, the norm over all joints and axes of the
     /// error divided by that joint and axis's offset scale; the mean over the scored frames.
     pub drawn_distance: Option<Tensor>,
@@ -693,6 +758,9 @@ pub fn train(
         if let Some(foot) = &out.foot {
             loss = (loss + (foot * config.lambda_foot)?)?;
         }
+        if let Some(contact) = &out.contact {
+            loss = (loss + (contact * config.lambda_contact)?)?;
+        }
         let (mut adv_value, mut disc_value) = (0.0, 0.0);
         let judged = model.pae.frames().min(out.frames.dim(1)?);
         let gan = use_gan && judged == model.pae.frames();
@@ -777,6 +845,7 @@ pub fn train(
             validation_drawn: validation.and_then(|v| v.drawn),
             drawn: out.drawn.as_ref().map(scalar).transpose()?.unwrap_or(0.0),
             foot: out.foot.as_ref().map(scalar).transpose()?.unwrap_or(0.0),
+            contact: out.contact.as_ref().map(scalar).transpose()?.unwrap_or(0.0),
             prior_mse: scalar(&out.prior_mse)?,
             prior_drawn: out
                 .prior_drawn
@@ -823,4 +892,107 @@ pub fn train(
         }
     }
     Ok(state)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::Var;
+
+    /// One row, `frames` frames, one foot: positions at `height` above a rest of 0.1 m, moving
+    /// by `step` per frame.
+    fn foot(frames: usize, height: f32, step: [f32; 3]) -> (Tensor, Tensor, Tensor) {
+        let positions: Vec<f32> = (0..frames)
+            .flat_map(|t| {
+                let t = t as f32;
+                [step[0] * t, 0.1 + height + step[1] * t, step[2] * t]
+            })
+            .collect();
+        let feet = Tensor::from_vec(positions, (1, frames, 1, 3), &Device::Cpu).unwrap();
+        let velocity =
+            Tensor::from_vec(step.repeat(frames), (1, frames, 1, 3), &Device::Cpu).unwrap();
+        let rest = Tensor::from_vec(vec![0.1f32], (1, 1, 1, 1), &Device::Cpu).unwrap();
+        (feet, velocity, rest)
+    }
+
+    fn sliding(frames: usize, height: f32, step: [f32; 3], mask: &[f32]) -> f32 {
+        let (feet, velocity, rest) = foot(frames, height, step);
+        let mask = Tensor::from_vec(mask.to_vec(), (1, frames, 1, 1), &Device::Cpu).unwrap();
+        let value = contact_sliding(&feet, &velocity, &rest, &mask, 0.5).unwrap();
+        value.to_scalar::<f32>().unwrap()
+    }
+
+    #[test]
+    fn a_planted_foot_slides_at_its_horizontal_speed_over_the_scale() {
+        // 3 and 4 cm per frame along the floor is 5 cm, over a scale of 0.5.
+        let v = sliding(4, 0.0, [0.03, 0.0, 0.04], &[1.0; 4]);
+        assert!((v - 0.1).abs() < 1e-3, "{v}");
+    }
+
+    #[test]
+    fn the_contact_weight_follows_the_metric_and_ignores_vertical_motion() {
+        let half = sliding(4, FOOT_CONTACT_HEIGHT / 2.0, [0.05, 0.0, 0.0], &[1.0; 4]);
+        let expected = (2.0 - 0.5f32.exp2()) * 0.1;
+        assert!((half - expected).abs() < 1e-3, "{half} against {expected}");
+        // Above the contact height a foot is in the air: it may move.
+        let lifted = sliding(4, 2.0 * FOOT_CONTACT_HEIGHT, [0.05, 0.0, 0.0], &[1.0; 4]);
+        assert!(lifted.abs() < 1e-6, "{lifted}");
+        // A foot going straight up does not slide.
+        let rising = sliding(1, 0.0, [0.0, 0.004, 0.0], &[1.0]);
+        assert!(rising.abs() < 1e-4, "{rising}");
+    }
+
+    #[test]
+    fn only_the_scored_frames_count() {
+        let (feet, velocity, rest) = foot(4, 0.0, [0.05, 0.0, 0.0]);
+        // Frames 2 and 3 in the air.
+        let lifted = Tensor::cat(
+            &[
+                feet.narrow(1, 0, 2).unwrap(),
+                (feet.narrow(1, 2, 2).unwrap() + 1.0).unwrap(),
+            ],
+            1,
+        )
+        .unwrap();
+        let all = Tensor::ones((1, 4, 1, 1), DType::F32, &Device::Cpu).unwrap();
+        let first =
+            Tensor::from_vec(vec![1f32, 1.0, 0.0, 0.0], (1, 4, 1, 1), &Device::Cpu).unwrap();
+        let scored = |mask: &Tensor| {
+            contact_sliding(&lifted, &velocity, &rest, mask, 0.5)
+                .unwrap()
+                .to_scalar::<f32>()
+                .unwrap()
+        };
+        assert!((scored(&all) - 0.05).abs() < 1e-3, "{}", scored(&all));
+        assert!((scored(&first) - 0.1).abs() < 1e-3, "{}", scored(&first));
+    }
+
+    #[test]
+    fn the_term_stops_a_planted_foot_instead_of_lifting_it() {
+        let (feet, velocity, rest) = foot(2, FOOT_CONTACT_HEIGHT / 2.0, [0.05, 0.0, 0.0]);
+        let (feet, velocity) = (
+            Var::from_tensor(&feet).unwrap(),
+            Var::from_tensor(&velocity).unwrap(),
+        );
+        let mask = Tensor::ones((1, 2, 1, 1), DType::F32, &Device::Cpu).unwrap();
+        let value = contact_sliding(&feet, &velocity, &rest, &mask, 0.5).unwrap();
+        let grads = value.backward().unwrap();
+        let height = grads
+            .get(&feet)
+            .map(|g| g.abs().unwrap().sum_all().unwrap());
+        let height = height.map_or(0.0, |g| g.to_scalar::<f32>().unwrap());
+        assert_eq!(height, 0.0, "the height gets a gradient");
+        let speed = grads
+            .get(&velocity)
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
+        // Along the motion, positive; nothing vertical.
+        assert!(
+            speed[0] > 0.1 && speed[1] == 0.0 && speed[3] > 0.1,
+            "{speed:?}"
+        );
+    }
 }

@@ -247,7 +247,7 @@ pub fn run(args: &Args) -> Result<()> {
         let rate = done as f32 / started.elapsed().as_secs_f32().max(1e-3);
         let eta = (r.total_steps - r.step) as f32 / rate.max(1e-6);
         let line = format!(
-            "step {}/{} loss {:.4} (mse {:.4} coarse {:.4} drawn {:.4} foot {:.4} kl {:.3} adv {:.3} disc {:.3} refiner {:.4}) {:.0} samples/s ETA {:.0} s{}",
+            "step {}/{} loss {:.4} (mse {:.4} coarse {:.4} drawn {:.4} foot {:.4} contact {:.4} kl {:.3} adv {:.3} disc {:.3} refiner {:.4}) {:.0} samples/s ETA {:.0} s{}",
             r.step,
             r.total_steps,
             r.loss,
@@ -255,6 +255,7 @@ pub fn run(args: &Args) -> Result<()> {
             r.coarse,
             r.drawn,
             r.foot,
+            r.contact,
             r.kl,
             r.adversarial,
             r.discriminator,
