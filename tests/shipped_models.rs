@@ -328,68 +328,110 @@ fn shipped_models_are_drawn_as_their_validation_takes_chose() {
     }
 }
 
-/// The foot experiment (`models/experiments/sparring-foot.safetensors`, the foot term weighted
-/// 20 times more) slides its feet along the floor markedly less than the recipe it changes
-/// (`models/train-average.json`, here its budget-matched full model) on a bout neither was
-/// trained on, and lands its keyposes as exactly. The shipped model, with a lighter adversary,
-/// slides less than that recipe too and is printed for comparison.
-#[test]
-fn the_foot_experiment_slides_its_feet_less() {
+/// Mean foot sliding (m/s) of both fighters of a bout no shipped split contains, over 50-frame
+/// in-betweens from five starts: `make` turns each start's 20 frames of history and the
+/// keypose 50 frames on into the 50 frames that end on it. Each foot's planted height is the
+/// bout's own.
+fn unseen_foot_sliding(
+    map: &duet_data::JointMap,
+    make: impl Fn([Vec<Frame>; 2], [Frame; 2]) -> [Vec<Frame>; 2],
+) -> f32 {
     use duet_data::stats::planted_heights;
     use duet_motion::metrics::{FOOT_CONTACT_HEIGHT, foot_sliding};
-    use duet_nn::infer::ReachOptions;
     let bout = unseen_bout(8);
     let clips = [&bout[0], &bout[1]];
     const STARTS: [usize; 5] = [60, 160, 260, 360, 460];
-    let sliding = |file: &str| -> f32 {
-        let model = Inbetweener::load(&repo_root().join(file)).unwrap();
-        let map = model.joint_map();
-        let feet = &map.parts.feet;
-        let features = clips.map(|c| map.clip_features(c));
-        let foot_positions = |frames: &[Frame]| -> Vec<Vec<Vec3>> {
-            frames
-                .iter()
-                .map(|f| feet.iter().map(|&j| f[j].position).collect())
-                .collect()
-        };
-        let heights = features
-            .each_ref()
-            .map(|f| planted_heights(&foot_positions(f)));
-        let mut total = 0.0;
-        for start in STARTS {
-            let history = [0, 1].map(|c| features[c][start - 20..start].to_vec());
-            let key = [0, 1].map(|c| features[c][start + 49].clone());
-            let made = model
-                .inbetween(history, &[(key.clone(), 50)], &ReachOptions::default())
-                .unwrap()
-                .frames;
-            for c in 0..2 {
-                assert!(
-                    mean_distance(&made[c][49], &key[c]) < 1e-3,
-                    "{file} missed a key"
-                );
-                let fps = clips[c].fps;
-                total += foot_sliding(
-                    &foot_positions(&made[c]),
-                    &heights[c],
-                    fps,
-                    FOOT_CONTACT_HEIGHT,
-                )
-                .unwrap();
-            }
-        }
-        total / (2 * STARTS.len()) as f32
+    let feet = &map.parts.feet;
+    let features = clips.map(|c| map.clip_features(c));
+    let foot_positions = |frames: &[Frame]| -> Vec<Vec<Vec3>> {
+        frames
+            .iter()
+            .map(|f| feet.iter().map(|&j| f[j].position).collect())
+            .collect()
     };
-    let (foot, recipe, shipped) = (
-        sliding("models/experiments/sparring-foot.safetensors"),
-        sliding("models/ablations/sparring-full.safetensors"),
-        sliding("models/sparring.safetensors"),
-    );
-    println!(
-        "foot sliding (m/s, the network's own feet): foot experiment {foot:.3}, \
-         its recipe's full model {recipe:.3}, shipped {shipped:.3}"
-    );
+    let heights = features
+        .each_ref()
+        .map(|f| planted_heights(&foot_positions(f)));
+    let mut total = 0.0;
+    for start in STARTS {
+        let history = [0, 1].map(|c| features[c][start - 20..start].to_vec());
+        let key = [0, 1].map(|c| features[c][start + 49].clone());
+        let made = make(history, key);
+        for c in 0..2 {
+            assert_eq!(made[c].len(), 50);
+            total += foot_sliding(
+                &foot_positions(&made[c]),
+                &heights[c],
+                clips[c].fps,
+                FOOT_CONTACT_HEIGHT,
+            )
+            .unwrap();
+        }
+    }
+    total / (2 * STARTS.len()) as f32
+}
+
+/// [`unseen_foot_sliding`] of a checkpoint's in-betweens (the network's own feet), which must
+/// land every keypose.
+fn model_foot_sliding(file: &str) -> f32 {
+    use duet_nn::infer::ReachOptions;
+    let model = Inbetweener::load(&repo_root().join(file)).unwrap();
+    unseen_foot_sliding(&model.joint_map().clone(), |history, key| {
+        let made = model
+            .inbetween(history, &[(key.clone(), 50)], &ReachOptions::default())
+            .unwrap()
+            .frames;
+        for c in 0..2 {
+            assert!(
+                mean_distance(&made[c][49], &key[c]) < 1e-3,
+                "{file} missed a key"
+            );
+        }
+        made.map(|frames| frames[..50].to_vec())
+    })
+}
+
+/// The foot experiment (`models/experiments/sparring-foot.safetensors`, the foot term weighted
+/// 20 times more) slides its feet along the floor markedly less than the recipe it changes
+/// (`models/train-average.json`, here its budget-matched full model) on a bout neither was
+/// trained on, and lands its keyposes as exactly.
+#[test]
+fn the_foot_experiment_slides_its_feet_less() {
+    let foot = model_foot_sliding("models/experiments/sparring-foot.safetensors");
+    let recipe = model_foot_sliding("models/ablations/sparring-full.safetensors");
+    println!("foot sliding (m/s): foot experiment {foot:.3}, its recipe's full model {recipe:.3}");
     assert!(foot < 0.8 * recipe, "{foot} against {recipe}");
+}
+
+/// The shipped sparring model, trained with the contact term, slides its feet no more than
+/// interpolation does on a bout it never saw (the goal for Foot@50), and less than the model
+/// shipped before it, the same recipe without the term.
+#[test]
+fn the_shipped_sparring_model_slides_its_feet_no_more_than_interpolation() {
+    use duet_motion::baselines::interpolate_features;
+    let shipped = model_foot_sliding("models/sparring.safetensors");
+    let before = model_foot_sliding("models/experiments/sparring-light-adversary.safetensors");
+    let model = Inbetweener::load(&repo_root().join("models/sparring.safetensors")).unwrap();
+    let interpolation = unseen_foot_sliding(model.joint_map(), |history, key| {
+        [0, 1].map(|c| {
+            let last = &history[c][history[c].len() - 1];
+            let mut frames = interpolate_features(last, &key[c], 49);
+            frames.push(key[c].clone());
+            frames
+        })
+    });
+    println!(
+        "foot sliding (m/s): shipped {shipped:.3}, interpolation {interpolation:.3}, \
+         the model before {before:.3}"
+    );
+    assert!(
+        shipped <= interpolation,
+        "{shipped} against interpolation's {interpolation}"
+    );
+    assert!(
+        shipped < 0.95 * before,
+        "{shipped} against the model before's {before}"
+    );
 }
 
 /// Both fighters of a 20-second generated bout from `seed`, a seed no shipped split contains.
