@@ -374,9 +374,13 @@ fn unseen_foot_sliding(
 /// [`unseen_foot_sliding`] of a checkpoint's in-betweens (the network's own feet), which must
 /// land every keypose.
 fn model_foot_sliding(file: &str) -> f32 {
+    model_foot_sliding_of(&Inbetweener::load(&repo_root().join(file)).unwrap(), file)
+}
+
+/// [`model_foot_sliding`] of a loaded model (`file` names it in messages).
+fn model_foot_sliding_of(model: &Inbetweener, file: &str) -> f32 {
     use duet_nn::infer::ReachOptions;
-    let model = Inbetweener::load(&repo_root().join(file)).unwrap();
-    unseen_foot_sliding(&model.joint_map().clone(), |history, key| {
+    unseen_foot_sliding(model.joint_map(), |history, key| {
         let made = model
             .inbetween(history, &[(key.clone(), 50)], &ReachOptions::default())
             .unwrap()
@@ -409,9 +413,10 @@ fn the_foot_experiment_slides_its_feet_less() {
 #[test]
 fn the_shipped_sparring_model_slides_its_feet_no_more_than_interpolation() {
     use duet_motion::baselines::interpolate_features;
-    let shipped = model_foot_sliding("models/sparring.safetensors");
+    let file = "models/sparring.safetensors";
+    let model = Inbetweener::load(&repo_root().join(file)).unwrap();
+    let shipped = model_foot_sliding_of(&model, file);
     let before = model_foot_sliding("models/experiments/sparring-light-adversary.safetensors");
-    let model = Inbetweener::load(&repo_root().join("models/sparring.safetensors")).unwrap();
     let interpolation = unseen_foot_sliding(model.joint_map(), |history, key| {
         [0, 1].map(|c| {
             let last = &history[c][history[c].len() - 1];

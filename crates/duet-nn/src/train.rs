@@ -295,8 +295,9 @@ pub fn rollout(
         Some(Tensor::from_vec(ids.clone(), ids.len(), &device)?)
     };
     // Each foot's planted height in each window: its lowest point in the data over the window.
+    // Only training uses the contact term, so validation does not compute it.
     let rest = match &feet {
-        Some(ids) if objective.lambda_contact > 0.0 && objective.drawn.is_some() => {
+        Some(ids) if train && objective.lambda_contact > 0.0 && objective.drawn.is_some() => {
             let window = Tensor::cat(&[&batch.context, &batch.target], 1)?;
             let heights = norm
                 .offsets_to_absolute(&window, &batch.keypose_raw)?

@@ -116,7 +116,6 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     let first_train = TrainConfig {
         lambda_drawn: 0.0,
         lambda_foot: 0.0,
-        lambda_contact: 0.0,
         ..base.clone()
     };
     let pool = rayon::ThreadPoolBuilder::new()
