@@ -10,6 +10,7 @@
 //! gap length itself.
 
 use candle_core::{DType, Device, Tensor};
+use candle_nn::Optimizer;
 use duet_data::rng::SplitMix64;
 use duet_motion::Transform;
 use duet_motion::features::{CHANNELS, JointFeature, change_frame};
@@ -19,6 +20,7 @@ use duet_nn::infer::Frame;
 
 use crate::EvalError;
 use crate::motion::PairMotion;
+use crate::nets::{Mlp, Standardiser, adam};
 
 /// Sine basis functions per joint channel.
 pub const BASIS: usize = 8;
@@ -32,11 +34,14 @@ const RIDGE: [f64; 4] = [1e-3, 1e-2, 1e-1, 1.0];
 /// Frames that map the gap length to 1.0 among the inputs.
 const GAP_SCALE: f64 = 60.0;
 
-/// A fitted linear in-betweener.
+/// A fitted learned in-betweener: ridge regression (the `linear` floor) or, with
+/// [`LinearBaseline::fit_mlp`], the ridge corrected by a small MLP on the same inputs (`mlp`).
 #[derive(Clone, Debug)]
 pub struct LinearBaseline {
-    /// (inputs, BASIS * J * C) row-major.
-    weights: Vec<f64>,
+    /// (inputs + 1, BASIS * J * C) row-major, the last row the constant's.
+    ridge_weights: Vec<f64>,
+    /// The MLP of what the ridge leaves, predicting it standardised by the `Standardiser`.
+    network: Option<(Mlp, Standardiser)>,
     /// Per input: mean and scale it was standardised with.
     input_mean: Vec<f64>,
     input_scale: Vec<f64>,
@@ -48,6 +53,62 @@ pub struct LinearBaseline {
     pub segments: usize,
     /// The penalty chosen on the held-out segments (per segment, standardised inputs).
     pub ridge: f64,
+}
+
+/// Settings of [`LinearBaseline::fit_mlp`].
+#[derive(Clone, Copy, Debug)]
+pub struct MlpSettings {
+    /// Width of each of the two hidden layers.
+    pub hidden: usize,
+    /// At most this many passes over the training segments.
+    pub epochs: usize,
+    /// Stop after this many passes without a better held-out error.
+    pub patience: usize,
+    pub batch: usize,
+    pub learning_rate: f64,
+}
+
+impl Default for MlpSettings {
+    fn default() -> Self {
+        Self {
+            hidden: 512,
+            epochs: 200,
+            patience: 10,
+            batch: 128,
+            learning_rate: 1e-3,
+        }
+    }
+}
+
+/// The training segments of [`LinearBaseline`], inputs standardised.
+struct SegmentSet {
+    /// (rows, inputs) row-major, standardised.
+    xs: Vec<f64>,
+    /// (rows, outputs) row-major: the sine coefficients of the offsets from the line.
+    ys: Vec<f64>,
+    rows: usize,
+    inputs: usize,
+    outputs: usize,
+    joints: usize,
+    input_mean: Vec<f64>,
+    input_scale: Vec<f64>,
+}
+
+/// Consecutive segments the MLP holds out together (about six seconds of a take at the
+/// segment stride of salsa): neighbouring segments share most of their frames, so holding out
+/// single ones would score the fit on motion it was trained on.
+const HELD_BLOCK: usize = 100;
+
+impl SegmentSet {
+    /// Every tenth segment is held out to choose the ridge penalty.
+    fn held_out(row: usize) -> bool {
+        row % 10 == 9
+    }
+
+    /// Every tenth block of [`HELD_BLOCK`] segments is held out to choose the MLP's epoch.
+    fn held_out_block(row: usize) -> bool {
+        (row / HELD_BLOCK) % 10 == 9
+    }
 }
 
 /// Ridge weights `(X^T X + ridge n I)^-1 X^T Y` for `X` (n, d) and `Y` (n, o), in f64.
@@ -185,10 +246,10 @@ fn invert(a: &[f64], n: usize) -> candle_core::Result<Vec<f64>> {
     li.t()?.contiguous()?.matmul(&li)?.flatten_all()?.to_vec1()
 }
 
-impl LinearBaseline {
-    /// Fits on every character of the training takes: segments every few frames, each to a
-    /// keypose a seeded gap of [`GAPS`] frames later.
-    pub fn fit(train: &[PairMotion], body: &BodyJoints, seed: u64) -> Result<Self, EvalError> {
+impl SegmentSet {
+    /// Segments of every character of the training takes, every few frames, each to a keypose
+    /// a seeded gap of [`GAPS`] frames later.
+    fn collect(train: &[PairMotion], body: &BodyJoints, seed: u64) -> Result<Self, EvalError> {
         let mut rng = SplitMix64::new(seed ^ 0x11ea_4ba5);
         let joints = train
             .first()
@@ -260,20 +321,40 @@ impl LinearBaseline {
                 *v = (*v - m) / s;
             }
         }
+        Ok(Self {
+            xs,
+            ys,
+            rows,
+            inputs,
+            outputs,
+            joints,
+            input_mean,
+            input_scale,
+        })
+    }
+}
+
+impl SegmentSet {
+    /// The inputs with the constant appended, (rows, inputs + 1), and the coefficients.
+    fn tensors(&self) -> candle_core::Result<(Tensor, Tensor)> {
         // A constant input (standardised inputs have mean 0, so it is barely penalised).
-        let x = Tensor::from_vec(xs, (rows, inputs), &Device::Cpu)?;
+        let x = Tensor::from_vec(self.xs.clone(), (self.rows, self.inputs), &Device::Cpu)?;
         let x = Tensor::cat(
-            &[&x, &Tensor::ones((rows, 1), DType::F64, &Device::Cpu)?],
+            &[&x, &Tensor::ones((self.rows, 1), DType::F64, &Device::Cpu)?],
             1,
         )?;
-        let y = Tensor::from_vec(ys, (rows, outputs), &Device::Cpu)?;
-        let held: Vec<u32> = (0..rows as u32).filter(|r| r % 10 == 9).collect();
-        let kept: Vec<u32> = (0..rows as u32).filter(|r| r % 10 != 9).collect();
-        let pick = |t: &Tensor, ids: &[u32]| -> candle_core::Result<Tensor> {
-            t.index_select(&Tensor::from_vec(ids.to_vec(), ids.len(), &Device::Cpu)?, 0)
-        };
-        let (x_fit, y_fit) = (pick(&x, &kept)?, pick(&y, &kept)?);
-        let (x_held, y_held) = (pick(&x, &held)?, pick(&y, &held)?);
+        let y = Tensor::from_vec(self.ys.clone(), (self.rows, self.outputs), &Device::Cpu)?;
+        Ok((x, y))
+    }
+
+    /// Ridge weights, (inputs + 1, outputs), with the penalty of least error on the held-out
+    /// segments, refitted on all of them.
+    fn ridge(&self) -> candle_core::Result<(Tensor, f64)> {
+        let (x, y) = self.tensors()?;
+        let (held, kept): (Vec<u32>, Vec<u32>) =
+            (0..self.rows as u32).partition(|&r| Self::held_out(r as usize));
+        let (x_fit, y_fit) = (rows_of(&x, &kept)?, rows_of(&y, &kept)?);
+        let (x_held, y_held) = (rows_of(&x, &held)?, rows_of(&y, &held)?);
         let mut best = (f64::INFINITY, RIDGE[0]);
         for ridge in RIDGE {
             let w = solve(&x_fit, &y_fit, ridge)?;
@@ -285,18 +366,136 @@ impl LinearBaseline {
                 best = (error, ridge);
             }
         }
-        let weights: Vec<f64> = solve(&x, &y, best.1)?.flatten_all()?.to_vec1()?;
-        Ok(Self {
-            weights,
-            input_mean,
-            input_scale,
-            inputs,
-            outputs,
-            joints,
+        Ok((solve(&x, &y, best.1)?, best.1))
+    }
+}
+
+fn rows_of(t: &Tensor, ids: &[u32]) -> candle_core::Result<Tensor> {
+    t.index_select(&Tensor::from_vec(ids.to_vec(), ids.len(), t.device())?, 0)
+}
+
+impl LinearBaseline {
+    /// Fits ridge regression on every character of the training takes (see [`SegmentSet`]),
+    /// its penalty chosen on held-out segments.
+    pub fn fit(train: &[PairMotion], body: &BodyJoints, seed: u64) -> Result<Self, EvalError> {
+        let set = SegmentSet::collect(train, body, seed)?;
+        let (weights, ridge) = set.ridge()?;
+        Ok(Self::new(
+            set,
+            body,
+            weights.flatten_all()?.to_vec1()?,
+            None,
+            ridge,
+        ))
+    }
+
+    /// Fits the ridge regression of [`LinearBaseline::fit`], then an MLP (two hidden ReLU
+    /// layers, its output layer starting at zero) to what the ridge leaves of the
+    /// coefficients, standardised, with Adam. It keeps the epoch with the least error on
+    /// held-out blocks of segments, the ridge alone counting as epoch 0, and stops when
+    /// `patience` epochs bring no better one: on the training takes it is never worse than
+    /// the ridge.
+    pub fn fit_mlp(
+        train: &[PairMotion],
+        body: &BodyJoints,
+        seed: u64,
+        settings: &MlpSettings,
+    ) -> Result<Self, EvalError> {
+        let set = SegmentSet::collect(train, body, seed)?;
+        let (weights, ridge) = set.ridge()?;
+        let (x, y) = set.tensors()?;
+        let residual = (&y - x.matmul(&weights)?)?.to_dtype(DType::F32)?;
+        let rows: Vec<Vec<f32>> = residual.to_vec2()?;
+        let output = Standardiser::fit(&rows);
+        let y = output.tensor(&rows.iter().collect::<Vec<_>>())?;
+        let x = x.narrow(1, 0, set.inputs)?.to_dtype(DType::F32)?;
+        let (held, mut kept): (Vec<u32>, Vec<u32>) =
+            (0..set.rows as u32).partition(|&r| SegmentSet::held_out_block(r as usize));
+        let (x_held, y_held) = (rows_of(&x, &held)?, rows_of(&y, &held)?);
+        let mut rng = SplitMix64::new(seed ^ 0x3a1b_9e77);
+        let net = Mlp::new(
+            &[set.inputs, settings.hidden, settings.hidden, set.outputs],
+            &mut rng,
+        )?;
+        net.zero_output()?;
+        let mut opt = adam(net.vars(), settings.learning_rate)?;
+        let held_error = |net: &Mlp| -> candle_core::Result<f64> {
+            let e = (net.forward(&x_held)? - &y_held)?.sqr()?.mean_all()?;
+            Ok(f64::from(e.to_scalar::<f32>()?))
+        };
+        let mut best = (held_error(&net)?, net.snapshot()?);
+        let mut since_best = 0;
+        for _ in 0..settings.epochs {
+            // Fisher-Yates with the seeded stream, so a fit is reproducible.
+            for i in (1..kept.len()).rev() {
+                kept.swap(i, rng.below(i + 1));
+            }
+            for batch in kept.chunks(settings.batch.max(1)) {
+                let loss = (net.forward(&rows_of(&x, batch)?)? - rows_of(&y, batch)?)?
+                    .sqr()?
+                    .mean_all()?;
+                opt.backward_step(&loss)?;
+            }
+            let error = held_error(&net)?;
+            if error < best.0 {
+                best = (error, net.snapshot()?);
+                since_best = 0;
+            } else {
+                // A diverged epoch counts as no better.
+                since_best += 1;
+                if since_best >= settings.patience {
+                    break;
+                }
+            }
+        }
+        let weights = weights.flatten_all()?.to_vec1()?;
+        Ok(Self::new(set, body, weights, Some((best.1, output)), ridge))
+    }
+
+    fn new(
+        set: SegmentSet,
+        body: &BodyJoints,
+        ridge_weights: Vec<f64>,
+        network: Option<(Mlp, Standardiser)>,
+        ridge: f64,
+    ) -> Self {
+        Self {
+            ridge_weights,
+            network,
+            input_mean: set.input_mean,
+            input_scale: set.input_scale,
+            inputs: set.inputs,
+            outputs: set.outputs,
+            joints: set.joints,
             body: *body,
-            segments: rows,
-            ridge: best.1,
-        })
+            segments: set.rows,
+            ridge,
+        }
+    }
+
+    /// Whether an MLP corrects the ridge regression ([`LinearBaseline::fit_mlp`]).
+    pub fn has_mlp(&self) -> bool {
+        self.network.is_some()
+    }
+
+    /// The sine coefficients of a segment with standardised inputs `x` (the constant last).
+    fn coefficients(&self, x: &[f64]) -> Result<Vec<f64>, EvalError> {
+        let mut coefficients = vec![0f64; self.outputs];
+        for (i, xi) in x.iter().enumerate().take(self.inputs + 1) {
+            let row = &self.ridge_weights[i * self.outputs..(i + 1) * self.outputs];
+            for (c, w) in coefficients.iter_mut().zip(row) {
+                *c += xi * w;
+            }
+        }
+        if let Some((net, output)) = &self.network {
+            let row: Vec<f32> = x.iter().take(self.inputs).map(|&v| v as f32).collect();
+            let input = Tensor::from_vec(row, (1, self.inputs), &Device::Cpu)?;
+            let out: Vec<f32> = net.forward(&input)?.flatten_all()?.to_vec1()?;
+            for (c, r) in coefficients.iter_mut().zip(output.restore(&out)) {
+                *c += f64::from(r);
+            }
+        }
+        Ok(coefficients)
     }
 
     pub fn joints(&self) -> usize {
@@ -311,9 +510,9 @@ impl LinearBaseline {
         last: &[JointFeature],
         key: &[JointFeature],
         frames: usize,
-    ) -> Vec<Frame> {
+    ) -> Result<Vec<Frame>, EvalError> {
         if frames == 0 {
-            return Vec::new();
+            return Ok(Vec::new());
         }
         let segment = Segment::new(before, last, key, frames, &self.body);
         let x: Vec<f64> = segment
@@ -325,14 +524,8 @@ impl LinearBaseline {
             .chain(std::iter::once(1.0))
             .collect();
         let width = self.outputs / BASIS;
-        let mut coefficients = vec![0f64; self.outputs];
-        for (i, xi) in x.iter().enumerate().take(self.inputs + 1) {
-            let row = &self.weights[i * self.outputs..(i + 1) * self.outputs];
-            for (c, w) in coefficients.iter_mut().zip(row) {
-                *c += xi * w;
-            }
-        }
-        (0..frames)
+        let coefficients = self.coefficients(&x)?;
+        Ok((0..frames)
             .map(|i| {
                 let b = basis(segment.time(i));
                 let values: Vec<f32> = segment
@@ -353,6 +546,6 @@ impl LinearBaseline {
                     .collect();
                 change_frame(&own, &segment.root, &Transform::IDENTITY)
             })
-            .collect()
+            .collect())
     }
 }

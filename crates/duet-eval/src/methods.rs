@@ -18,7 +18,8 @@ pub enum Method<'a> {
     Interpolation,
     /// The last known pose held until the next keypose's frame.
     ZeroVelocity,
-    /// Ridge regression of the offsets from interpolation, fitted on the training takes.
+    /// A regression of the offsets from interpolation fitted on the training takes: ridge
+    /// (the `linear` row) or an MLP (`mlp`).
     Linear(&'a LinearBaseline),
     /// The ground truth itself (the metrics' sanity row).
     GroundTruth,
@@ -95,22 +96,25 @@ pub fn generate(
             out.truncate(cond.horizon);
             out
         })),
-        Method::Linear(linear) => Ok([0, 1].map(|c| {
-            let mut out: Vec<Frame> = Vec::with_capacity(cond.horizon + LONGEST_GAP);
-            let (mut before, mut last) = (
-                motion.frames[c][cond.start - 2].clone(),
-                last_context(c).clone(),
-            );
-            for &k in &cond.keys {
-                let frames = (k + 1).saturating_sub(out.len());
-                out.extend(linear.segment(&before, &last, key(k, c), frames));
-                if let [.., b, l] = out.as_slice() {
-                    (before, last) = (b.clone(), l.clone());
+        Method::Linear(linear) => {
+            let character = |c: usize| -> Result<Vec<Frame>, EvalError> {
+                let mut out: Vec<Frame> = Vec::with_capacity(cond.horizon + LONGEST_GAP);
+                let (mut before, mut last) = (
+                    motion.frames[c][cond.start - 2].clone(),
+                    last_context(c).clone(),
+                );
+                for &k in &cond.keys {
+                    let frames = (k + 1).saturating_sub(out.len());
+                    out.extend(linear.segment(&before, &last, key(k, c), frames)?);
+                    if let [.., b, l] = out.as_slice() {
+                        (before, last) = (b.clone(), l.clone());
+                    }
                 }
-            }
-            out.truncate(cond.horizon);
-            out
-        })),
+                out.truncate(cond.horizon);
+                Ok(out)
+            };
+            Ok([character(0)?, character(1)?])
+        }
         Method::ZeroVelocity => Ok([0, 1].map(|c| {
             let mut out: Vec<Frame> = Vec::with_capacity(cond.horizon + LONGEST_GAP);
             let mut held = last_context(c);

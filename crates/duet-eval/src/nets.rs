@@ -35,13 +35,13 @@ pub const WINDOW: usize = 30;
 const VERSION: u32 = 2;
 
 /// A stack of dense layers with ReLU between them.
-#[derive(Debug)]
-struct Mlp {
+#[derive(Clone, Debug)]
+pub(crate) struct Mlp {
     layers: Vec<(Var, Var)>,
 }
 
 impl Mlp {
-    fn new(sizes: &[usize], rng: &mut SplitMix64) -> candle_core::Result<Self> {
+    pub(crate) fn new(sizes: &[usize], rng: &mut SplitMix64) -> candle_core::Result<Self> {
         let mut layers = Vec::new();
         for w in sizes.windows(2) {
             let (inp, out) = (w[0], w[1]);
@@ -78,14 +78,34 @@ impl Mlp {
         }
     }
 
-    fn vars(&self) -> Vec<Var> {
+    /// Zeroes the last layer, so that the network starts as the constant 0.
+    pub(crate) fn zero_output(&self) -> candle_core::Result<()> {
+        if let Some((w, b)) = self.layers.last() {
+            w.set(&w.as_tensor().zeros_like()?)?;
+            b.set(&b.as_tensor().zeros_like()?)?;
+        }
+        Ok(())
+    }
+
+    /// A copy of the current weights that further training leaves alone.
+    pub(crate) fn snapshot(&self) -> candle_core::Result<Self> {
+        let copy = |v: &Var| Var::from_tensor(&v.as_tensor().copy()?);
+        let layers = self
+            .layers
+            .iter()
+            .map(|(w, b)| Ok((copy(w)?, copy(b)?)))
+            .collect::<candle_core::Result<_>>()?;
+        Ok(Self { layers })
+    }
+
+    pub(crate) fn vars(&self) -> Vec<Var> {
         self.layers
             .iter()
             .flat_map(|(w, b)| [w.clone(), b.clone()])
             .collect()
     }
 
-    fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
+    pub(crate) fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
         let mut h = x.clone();
         for (i, (w, b)) in self.layers.iter().enumerate() {
             h = h.matmul(w.as_tensor())?.broadcast_add(b.as_tensor())?;
@@ -99,13 +119,13 @@ impl Mlp {
 
 /// Per-feature mean and standard deviation of a set of rows.
 #[derive(Clone, Debug)]
-struct Standardiser {
+pub(crate) struct Standardiser {
     mean: Vec<f32>,
     std: Vec<f32>,
 }
 
 impl Standardiser {
-    fn fit(rows: &[Vec<f32>]) -> Self {
+    pub(crate) fn fit(rows: &[Vec<f32>]) -> Self {
         let width = rows.first().map_or(0, Vec::len);
         let n = rows.len().max(1) as f64;
         let mut mean = vec![0f64; width];
@@ -126,7 +146,16 @@ impl Standardiser {
         }
     }
 
-    fn tensor(&self, rows: &[&Vec<f32>]) -> candle_core::Result<Tensor> {
+    /// A standardised row back in its own units.
+    pub(crate) fn restore(&self, row: &[f32]) -> Vec<f32> {
+        row.iter()
+            .zip(&self.mean)
+            .zip(&self.std)
+            .map(|((v, m), s)| v * s + m)
+            .collect()
+    }
+
+    pub(crate) fn tensor(&self, rows: &[&Vec<f32>]) -> candle_core::Result<Tensor> {
         let width = self.mean.len();
         let mut data = Vec::with_capacity(rows.len() * width);
         for row in rows {
@@ -167,7 +196,7 @@ impl Standardiser {
     }
 }
 
-fn adam(vars: Vec<Var>, lr: f64) -> candle_core::Result<AdamW> {
+pub(crate) fn adam(vars: Vec<Var>, lr: f64) -> candle_core::Result<AdamW> {
     AdamW::new(
         vars,
         ParamsAdamW {

@@ -160,21 +160,21 @@ fn one_seed_gives_one_report_and_the_metric_networks_are_cached() {
     }
 }
 
-#[test]
-fn the_linear_baseline_lands_on_every_keypose_and_beats_the_straight_line() {
+/// A learned baseline's summed joint error on the 30-frame conditions of `takes`, and
+/// interpolation's; asserts that it lands on every keypose exactly.
+fn learned_and_interpolation_error(
+    takes: &[PairMotion],
+    linear: &duet_eval::linear::LinearBaseline,
+) -> (f64, f64) {
     use duet_eval::conditions;
-    use duet_eval::linear::LinearBaseline;
     use duet_eval::methods::{generate, truth};
-    let f = fixture();
-    let linear = LinearBaseline::fit(&f.train, &f.map.body, 3).unwrap();
-    assert!(linear.segments > 100, "{}", linear.segments);
-    let conds = conditions::short(&f.test, 20, 30, 10);
+    let conds = conditions::short(takes, 20, 30, 10);
     assert!(!conds.is_empty());
     let (mut lin_err, mut interp_err) = (0f64, 0f64);
     for cond in &conds {
-        let motion = &f.test[cond.take];
+        let motion = &takes[cond.take];
         let t = truth(motion, cond);
-        let l = generate(Method::Linear(&linear), motion, cond, 20, None).unwrap();
+        let l = generate(Method::Linear(linear), motion, cond, 20, None).unwrap();
         let i = generate(Method::Interpolation, motion, cond, 20, None).unwrap();
         for c in 0..2 {
             for ((a, b), g) in l[c].iter().zip(&i[c]).zip(&t[c]) {
@@ -186,15 +186,49 @@ fn the_linear_baseline_lands_on_every_keypose_and_beats_the_straight_line() {
                 horizon: cond.horizon + 1,
                 ..cond.clone()
             };
-            let l = generate(Method::Linear(&linear), motion, &longer, 20, None).unwrap();
+            let l = generate(Method::Linear(linear), motion, &longer, 20, None).unwrap();
             let key = &motion.frames[c][cond.take_frame(cond.keys[0])];
             let off = duet_nn::infer::mean_distance(&l[c][cond.keys[0]], key);
             assert!(off < 1e-4, "{off} m off the keypose");
         }
     }
+    (lin_err, interp_err)
+}
+
+#[test]
+fn the_linear_baseline_lands_on_every_keypose_and_beats_the_straight_line() {
+    let f = fixture();
+    let linear = duet_eval::linear::LinearBaseline::fit(&f.train, &f.map.body, 3).unwrap();
+    assert!(linear.segments > 100, "{}", linear.segments);
+    let (lin_err, interp_err) = learned_and_interpolation_error(&f.test, &linear);
     println!("linear {lin_err:.2} vs interpolation {interp_err:.2} (summed joint error)");
     assert!(
         lin_err < 0.95 * interp_err,
         "linear {lin_err} vs interpolation {interp_err}"
+    );
+}
+
+#[test]
+fn the_mlp_baseline_lands_on_every_keypose_and_improves_on_the_ridge_where_it_learned() {
+    use duet_eval::linear::{LinearBaseline, MlpSettings};
+    let f = fixture();
+    let settings = MlpSettings {
+        hidden: 32,
+        epochs: 4,
+        ..MlpSettings::default()
+    };
+    let mlp = LinearBaseline::fit_mlp(&f.train, &f.map.body, 3, &settings).unwrap();
+    let ridge = LinearBaseline::fit(&f.train, &f.map.body, 3).unwrap();
+    assert!(mlp.has_mlp() && !ridge.has_mlp());
+    assert_eq!(mlp.ridge, ridge.ridge);
+    // On two bouts it cannot be expected to generalise (`duet eval --mlp` reports how far it
+    // does); it must land on unseen keyposes and correct the ridge on what it was fitted on.
+    learned_and_interpolation_error(&f.test, &mlp);
+    let (mlp_err, _) = learned_and_interpolation_error(&f.train[..1], &mlp);
+    let (ridge_err, _) = learned_and_interpolation_error(&f.train[..1], &ridge);
+    println!("mlp {mlp_err:.2} vs ridge {ridge_err:.2} on a training bout");
+    assert!(
+        mlp_err < 0.98 * ridge_err,
+        "mlp {mlp_err} vs ridge {ridge_err} on a training bout"
     );
 }

@@ -236,6 +236,12 @@ pub struct TrainConfig {
     /// the best checkpoint holds them; the `.last` checkpoint keeps the raw weights a resumed run
     /// continues from (its average starts afresh from them).
     pub ema: f64,
+    /// With a posterior (`ModelConfig::posterior`): the probability, per training window, that
+    /// both characters run on the prior's mean latent instead of the posterior's sample, so
+    /// that the mean, which the editor shows until the user samples and which L2P scores,
+    /// learns the best single guess while sampled latents still carry the future's variety.
+    /// 0 (every run before it) always samples the posterior.
+    pub mean_latent: f64,
 }
 
 impl Default for TrainConfig {
@@ -262,6 +268,7 @@ impl Default for TrainConfig {
             seed: 0,
             weight_decay: 0.0,
             ema: 0.0,
+            mean_latent: 0.0,
         }
     }
 }
@@ -407,6 +414,7 @@ impl TrainConfig {
         in_range("weight_decay", self.weight_decay, 0.0, 100.0)?;
         // Below 1, so the average moves; 0 turns it off.
         in_range("ema", self.ema, 0.0, 0.9999)?;
+        in_range("mean_latent", self.mean_latent, 0.0, 1.0)?;
         Ok(())
     }
 }

@@ -29,6 +29,9 @@ pub struct StepInput {
     pub frames_to_key: Vec<f32>,
     /// (2B, chunk, J, C): the true chunk, in training only, for the latent's posterior.
     pub truth: Option<Tensor>,
+    /// (2B, 1), with `truth`: 1 where a row's latent is the prior's mean instead of the
+    /// posterior's sample (`TrainConfig::mean_latent`); absent, every row samples the posterior.
+    pub mean_latent: Option<Tensor>,
 }
 
 /// The posterior of the interaction latent (training only): an encoder of the window with the
@@ -319,6 +322,12 @@ impl CrossSpaceInbetweener {
         let z = match noise {
             Some(eps) => (z_mu + eps.broadcast_mul(&(z_logvar * 0.5)?.exp()?)?)?,
             None => z_mu.clone(),
+        };
+        let z = match (&posterior, &input.mean_latent) {
+            (Some(_), Some(on_mean)) => {
+                (z.broadcast_mul(&on_mean.affine(-1.0, 1.0)?)? + mu.broadcast_mul(on_mean)?)?
+            }
+            _ => z,
         };
         let film = crate::layers::dense(
             &self.film_out,

@@ -256,6 +256,7 @@ impl Inbetweener {
             to_partner: Rigid::new(rot, trans, &self.device)?,
             frames_to_key: vec![frames_to_key as f32; 2],
             truth: None,
+            mean_latent: None,
         };
         let out = self
             .model

@@ -150,6 +150,8 @@ pub struct Objective {
     pub lambda_drawn: f64,
     pub lambda_foot: f64,
     pub lambda_contact: f64,
+    /// `TrainConfig::mean_latent`.
+    pub mean_latent: f64,
 }
 
 /// A foot moving less than this share of the position scale per frame in the data is planted.
@@ -190,6 +192,7 @@ impl Objective {
             lambda_drawn: config.lambda_drawn,
             lambda_foot: config.lambda_foot,
             lambda_contact: config.lambda_contact,
+            mean_latent: config.mean_latent,
         })
     }
 }
@@ -308,6 +311,20 @@ pub fn rollout(
         }
         _ => None,
     };
+    // One coin per window for the whole rollout, both characters alike (see
+    // `TrainConfig::mean_latent`).
+    let mean_latent = if train && objective.mean_latent > 0.0 {
+        let coins: Vec<f32> = (0..batch.size)
+            .map(|_| f32::from(u8::from(f64::from(rng.unit()) < objective.mean_latent)))
+            .collect();
+        Some(Tensor::from_vec(
+            [coins.clone(), coins].concat(),
+            (rows, 1),
+            &device,
+        )?)
+    } else {
+        None
+    };
     for p in 0..steps {
         let frames_to_key: Vec<f32> = batch
             .frames_to_key
@@ -329,6 +346,7 @@ pub fn rollout(
             frames_to_key,
             // The posterior sees the truth in training only: validation samples the prior.
             truth: train.then(|| truth.clone()),
+            mean_latent: mean_latent.clone(),
         };
         let noise = if train {
             Some(Tensor::randn(0f32, 1.0, (rows, config.latent), &device)?)

@@ -607,3 +607,47 @@ fn redrawn_windows_are_what_the_generator_trains_on() {
     let state = run_with(Some(&source), "drawn").expect("trains on the drawn windows");
     assert_eq!(state.step, 2);
 }
+
+/// `TrainConfig::mean_latent`: a row marked for the mean runs on the prior's mean latent even
+/// when the posterior has seen the truth and noise is drawn, as inference without sampling
+/// does; an unmarked row samples the posterior.
+#[test]
+fn a_row_on_the_mean_latent_ignores_the_posterior_and_the_noise() {
+    use duet_nn::inbetween::StepInput;
+    let (dataset, windows, mut config) = fixture("mean-latent");
+    config.posterior = true;
+    let model = loud_model(&config);
+    let meta = meta(&dataset, &windows, &config);
+    let norm = Normaliser::new(&meta.stats, config.joints, &Device::Cpu).unwrap();
+    let batch = make_batch(&windows, &[0, 1], &norm, &Device::Cpu).unwrap();
+    let rows = 2 * batch.size;
+    let input = |truth: bool, on_mean: Option<f32>| StepInput {
+        context: batch.context.clone(),
+        keypose: batch.keypose.clone(),
+        keypose_raw: batch.keypose_raw.clone(),
+        to_partner: batch.to_partner.clone(),
+        frames_to_key: batch.frames_to_key.clone(),
+        truth: truth.then(|| batch.target.narrow(1, 0, config.chunk).unwrap()),
+        mean_latent: on_mean.map(|v| Tensor::full(v, (rows, 1), &Device::Cpu).unwrap()),
+    };
+    let noise = Tensor::randn(0f32, 3.0, (rows, config.latent), &Device::Cpu).unwrap();
+    let chunk = |input: &StepInput, noise: Option<&Tensor>| -> Vec<f32> {
+        let out = model.generator.step(input, &norm, noise, false).unwrap();
+        out.chunk.flatten_all().unwrap().to_vec1().unwrap()
+    };
+    let gap = |a: &[f32], b: &[f32]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0f32, f32::max)
+    };
+    let at_mean = chunk(&input(false, None), None);
+    let marked = chunk(&input(true, Some(1.0)), Some(&noise));
+    let sampled = chunk(&input(true, Some(0.0)), Some(&noise));
+    assert!(gap(&marked, &at_mean) < 1e-5, "{}", gap(&marked, &at_mean));
+    assert!(
+        gap(&sampled, &at_mean) > 1e-3,
+        "{}",
+        gap(&sampled, &at_mean)
+    );
+}

@@ -25,6 +25,11 @@ pub struct Args {
     /// Also score the zero-velocity and interpolation baselines and the ground truth.
     #[arg(long)]
     baselines: bool,
+    /// Also score a row labelled `mlp`: the `linear` row's ridge regression corrected by an MLP
+    /// on the same inputs (two hidden ReLU layers of 512, stopped early on held-out blocks of
+    /// training segments), a non-linear floor. A few minutes in a release build.
+    #[arg(long)]
+    mlp: bool,
     /// The train/test split by take (default: the first checkpoint's, next to it).
     #[arg(long)]
     split: Option<PathBuf>,
@@ -199,6 +204,24 @@ pub fn run(args: &Args) -> Result<()> {
     } else {
         None
     };
+    let mlp = if args.mlp {
+        eprintln!("fitting the MLP baseline on the training takes");
+        let started = std::time::Instant::now();
+        let mlp = duet_eval::linear::LinearBaseline::fit_mlp(
+            &train,
+            &dataset.joint_map.body,
+            args.seed,
+            &duet_eval::linear::MlpSettings::default(),
+        )?;
+        eprintln!(
+            "fitted the MLP baseline on {} segments in {:.0} s",
+            mlp.segments,
+            started.elapsed().as_secs_f64()
+        );
+        Some(mlp)
+    } else {
+        None
+    };
     let mut methods: Vec<(String, Method<'_>)> = models
         .iter()
         .map(|(name, model)| (name.clone(), Method::Model(model)))
@@ -210,6 +233,9 @@ pub fn run(args: &Args) -> Result<()> {
             methods.push(("linear".into(), Method::Linear(linear)));
         }
         methods.push(("ground truth".into(), Method::GroundTruth));
+    }
+    if let Some(mlp) = &mlp {
+        methods.push(("mlp".into(), Method::Linear(mlp)));
     }
     let report = duet_eval::evaluate(&inputs, &methods, &config, &mut progress_printer())?;
     let markdown = report.to_markdown();
