@@ -201,47 +201,70 @@ fn shipped_ablations_run_as_many_parameters_as_the_full_model() {
     }
 }
 
-/// The posterior experiments (`models/experiments/`): two seeds of the latent give visibly
-/// different in-betweens of one gap, where the model without a posterior trained as long gives
-/// nearly the same one; both land on the keypose.
+/// How far two seeds of the latent put the characters apart 20 frames into 40-frame gaps of
+/// `features` (each character's frames in world), checking that both seeds land on the
+/// keypose.
+fn sample_spread(file: &str, features: [&[Frame]; 2]) -> f32 {
+    use duet_nn::infer::{Noise, ReachOptions};
+    let model = Inbetweener::load(&repo_root().join(file)).unwrap();
+    let (mut total, mut n) = (0.0, 0);
+    // Four gaps spread over the take.
+    let len = features[0].len().min(features[1].len());
+    assert!(len > 100, "{len} frames");
+    for start in (0..4).map(|i| 20 + i * (len - 60) / 4) {
+        let history = [0, 1].map(|c| features[c][start - 20..start].to_vec());
+        let key = [0, 1].map(|c| features[c][start + 39].clone());
+        let run = |seed| {
+            model
+                .stream(
+                    history.clone(),
+                    &[(key.clone(), 40)],
+                    &ReachOptions::default(),
+                    Noise::Seeded(seed),
+                    |_| std::ops::ControlFlow::Continue(()),
+                )
+                .unwrap()
+                .frames
+        };
+        let (a, b) = (run(1), run(2));
+        for c in 0..2 {
+            total += mean_distance(&a[c][19], &b[c][19]);
+            n += 1;
+            assert!(
+                mean_distance(&a[c][39], &key[c]) < 1e-3,
+                "{file} missed a keypose"
+            );
+        }
+    }
+    total / n as f32
+}
+
+/// Asserts that `posterior` samples visibly different in-betweens (over 3 cm apart, and over
+/// three times as far apart as `without`'s).
+fn assert_samples_differ(posterior: &str, without: &str, features: [&[Frame]; 2]) {
+    let (with, plain) = (
+        sample_spread(posterior, features),
+        sample_spread(without, features),
+    );
+    println!(
+        "two seeds 20 frames into a 40-frame gap: {posterior} {with:.4} m, {without} {plain:.4} m"
+    );
+    assert!(
+        with > 3.0 * plain && with > 0.03,
+        "{posterior}: {with} vs {plain}"
+    );
+}
+
+/// The sparring posterior experiments (`models/experiments/`): two seeds of the latent give
+/// visibly different in-betweens of one gap on an unseen bout, where a model without a
+/// posterior trained as long gives nearly the same one; both land on the keypose.
 #[test]
 fn the_posterior_experiment_samples_visibly_different_motion() {
-    use duet_nn::infer::{Noise, ReachOptions};
-    let spread = |file: &str| -> f32 {
-        let model = Inbetweener::load(&repo_root().join(file)).unwrap();
-        let bout = unseen_bout(6);
-        let map = model.joint_map();
-        let features = [&bout[0], &bout[1]].map(|c| map.clip_features(c));
-        let (mut total, mut n) = (0.0, 0);
-        for start in [60, 200, 340, 480] {
-            let history = [0, 1].map(|c| features[c][start - 20..start].to_vec());
-            let key = [0, 1].map(|c| features[c][start + 39].clone());
-            let run = |seed| {
-                model
-                    .stream(
-                        history.clone(),
-                        &[(key.clone(), 40)],
-                        &ReachOptions::default(),
-                        Noise::Seeded(seed),
-                        |_| std::ops::ControlFlow::Continue(()),
-                    )
-                    .unwrap()
-                    .frames
-            };
-            let (a, b) = (run(1), run(2));
-            for c in 0..2 {
-                total += mean_distance(&a[c][19], &b[c][19]);
-                n += 1;
-                assert!(
-                    mean_distance(&a[c][39], &key[c]) < 1e-3,
-                    "{file} missed a keypose"
-                );
-            }
-        }
-        total / n as f32
-    };
+    let model = Inbetweener::load(&repo_root().join("models/sparring.safetensors")).unwrap();
+    let bout = unseen_bout(6);
+    let features = [&bout[0], &bout[1]].map(|c| model.joint_map().clip_features(c));
     // Each posterior model against a model without one: the budget-matched full model, and
-    // the shipped model trained as long.
+    // the sparring model without a posterior trained as long.
     for (posterior, without) in [
         (
             "models/experiments/sparring-posterior.safetensors",
@@ -249,22 +272,40 @@ fn the_posterior_experiment_samples_visibly_different_motion() {
         ),
         (
             "models/experiments/sparring-posterior-long.safetensors",
-            "models/sparring.safetensors",
+            "models/experiments/sparring-light-adversary.safetensors",
         ),
         (
             "models/experiments/sparring-posterior-average.safetensors",
-            "models/sparring.safetensors",
+            "models/experiments/sparring-light-adversary.safetensors",
         ),
     ] {
-        let (with, plain) = (spread(posterior), spread(without));
-        println!(
-            "two seeds 20 frames into a 40-frame gap: {posterior} {with:.4} m, {without} {plain:.4} m"
-        );
-        assert!(
-            with > 3.0 * plain && with > 0.03,
-            "{posterior}: {with} vs {plain}"
-        );
+        assert_samples_differ(posterior, without, [&features[0], &features[1]]);
     }
+}
+
+/// The shipped salsa model, trained with a posterior and the mean latent, samples visibly
+/// different in-betweens on its test take, where the salsa model shipped before it (no
+/// posterior) gives nearly the same one twice.
+#[test]
+fn the_shipped_salsa_model_samples_visibly_different_motion() {
+    use duet_data::split::{Part, Split};
+    use duet_eval::motion::PairMotion;
+    let Some(dir) = duet_tests::dataset("cmu-salsa") else {
+        return;
+    };
+    let dataset = duet_data::PairDataset::open(&dir).unwrap();
+    let split = Split::read(
+        &repo_root().join("models/salsa.split.json"),
+        &dataset.take_ids(),
+    )
+    .unwrap();
+    let id = &split.part(Part::Test)[0];
+    let motion = PairMotion::from_take(dataset.take(id).unwrap(), &dataset.joint_map);
+    assert_samples_differ(
+        "models/salsa.safetensors",
+        "models/experiments/salsa-redraw.safetensors",
+        [&motion.frames[0], &motion.frames[1]],
+    );
 }
 
 /// Each shipped model is drawn the way its validation takes chose (`duet drawing`): both were
