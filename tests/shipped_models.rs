@@ -283,6 +283,21 @@ fn the_posterior_experiment_samples_visibly_different_motion() {
     }
 }
 
+/// The shipped sparring model, trained with a posterior and the mean latent, samples visibly
+/// different in-betweens on an unseen bout, where the sparring model shipped before it (no
+/// posterior) gives nearly the same one twice.
+#[test]
+fn the_shipped_sparring_model_samples_visibly_different_motion() {
+    let model = Inbetweener::load(&repo_root().join("models/sparring.safetensors")).unwrap();
+    let bout = unseen_bout(6);
+    let features = [&bout[0], &bout[1]].map(|c| model.joint_map().clip_features(c));
+    assert_samples_differ(
+        "models/sparring.safetensors",
+        "models/experiments/sparring-contact.safetensors",
+        [&features[0], &features[1]],
+    );
+}
+
 /// The shipped salsa model, trained with a posterior and the mean latent, samples visibly
 /// different in-betweens on its test take, where the salsa model shipped before it (no
 /// posterior) gives nearly the same one twice.
@@ -449,8 +464,8 @@ fn the_foot_experiment_slides_its_feet_less() {
 }
 
 /// The shipped sparring model, trained with the contact term, slides its feet no more than
-/// interpolation does on a bout it never saw (the goal for Foot@50), and less than the model
-/// shipped before it, the same recipe without the term.
+/// interpolation does on a bout it never saw (the goal for Foot@50), and less than
+/// `sparring-light-adversary`, its recipe without the term.
 #[test]
 fn the_shipped_sparring_model_slides_its_feet_no_more_than_interpolation() {
     use duet_motion::baselines::interpolate_features;
@@ -468,7 +483,7 @@ fn the_shipped_sparring_model_slides_its_feet_no_more_than_interpolation() {
     });
     println!(
         "foot sliding (m/s): shipped {shipped:.3}, interpolation {interpolation:.3}, \
-         the model before {before:.3}"
+         without the contact term {before:.3}"
     );
     assert!(
         shipped <= interpolation,
@@ -476,7 +491,7 @@ fn the_shipped_sparring_model_slides_its_feet_no_more_than_interpolation() {
     );
     assert!(
         shipped < 0.95 * before,
-        "{shipped} against the model before's {before}"
+        "{shipped} against {before} without the contact term"
     );
 }
 
