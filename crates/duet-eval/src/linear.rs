@@ -1,5 +1,7 @@
 //! The learned linear baseline: the floor a network must clear. Ridge regression, in closed
-//! form, of each character's offsets from interpolation, fitted on the training takes.
+//! form, of each character's offsets from interpolation, fitted on the training takes; and
+//! the same ridge corrected by an MLP on the same inputs ([`LinearBaseline::fit_mlp`]), which
+//! asks whether that floor is low only because it is linear.
 //!
 //! Each segment (from the last known frame to a keypose `n` frames later) is worked in the
 //! keypose's own root frame. The offsets from the straight line are written on a sine basis,
@@ -98,18 +100,6 @@ struct SegmentSet {
 /// segment stride of salsa): neighbouring segments share most of their frames, so holding out
 /// single ones would score the fit on motion it was trained on.
 const HELD_BLOCK: usize = 100;
-
-impl SegmentSet {
-    /// Every tenth segment is held out to choose the ridge penalty.
-    fn held_out(row: usize) -> bool {
-        row % 10 == 9
-    }
-
-    /// Every tenth block of [`HELD_BLOCK`] segments is held out to choose the MLP's epoch.
-    fn held_out_block(row: usize) -> bool {
-        (row / HELD_BLOCK) % 10 == 9
-    }
-}
 
 /// Ridge weights `(X^T X + ridge n I)^-1 X^T Y` for `X` (n, d) and `Y` (n, o), in f64.
 fn solve(x: &Tensor, y: &Tensor, ridge: f64) -> candle_core::Result<Tensor> {
@@ -332,9 +322,17 @@ impl SegmentSet {
             input_scale,
         })
     }
-}
 
-impl SegmentSet {
+    /// Every tenth segment is held out to choose the ridge penalty.
+    fn held_out(row: usize) -> bool {
+        row % 10 == 9
+    }
+
+    /// Every tenth block of [`HELD_BLOCK`] segments is held out to choose the MLP's epoch.
+    fn held_out_block(row: usize) -> bool {
+        (row / HELD_BLOCK) % 10 == 9
+    }
+
     /// The inputs with the constant appended, (rows, inputs + 1), and the coefficients.
     fn tensors(&self) -> candle_core::Result<(Tensor, Tensor)> {
         // A constant input (standardised inputs have mean 0, so it is barely penalised).
@@ -347,14 +345,14 @@ impl SegmentSet {
         Ok((x, y))
     }
 
-    /// Ridge weights, (inputs + 1, outputs), with the penalty of least error on the held-out
-    /// segments, refitted on all of them.
-    fn ridge(&self) -> candle_core::Result<(Tensor, f64)> {
-        let (x, y) = self.tensors()?;
+    /// Ridge weights, (inputs + 1, outputs), from [`Self::tensors`]' `x` and `y`, with the
+    /// penalty of least error on the held-out segments, refitted on all of them.
+    fn ridge(x: &Tensor, y: &Tensor) -> candle_core::Result<(Tensor, f64)> {
+        let rows = x.dim(0)?;
         let (held, kept): (Vec<u32>, Vec<u32>) =
-            (0..self.rows as u32).partition(|&r| Self::held_out(r as usize));
-        let (x_fit, y_fit) = (rows_of(&x, &kept)?, rows_of(&y, &kept)?);
-        let (x_held, y_held) = (rows_of(&x, &held)?, rows_of(&y, &held)?);
+            (0..rows as u32).partition(|&r| Self::held_out(r as usize));
+        let (x_fit, y_fit) = (rows_of(x, &kept)?, rows_of(y, &kept)?);
+        let (x_held, y_held) = (rows_of(x, &held)?, rows_of(y, &held)?);
         let mut best = (f64::INFINITY, RIDGE[0]);
         for ridge in RIDGE {
             let w = solve(&x_fit, &y_fit, ridge)?;
@@ -366,7 +364,7 @@ impl SegmentSet {
                 best = (error, ridge);
             }
         }
-        Ok((solve(&x, &y, best.1)?, best.1))
+        Ok((solve(x, y, best.1)?, best.1))
     }
 }
 
@@ -379,7 +377,8 @@ impl LinearBaseline {
     /// its penalty chosen on held-out segments.
     pub fn fit(train: &[PairMotion], body: &BodyJoints, seed: u64) -> Result<Self, EvalError> {
         let set = SegmentSet::collect(train, body, seed)?;
-        let (weights, ridge) = set.ridge()?;
+        let (x, y) = set.tensors()?;
+        let (weights, ridge) = SegmentSet::ridge(&x, &y)?;
         Ok(Self::new(
             set,
             body,
@@ -402,8 +401,8 @@ impl LinearBaseline {
         settings: &MlpSettings,
     ) -> Result<Self, EvalError> {
         let set = SegmentSet::collect(train, body, seed)?;
-        let (weights, ridge) = set.ridge()?;
         let (x, y) = set.tensors()?;
+        let (weights, ridge) = SegmentSet::ridge(&x, &y)?;
         let residual = (&y - x.matmul(&weights)?)?.to_dtype(DType::F32)?;
         let rows: Vec<Vec<f32>> = residual.to_vec2()?;
         let output = Standardiser::fit(&rows);

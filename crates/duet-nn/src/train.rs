@@ -312,8 +312,8 @@ pub fn rollout(
         _ => None,
     };
     // One coin per window for the whole rollout, both characters alike (see
-    // `TrainConfig::mean_latent`).
-    let mean_latent = if train && objective.mean_latent > 0.0 {
+    // `TrainConfig::mean_latent`); without a posterior every latent is the prior's already.
+    let mean_latent = if train && config.posterior && objective.mean_latent > 0.0 {
         let coins: Vec<f32> = (0..batch.size)
             .map(|_| f32::from(u8::from(f64::from(rng.unit()) < objective.mean_latent)))
             .collect();

@@ -651,3 +651,43 @@ fn a_row_on_the_mean_latent_ignores_the_posterior_and_the_noise() {
         gap(&sampled, &at_mean)
     );
 }
+
+/// A training rollout with `mean_latent` 1 runs every window on the prior's mean: two rollouts
+/// agree whatever latent noise they draw (dropout off), where with 0 they sample the posterior
+/// and differ.
+#[test]
+fn training_rollouts_on_the_mean_latent_ignore_the_noise() {
+    let (dataset, windows, mut config) = fixture("mean-latent-rollout");
+    config.posterior = true;
+    config.dropout = 0.0;
+    let model = loud_model(&config);
+    let meta = meta(&dataset, &windows, &config);
+    let norm = Normaliser::new(&meta.stats, config.joints, &Device::Cpu).unwrap();
+    let batch = make_batch(&windows, &[0, 1], &norm, &Device::Cpu).unwrap();
+    let frames = |mean_latent: f64| -> Vec<f32> {
+        let train = TrainConfig {
+            mean_latent,
+            ..TrainConfig::default()
+        };
+        let objective = Objective::new(&meta, &train).unwrap();
+        let how = Free {
+            steps: 2,
+            sampling: 0.0,
+            train: true,
+            prior_only: false,
+        };
+        let mut rng = duet_data::rng::SplitMix64::new(3);
+        let out = rollout(&model, &batch, &norm, &objective, how, &mut rng).unwrap();
+        out.frames.flatten_all().unwrap().to_vec1().unwrap()
+    };
+    let gap = |a: &[f32], b: &[f32]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0f32, f32::max)
+    };
+    let (a, b) = (frames(1.0), frames(1.0));
+    assert!(gap(&a, &b) < 1e-5, "{}", gap(&a, &b));
+    let (c, d) = (frames(0.0), frames(0.0));
+    assert!(gap(&c, &d) > 1e-3, "{}", gap(&c, &d));
+}
