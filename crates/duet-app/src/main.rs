@@ -35,6 +35,8 @@ enum Command {
     Train(commands::train::Args),
     /// In-between a take of a data set from its context to its keyposes, as BVH.
     Inbetween(commands::inbetween::Args),
+    /// Make an editor scene from a take of a data set, on its joints (for a model trained on it).
+    Scene(commands::scene::Args),
     /// Score 30-frame in-betweens on the test takes against the baselines.
     Eval(commands::eval::Args),
     /// Whether a model's arms and legs are better drawn onto its own hands and feet, on the
@@ -59,6 +61,7 @@ fn main() -> ExitCode {
         Some(Command::Synth(args)) => commands::synth::run(&args),
         Some(Command::Train(args)) => commands::train::run(&args),
         Some(Command::Inbetween(args)) => commands::inbetween::run(&args),
+        Some(Command::Scene(args)) => commands::scene::run(&args),
         Some(Command::Eval(args)) => commands::eval::run(&args),
         Some(Command::Drawing(args)) => commands::drawing::run(&args),
         Some(Command::Mannequin(args)) => commands::mannequin::run(&args),

@@ -69,7 +69,7 @@ pub enum DefaultSceneError {
     Sparring(#[from] sparring::SparringError),
     #[error("the sparring skeleton has no joint map: {0}")]
     JointMap(#[from] duet_data::joint_map::JointMapError),
-    #[error("the generated bout is too short")]
+    #[error("the clips are too short for the history and keyposes asked for")]
     Short,
 }
 
@@ -78,31 +78,45 @@ pub fn generate_default_scene() -> Result<SceneDoc, DefaultSceneError> {
     let bouts = sparring::generate(&BOUT)?;
     let bout = bouts.first().ok_or(DefaultSceneError::Short)?;
     let map = JointMap::all(&bout.a.skeleton)?;
-    let last = START - 1;
-    if bout.a.frame_count().min(bout.b.frame_count()) <= last + KEY_FRAMES[2] {
+    scene_from_clips(&map, [&bout.a, &bout.b], START, &KEY_FRAMES, "sparring")
+}
+
+/// A scene from two clips recorded together: the `MIN_HISTORY` frames before `start` as its
+/// history and the clips' poses `keys` frames after the last history frame as its keyposes
+/// (labelled `"{label} frame N"`), on the joints of `map`, rounded as the stored scenes are.
+pub fn scene_from_clips(
+    map: &JointMap,
+    clips: [&duet_motion::Clip; 2],
+    start: usize,
+    keys: &[usize],
+    label: &str,
+) -> Result<SceneDoc, DefaultSceneError> {
+    let last = start.checked_sub(1).ok_or(DefaultSceneError::Short)?;
+    let latest = keys.iter().max().copied().unwrap_or(0);
+    let frames = clips[0].frame_count().min(clips[1].frame_count());
+    if start < MIN_HISTORY || last + latest >= frames {
         return Err(DefaultSceneError::Short);
     }
-    let clips = [&bout.a, &bout.b];
     let frame = |c: usize, f: usize| {
         round(from_frame(
             &map.features(&clips[c].skeleton, &clips[c].poses[f]),
         ))
     };
-    let history = [0, 1].map(|c| (START - MIN_HISTORY..START).map(|f| frame(c, f)).collect());
-    let keyposes = KEY_FRAMES
+    let history = [0, 1].map(|c| (start - MIN_HISTORY..start).map(|f| frame(c, f)).collect());
+    let keyposes = keys
         .iter()
         .map(|&k| Keypose {
             frame: k,
             poses: [frame(0, last + k), frame(1, last + k)],
             edits: Default::default(),
-            label: format!("sparring frame {}", last + k),
+            label: format!("{label} frame {}", last + k),
             captured: None,
         })
         .collect();
     Ok(SceneDoc {
         format: FORMAT,
         joints: map.names.clone(),
-        fps: sparring::FPS,
+        fps: clips[0].fps,
         history,
         keyposes,
     })

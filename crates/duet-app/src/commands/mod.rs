@@ -14,6 +14,7 @@ pub mod inbetween;
 pub mod inspect;
 pub mod mannequin;
 pub mod render;
+pub mod scene;
 pub mod synth;
 pub mod train;
 

@@ -463,3 +463,70 @@ fn drawing_is_chosen_on_the_validation_takes_and_stored() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `duet scene` makes a scene from a salsa take on the salsa joints, which the salsa model
+/// (refused by the default sparring scene) in-betweens through `duet inbetween --scene`; a take
+/// it does not have or a start without history is refused with a message.
+#[test]
+fn a_scene_from_a_salsa_take_runs_the_salsa_model() {
+    let Some(salsa) = dataset("cmu-salsa") else {
+        return;
+    };
+    let dir = std::env::temp_dir().join(format!("duet-cli-take-scene-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("salsa.json");
+    let text = ok(&duet(&[
+        "scene",
+        "--data",
+        s(&salsa),
+        "--take",
+        "04",
+        "--start",
+        "100",
+        "--keys",
+        "30,60",
+        "--out",
+        s(&path),
+    ]));
+    assert!(text.contains("2 keyposes from take 04"), "{text}");
+    let scene = duet_engine::storage::load(&path).unwrap();
+    let checkpoint = repo_root().join("models/salsa.safetensors");
+    let model = duet_nn::infer::Inbetweener::load(&checkpoint).unwrap();
+    assert_eq!(scene.joints, model.joint_map().names);
+    assert_eq!(scene.history[0].len(), duet_engine::scene::MIN_HISTORY);
+    let frames: Vec<usize> = scene.keyposes.iter().map(|k| k.frame).collect();
+    assert_eq!(frames, [30, 60]);
+    assert_eq!(scene.keyposes[1].label, "take 04 frame 159");
+    let out = dir.join("out");
+    ok(&duet(&[
+        "inbetween",
+        "--scene",
+        s(&path),
+        "--checkpoint",
+        s(&checkpoint),
+        "--out",
+        s(&out),
+    ]));
+    let clip = duet_motion::bvh::read_file(out.join("a.bvh"), &Default::default()).unwrap();
+    assert_eq!(clip.frame_count(), duet_engine::scene::MIN_HISTORY + 60);
+    for (args, says) in [
+        (["--take", "99", "--start", "100"], "no take '99'"),
+        (
+            ["--take", "04", "--start", "5"],
+            "--start must be at least 20",
+        ),
+    ] {
+        let mut all = vec!["scene", "--data", s(&salsa), "--out"];
+        let refused_path = dir.join("refused.json");
+        all.push(s(&refused_path));
+        all.extend(args);
+        let refused = duet(&all);
+        let stderr = String::from_utf8_lossy(&refused.stderr).into_owned();
+        assert!(
+            !refused.status.success() && stderr.contains(says),
+            "{stderr}"
+        );
+        assert!(!refused_path.exists());
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -23,6 +23,11 @@ const SIZE: [f32; 2] = [1280.0, 800.0];
 /// A harness on the editor with the default scene, or `None` (with a message) when there is no
 /// graphics adapter, outside CI.
 fn editor() -> Option<Harness<'static, EditorApp>> {
+    editor_with(Startup::default_scene())
+}
+
+/// A harness on the editor opened with `startup`, or `None` as [`editor`].
+fn editor_with(startup: Startup) -> Option<Harness<'static, EditorApp>> {
     duet_tests::gpu()?;
     let mut setup = egui_kittest::wgpu::default_wgpu_setup();
     if let egui_wgpu::WgpuSetup::CreateNew(new) = &mut setup {
@@ -33,7 +38,7 @@ fn editor() -> Option<Harness<'static, EditorApp>> {
         .with_size(SIZE)
         .with_max_steps(MAX_STEPS as u64)
         .wgpu_setup(setup)
-        .build_eframe(|cc| EditorApp::new(cc, Startup::default_scene()));
+        .build_eframe(move |cc| EditorApp::new(cc, startup));
     Some(harness)
 }
 
@@ -898,4 +903,41 @@ fn posing_the_ball_turns_the_joint_freely_and_the_head_handle_aims_the_head() {
         aimed.angle_between(wanted).to_degrees() < 1.0,
         "{aimed} vs {wanted}"
     );
+}
+
+/// The salsa model, which the default sparring scene refuses, opens on a scene made from a
+/// salsa take (`duet scene`'s construction) and in-betweens it to the last keypose.
+#[test]
+fn the_salsa_model_opens_on_a_scene_from_a_salsa_take() {
+    let Some(dir) = duet_tests::dataset("cmu-salsa") else {
+        return;
+    };
+    let dataset = duet_data::PairDataset::open(&dir).unwrap();
+    let [a, b] = dataset.take("04").unwrap().clips();
+    let scene = duet_engine::defaults::scene_from_clips(
+        &dataset.joint_map,
+        [a, b],
+        100,
+        &[30, 60],
+        "take 04",
+    )
+    .unwrap();
+    let startup = Startup {
+        scene,
+        checkpoint: Some(duet_tests::repo_root().join("models/salsa.safetensors")),
+        ..Startup::default_scene()
+    };
+    let Some(mut harness) = editor_with(startup) else {
+        return;
+    };
+    step_until(&mut harness, "the salsa in-between", ready_and_complete);
+    let app = harness.state();
+    assert!(
+        app.model_label()
+            .is_some_and(|l| l.contains("salsa.safetensors")),
+        "{:?}",
+        app.model_label()
+    );
+    assert!(!app.status().error, "{:?}", app.status());
+    assert_eq!(app.track().frames()[0].len(), 60);
 }
