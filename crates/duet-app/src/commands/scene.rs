@@ -38,8 +38,11 @@ pub fn run(args: &Args) -> Result<()> {
             dataset.take_ids().join(", ")
         );
     };
-    if args.keys.is_empty() || args.keys.contains(&0) {
-        bail!("--keys needs at least one keypose, each at least 1 frame after the history");
+    if args.keys.is_empty() || args.keys.contains(&0) || !args.keys.is_sorted_by(|a, b| a < b) {
+        bail!(
+            "--keys needs at least one keypose, in increasing frames, each at least 1 frame \
+             after the history"
+        );
     }
     let frames = take.frame_count();
     let latest = args.keys.iter().max().copied().unwrap_or(0);

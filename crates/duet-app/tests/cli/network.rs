@@ -515,6 +515,7 @@ fn a_scene_from_a_salsa_take_runs_the_salsa_model() {
             ["--take", "04", "--start", "5"],
             "--start must be at least 20",
         ),
+        (["--take", "04", "--keys", "60,30"], "in increasing frames"),
     ] {
         let mut all = vec!["scene", "--data", s(&salsa), "--out"];
         let refused_path = dir.join("refused.json");
