@@ -608,6 +608,14 @@ fn redrawn_windows_are_what_the_generator_trains_on() {
     assert_eq!(state.step, 2);
 }
 
+/// The largest difference between two runs' values.
+fn gap(a: &[f32], b: &[f32]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0f32, f32::max)
+}
+
 /// `TrainConfig::mean_latent`: a row marked for the mean runs on the prior's mean latent even
 /// when the posterior has seen the truth and noise is drawn, as inference without sampling
 /// does; an unmarked row samples the posterior.
@@ -634,12 +642,6 @@ fn a_row_on_the_mean_latent_ignores_the_posterior_and_the_noise() {
     let chunk = |input: &StepInput, noise: Option<&Tensor>| -> Vec<f32> {
         let out = model.generator.step(input, &norm, noise, false).unwrap();
         out.chunk.flatten_all().unwrap().to_vec1().unwrap()
-    };
-    let gap = |a: &[f32], b: &[f32]| {
-        a.iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0f32, f32::max)
     };
     let at_mean = chunk(&input(false, None), None);
     let marked = chunk(&input(true, Some(1.0)), Some(&noise));
@@ -679,12 +681,6 @@ fn training_rollouts_on_the_mean_latent_ignore_the_noise() {
         let mut rng = duet_data::rng::SplitMix64::new(3);
         let out = rollout(&model, &batch, &norm, &objective, how, &mut rng).unwrap();
         out.frames.flatten_all().unwrap().to_vec1().unwrap()
-    };
-    let gap = |a: &[f32], b: &[f32]| {
-        a.iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0f32, f32::max)
     };
     let (a, b) = (frames(1.0), frames(1.0));
     assert!(gap(&a, &b) < 1e-5, "{}", gap(&a, &b));
