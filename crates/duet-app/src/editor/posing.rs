@@ -565,7 +565,7 @@ impl EditorApp {
 
     pub(super) fn partner_section(&mut self, ui: &mut Ui) {
         if let Some(note) = self.partners.poll() {
-            self.set_info(note);
+            self.set_note(note);
         }
         if self.posed_character().is_none() || self.selection.key.is_none() {
             return;

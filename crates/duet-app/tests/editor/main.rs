@@ -211,6 +211,33 @@ fn a_bad_checkpoint_shows_an_error_and_keeps_the_scene() {
     assert_eq!(harness.state().model_label().map(str::to_owned), model);
 }
 
+/// A checkpoint for another skeleton given at start-up is refused, and the refusal stays in
+/// the status line when the partner index finishes building in the background.
+#[test]
+fn a_start_up_refusal_stays_on_screen_while_the_background_finishes() {
+    let salsa = duet_tests::repo_root().join("models/salsa.safetensors");
+    let startup = Startup {
+        checkpoint: Some(salsa.clone()),
+        ..Startup::default_scene()
+    };
+    let Some(mut harness) = editor_with(startup) else {
+        return;
+    };
+    let path = salsa.display().to_string();
+    step_until(&mut harness, "the refusal", |app| {
+        app.status().error && app.status().text.contains(&path)
+    });
+    let message = harness.state().status().text.clone();
+    assert!(message.contains("another skeleton"), "{message}");
+    step_until(&mut harness, "the partner index", EditorApp::partners_ready);
+    for _ in 0..5 {
+        harness.step();
+    }
+    assert_eq!(harness.state().status().text, message);
+    assert!(harness.query_by_label_contains(&path).is_some());
+    assert!(harness.state().model_label().is_none());
+}
+
 #[test]
 fn the_editor_matches_its_reference_image() {
     let Some(mut harness) = ready_editor() else {

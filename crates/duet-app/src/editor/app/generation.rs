@@ -75,7 +75,7 @@ impl EditorApp {
                         if let Some(source) = source {
                             self.model_source = source;
                         }
-                        self.set_info(format!("model: {label}"));
+                        self.set_note(format!("model: {label}"));
                         // The new model in-betweens the scene again.
                         self.requested = None;
                     }

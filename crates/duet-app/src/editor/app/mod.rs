@@ -259,6 +259,15 @@ impl EditorApp {
         };
     }
 
+    /// A line about something that finished in the background (a model loaded, the partner
+    /// index built). It replaces an information line but not an error: an error stays until the
+    /// user's next action replaces it, so a refusal is not gone before it is read.
+    pub(super) fn set_note(&mut self, text: impl Into<String>) {
+        if !self.status.error {
+            self.set_info(text);
+        }
+    }
+
     /// Applies one edit as the panel would (benchmarks and tests); false when refused.
     pub fn apply_edit(&mut self, edit: SceneEdit) -> bool {
         self.edit(edit)
