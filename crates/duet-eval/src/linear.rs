@@ -8,8 +8,10 @@
 //! `sin(k pi s)` for `k = 1..=K` over the segment's normalised time `s` in [0, 1], which
 //! vanishes at both ends: the baseline leaves the last known frame continuously and lands on
 //! the keypose exactly. The K coefficients of every joint channel are a linear function of
-//! the last frame's offset from the keypose, its velocity, both times the gap length, and the
-//! gap length itself.
+//! the last frame's offset from the keypose, its velocity, the keypose itself, each of them
+//! also times the gap length, and the gap length itself. (Without the keypose among the
+//! inputs the fit only knows how far each joint has to go, not what pose it goes to: on
+//! the sparring validation bout that scored L2P@30 5.392 against 4.454 with it.)
 
 use candle_core::{DType, Device, Tensor};
 use candle_nn::Optimizer;
@@ -31,10 +33,14 @@ pub const GAPS: (usize, usize) = (5, 120);
 /// At most this many training segments (starts are spread evenly over the takes' frames).
 const MAX_SEGMENTS: usize = 12_000;
 /// Ridge penalties tried, per training segment, on standardised inputs; the one with the least
-/// error on every tenth segment (held out of that fit) is refitted on all of them.
-const RIDGE: [f64; 4] = [1e-3, 1e-2, 1e-1, 1.0];
+/// error on held-out blocks of segments (every tenth block of [`HELD_BLOCK`], left out of that
+/// fit) is refitted on all of them.
+const RIDGE: [f64; 6] = [1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0];
 /// Frames that map the gap length to 1.0 among the inputs.
 const GAP_SCALE: f64 = 60.0;
+/// Inputs per joint channel: the offset from the keypose, the velocity and the keypose, each
+/// alone and times the gap length.
+const INPUTS_PER_CHANNEL: usize = 6;
 
 /// A fitted learned in-betweener: ridge regression (the `linear` floor) or, with
 /// [`LinearBaseline::fit_mlp`], the ridge corrected by a small MLP on the same inputs (`mlp`).
@@ -96,20 +102,54 @@ struct SegmentSet {
     input_scale: Vec<f64>,
 }
 
-/// Consecutive segments the MLP holds out together (about six seconds of a take at the
+/// Consecutive segments the fits hold out together (about six seconds of a take at the
 /// segment stride of salsa): neighbouring segments share most of their frames, so holding out
 /// single ones would score the fit on motion it was trained on.
 const HELD_BLOCK: usize = 100;
 
-/// Ridge weights `(X^T X + ridge n I)^-1 X^T Y` for `X` (n, d) and `Y` (n, o), in f64.
-fn solve(x: &Tensor, y: &Tensor, ridge: f64) -> candle_core::Result<Tensor> {
-    let (rows, n) = x.dims2()?;
-    let xt = x.t()?.contiguous()?;
-    let mut a: Vec<f64> = xt.matmul(x)?.flatten_all()?.to_vec1()?;
-    for i in 0..n {
-        a[i * n + i] += ridge * rows as f64;
+/// The normal equations of a least-squares fit of `Y` (rows, o) on `X` (rows, d), in f64:
+/// formed once, solved for every penalty tried.
+struct Normal {
+    /// `X^T X`, (d, d) row-major.
+    gram: Vec<f64>,
+    /// `X^T Y`, (d, o).
+    xty: Tensor,
+    rows: usize,
+}
+
+impl Normal {
+    fn new(x: &Tensor, y: &Tensor) -> candle_core::Result<Self> {
+        let xt = x.t()?.contiguous()?;
+        Ok(Self {
+            gram: xt.matmul(x)?.flatten_all()?.to_vec1()?,
+            xty: xt.matmul(y)?,
+            rows: x.dim(0)?,
+        })
     }
-    Tensor::from_vec(invert(&a, n)?, (n, n), &Device::Cpu)?.matmul(&xt.matmul(y)?)
+
+    /// The equations of both sets of rows together.
+    fn plus(&self, other: &Self) -> candle_core::Result<Self> {
+        Ok(Self {
+            gram: self
+                .gram
+                .iter()
+                .zip(&other.gram)
+                .map(|(a, b)| a + b)
+                .collect(),
+            xty: (&self.xty + &other.xty)?,
+            rows: self.rows + other.rows,
+        })
+    }
+
+    /// Ridge weights `(X^T X + ridge rows I)^-1 X^T Y`, (d, o).
+    fn solve(&self, ridge: f64) -> candle_core::Result<Tensor> {
+        let n = self.xty.dim(0)?;
+        let mut a = self.gram.clone();
+        for i in 0..n {
+            a[i * n + i] += ridge * self.rows as f64;
+        }
+        Tensor::from_vec(invert(&a, n)?, (n, n), &Device::Cpu)?.matmul(&self.xty)
+    }
 }
 
 /// Features of `frame` in frame `to` (a transform to world), flattened.
@@ -149,11 +189,11 @@ impl Segment {
         let offset: Vec<f64> = l.iter().zip(&k).map(|(x, y)| x - y).collect();
         let velocity: Vec<f64> = l.iter().zip(&b).map(|(x, y)| x - y).collect();
         let g = frames as f64 / GAP_SCALE;
-        let mut inputs = Vec::with_capacity(4 * offset.len() + 2);
-        inputs.extend(&offset);
-        inputs.extend(&velocity);
-        inputs.extend(offset.iter().map(|o| o * g));
-        inputs.extend(velocity.iter().map(|v| v * g));
+        let mut inputs = Vec::with_capacity(INPUTS_PER_CHANNEL * offset.len() + 2);
+        for channels in [&offset, &velocity, &k] {
+            inputs.extend(channels.iter());
+            inputs.extend(channels.iter().map(|v| v * g));
+        }
         inputs.extend([g, g * g]);
         Self {
             inputs,
@@ -209,12 +249,31 @@ fn project(residuals: &[Vec<f64>], segment: &Segment) -> Vec<f64> {
     out
 }
 
+/// The dot product of `a` and `b`, summed in four lanes (which the compiler can keep in
+/// vector registers; one running sum would wait on every add).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut lanes = [0f64; 4];
+    let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = a4
+        .remainder()
+        .iter()
+        .zip(b4.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in a4.zip(b4) {
+        for ((lane, x), y) in lanes.iter_mut().zip(x).zip(y) {
+            *lane += x * y;
+        }
+    }
+    lanes.iter().sum::<f64>() + tail
+}
+
 /// Inverse of a symmetric positive definite matrix (n x n, row-major) by Cholesky.
 fn invert(a: &[f64], n: usize) -> candle_core::Result<Vec<f64>> {
     let mut l = vec![0f64; n * n];
     for i in 0..n {
         for j in 0..=i {
-            let s: f64 = (0..j).map(|k| l[i * n + k] * l[j * n + k]).sum();
+            let s = dot(&l[i * n..i * n + j], &l[j * n..j * n + j]);
             if i == j {
                 l[i * n + i] = (a[i * n + i] - s).max(1e-12).sqrt();
             } else {
@@ -222,14 +281,21 @@ fn invert(a: &[f64], n: usize) -> candle_core::Result<Vec<f64>> {
             }
         }
     }
-    // L^-1 by forward substitution, column by column.
+    // L^-1 by forward substitution, a row at a time (row i of L^-1 is (e_i - the sum of
+    // L[i][k] times row k, k < i) / L[i][i], and row k is zero past column k).
     let mut li = vec![0f64; n * n];
-    for c in 0..n {
-        for i in c..n {
-            let s: f64 = (c..i).map(|k| l[i * n + k] * li[k * n + c]).sum();
-            let e = if i == c { 1.0 } else { 0.0 };
-            li[i * n + c] = (e - s) / l[i * n + i];
+    for i in 0..n {
+        let (done, rest) = li.split_at_mut(i * n);
+        let row = &mut rest[..n];
+        row[i] = 1.0;
+        for k in 0..i {
+            let f = l[i * n + k];
+            for (r, z) in row[..=k].iter_mut().zip(&done[k * n..=k * n + k]) {
+                *r -= f * z;
+            }
         }
+        let d = l[i * n + i];
+        row[..=i].iter_mut().for_each(|r| *r /= d);
     }
     // A^-1 = L^-T L^-1, as one product.
     let li = Tensor::from_vec(li, (n, n), &Device::Cpu)?;
@@ -282,7 +348,7 @@ impl SegmentSet {
                 }
             }
         }
-        let inputs = 4 * width + 2;
+        let inputs = INPUTS_PER_CHANNEL * width + 2;
         let outputs = BASIS * width;
         if rows < 20 || joints == 0 {
             return Err(EvalError::Input(
@@ -323,14 +389,11 @@ impl SegmentSet {
         })
     }
 
-    /// Every tenth segment is held out to choose the ridge penalty.
-    fn held_out(row: usize) -> bool {
-        row % 10 == 9
-    }
-
-    /// Every tenth block of [`HELD_BLOCK`] segments is held out to choose the MLP's epoch.
-    fn held_out_block(row: usize) -> bool {
-        (row / HELD_BLOCK) % 10 == 9
+    /// Every tenth block of [`HELD_BLOCK`] segments (fewer for a set under a thousand, so that
+    /// ten blocks remain) is held out to choose the ridge penalty and the MLP's epoch.
+    fn held_out(row: usize, rows: usize) -> bool {
+        let block = (rows / 100).clamp(1, HELD_BLOCK);
+        (row / block) % 10 == 9
     }
 
     /// The inputs with the constant appended, (rows, inputs + 1), and the coefficients.
@@ -350,12 +413,12 @@ impl SegmentSet {
     fn ridge(x: &Tensor, y: &Tensor) -> candle_core::Result<(Tensor, f64)> {
         let rows = x.dim(0)?;
         let (held, kept): (Vec<u32>, Vec<u32>) =
-            (0..rows as u32).partition(|&r| Self::held_out(r as usize));
-        let (x_fit, y_fit) = (rows_of(x, &kept)?, rows_of(y, &kept)?);
+            (0..rows as u32).partition(|&r| Self::held_out(r as usize, rows));
+        let fit = Normal::new(&rows_of(x, &kept)?, &rows_of(y, &kept)?)?;
         let (x_held, y_held) = (rows_of(x, &held)?, rows_of(y, &held)?);
         let mut best = (f64::INFINITY, RIDGE[0]);
         for ridge in RIDGE {
-            let w = solve(&x_fit, &y_fit, ridge)?;
+            let w = fit.solve(ridge)?;
             let error: f64 = (x_held.matmul(&w)? - &y_held)?
                 .sqr()?
                 .sum_all()?
@@ -364,7 +427,8 @@ impl SegmentSet {
                 best = (error, ridge);
             }
         }
-        Ok((solve(x, y, best.1)?, best.1))
+        let all = fit.plus(&Normal::new(&x_held, &y_held)?)?;
+        Ok((all.solve(best.1)?, best.1))
     }
 }
 
@@ -409,7 +473,7 @@ impl LinearBaseline {
         let y = output.tensor(&rows.iter().collect::<Vec<_>>())?;
         let x = x.narrow(1, 0, set.inputs)?.to_dtype(DType::F32)?;
         let (held, mut kept): (Vec<u32>, Vec<u32>) =
-            (0..set.rows as u32).partition(|&r| SegmentSet::held_out_block(r as usize));
+            (0..set.rows as u32).partition(|&r| SegmentSet::held_out(r as usize, set.rows));
         let (x_held, y_held) = (rows_of(&x, &held)?, rows_of(&y, &held)?);
         let mut rng = SplitMix64::new(seed ^ 0x3a1b_9e77);
         let net = Mlp::new(
@@ -546,5 +610,35 @@ impl LinearBaseline {
                 change_frame(&own, &segment.root, &Transform::IDENTITY)
             })
             .collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_inverse_of_a_positive_definite_matrix_times_it_is_the_identity() {
+        let n = 37;
+        let mut rng = SplitMix64::new(4);
+        let b: Vec<f64> = (0..n * n)
+            .map(|_| rng.int(0, 2000) as f64 / 1000.0 - 1.0)
+            .collect();
+        // A = B B^T + I is symmetric positive definite.
+        let mut a = vec![0f64; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                a[i * n + j] = (0..n).map(|k| b[i * n + k] * b[j * n + k]).sum::<f64>()
+                    + if i == j { 1.0 } else { 0.0 };
+            }
+        }
+        let inverse = invert(&a, n).unwrap();
+        for i in 0..n {
+            for j in 0..n {
+                let p: f64 = (0..n).map(|k| a[i * n + k] * inverse[k * n + j]).sum();
+                let e = if i == j { 1.0 } else { 0.0 };
+                assert!((p - e).abs() < 1e-9, "({i}, {j}): {p}");
+            }
+        }
     }
 }

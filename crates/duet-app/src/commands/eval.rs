@@ -22,7 +22,8 @@ pub struct Args {
     /// A checkpoint to evaluate; repeat for several (the full model and its ablations).
     #[arg(long, required = true)]
     checkpoint: Vec<PathBuf>,
-    /// Also score the zero-velocity and interpolation baselines and the ground truth.
+    /// Also score the zero-velocity, interpolation and `linear` (ridge regression of the
+    /// offsets from interpolation, fitted on the training takes) baselines and the ground truth.
     #[arg(long)]
     baselines: bool,
     /// Also score a row labelled `mlp`: the `linear` row's ridge regression corrected by an MLP
