@@ -197,11 +197,16 @@ pub fn run(args: &Args) -> Result<()> {
     }
     let linear = if args.baselines {
         eprintln!("fitting the linear baseline on the training takes");
-        Some(duet_eval::linear::LinearBaseline::fit(
-            &train,
-            &dataset.joint_map.body,
-            args.seed,
-        )?)
+        let started = std::time::Instant::now();
+        let linear =
+            duet_eval::linear::LinearBaseline::fit(&train, &dataset.joint_map.body, args.seed)?;
+        eprintln!(
+            "fitted the linear baseline on {} segments in {:.0} s (ridge penalty {})",
+            linear.segments,
+            started.elapsed().as_secs_f64(),
+            linear.ridge
+        );
+        Some(linear)
     } else {
         None
     };
