@@ -541,6 +541,15 @@ impl LinearBaseline {
         self.network.is_some()
     }
 
+    /// The ridge regression alone, without the MLP that corrects it: what
+    /// [`LinearBaseline::fit`] returns on the same takes and seed, without fitting it again.
+    pub fn ridge_only(&self) -> Self {
+        Self {
+            network: None,
+            ..self.clone()
+        }
+    }
+
     /// The sine coefficients of a segment with standardised inputs `x` (the constant last).
     fn coefficients(&self, x: &[f64]) -> Result<Vec<f64>, EvalError> {
         let mut coefficients = vec![0f64; self.outputs];

@@ -195,21 +195,8 @@ pub fn run(args: &Args) -> Result<()> {
     if let Some(cache) = &args.cache {
         config.cache_dir = cache.clone();
     }
-    let linear = if args.baselines {
-        eprintln!("fitting the linear baseline on the training takes");
-        let started = std::time::Instant::now();
-        let linear =
-            duet_eval::linear::LinearBaseline::fit(&train, &dataset.joint_map.body, args.seed)?;
-        eprintln!(
-            "fitted the linear baseline on {} segments in {:.0} s (ridge penalty {})",
-            linear.segments,
-            started.elapsed().as_secs_f64(),
-            linear.ridge
-        );
-        Some(linear)
-    } else {
-        None
-    };
+    // The MLP's fit holds the ridge regression under it: with both rows asked for, the ridge
+    // is fitted once.
     let mlp = if args.mlp {
         eprintln!("fitting the MLP baseline on the training takes");
         let started = std::time::Instant::now();
@@ -220,13 +207,31 @@ pub fn run(args: &Args) -> Result<()> {
             &duet_eval::linear::MlpSettings::default(),
         )?;
         eprintln!(
-            "fitted the MLP baseline on {} segments in {:.0} s",
+            "fitted the MLP baseline on {} segments in {:.0} s (ridge penalty {})",
             mlp.segments,
-            started.elapsed().as_secs_f64()
+            started.elapsed().as_secs_f64(),
+            mlp.ridge
         );
         Some(mlp)
     } else {
         None
+    };
+    let linear = match (&mlp, args.baselines) {
+        (_, false) => None,
+        (Some(mlp), true) => Some(mlp.ridge_only()),
+        (None, true) => {
+            eprintln!("fitting the linear baseline on the training takes");
+            let started = std::time::Instant::now();
+            let linear =
+                duet_eval::linear::LinearBaseline::fit(&train, &dataset.joint_map.body, args.seed)?;
+            eprintln!(
+                "fitted the linear baseline on {} segments in {:.0} s (ridge penalty {})",
+                linear.segments,
+                started.elapsed().as_secs_f64(),
+                linear.ridge
+            );
+            Some(linear)
+        }
     };
     let mut methods: Vec<(String, Method<'_>)> = models
         .iter()

@@ -2,7 +2,7 @@
 
 use std::process::Output;
 
-use super::duet;
+use super::{duet, scratch};
 
 use duet_tests::{dataset, repo_root};
 
@@ -40,8 +40,7 @@ fn inspect_reports_the_salsa_take() {
 #[test]
 fn convert_resamples_and_rescales() {
     let fixture = repo_root().join("assets/fixtures/two_bones.bvh");
-    let dir = std::env::temp_dir().join(format!("duet-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("basics");
     let out_path = dir.join("out.bvh");
     let out = duet(&[
         "convert",
@@ -72,8 +71,7 @@ fn convert_resamples_and_rescales() {
 
 #[test]
 fn bad_input_is_an_error_not_a_panic() {
-    let dir = std::env::temp_dir().join(format!("duet-cli-bad-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("bad");
     let bad = dir.join("bad.bvh");
     std::fs::write(
         &bad,
@@ -122,8 +120,7 @@ fn help_lists_the_editor_and_its_flags() {
 
 #[test]
 fn a_broken_scene_is_refused_before_the_window_opens() {
-    let dir = std::env::temp_dir().join(format!("duet-cli-edit-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("edit");
     let bad = dir.join("broken.json");
     std::fs::write(&bad, "{ not a scene").unwrap();
     let out = duet(&["edit", "--scene", bad.to_str().unwrap()]);

@@ -10,7 +10,15 @@ mod hostile;
 mod network;
 mod render;
 
+use std::path::PathBuf;
 use std::process::{Command, Output};
+
+/// A folder for one test's files, `duet-cli-NAME-PID` under the system's temporary folder.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("duet-cli-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
 
 /// Runs `duet` with these arguments (on the Vulkan backend, as the rendering tests need).
 pub fn duet(args: &[&str]) -> Output {

@@ -3,7 +3,7 @@
 use std::path::Path;
 use std::process::Output;
 
-use super::duet;
+use super::{duet, scratch};
 
 use duet_tests::{dataset, repo_root};
 
@@ -323,8 +323,7 @@ fn inbetween_and_eval_on_a_salsa_take() {
 #[test]
 fn inbetween_a_scene_lands_every_keypose_in_the_bvh() {
     use duet_engine::defaults::default_scene;
-    let dir = std::env::temp_dir().join(format!("duet-cli-scene-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("scene");
     // The default scene with its second keypose edited: moved and turned.
     let mut scene = default_scene();
     scene.keyposes[1].edits[0] = duet_engine::RootEdit {
@@ -405,8 +404,7 @@ fn drawing_is_chosen_on_the_validation_takes_and_stored() {
     let Some(salsa) = dataset("cmu-salsa") else {
         return;
     };
-    let dir = std::env::temp_dir().join(format!("duet-cli-drawing-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("drawing");
     let copy = dir.join("salsa.safetensors");
     let (model, mut meta) =
         duet_nn::checkpoint::load(&repo_root().join("models/salsa.safetensors")).unwrap();
@@ -472,8 +470,7 @@ fn a_scene_from_a_salsa_take_runs_the_salsa_model() {
     let Some(salsa) = dataset("cmu-salsa") else {
         return;
     };
-    let dir = std::env::temp_dir().join(format!("duet-cli-take-scene-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("take-scene");
     let path = dir.join("salsa.json");
     let text = ok(&duet(&[
         "scene",
