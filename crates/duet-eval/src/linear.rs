@@ -21,26 +21,20 @@ use duet_motion::features::{CHANNELS, JointFeature, change_frame};
 use duet_motion::root::BodyJoints;
 use duet_motion::root::character_root;
 use duet_nn::infer::Frame;
+use duet_nn::linear_prior::{BASIS, GAPS, LinearPriorWeights, basis, input_count, inputs};
 
 use crate::EvalError;
 use crate::motion::PairMotion;
 use crate::nets::{Mlp, Standardiser, adam};
 
-/// Sine basis functions per joint channel.
-pub const BASIS: usize = 8;
-/// Keypose gaps the fit samples (frames from the last known frame to the keypose).
-pub const GAPS: (usize, usize) = (5, 120);
 /// At most this many training segments (starts are spread evenly over the takes' frames).
 const MAX_SEGMENTS: usize = 12_000;
 /// Ridge penalties tried, per training segment, on standardised inputs; the one with the least
 /// error on held-out blocks of segments (every tenth block of [`HELD_BLOCK`], left out of that
 /// fit) is refitted on all of them.
 const RIDGE: [f64; 6] = [1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0];
-/// Frames that map the gap length to 1.0 among the inputs.
-const GAP_SCALE: f64 = 60.0;
-/// Inputs per joint channel: the offset from the keypose, the velocity and the keypose, each
-/// alone and times the gap length.
-const INPUTS_PER_CHANNEL: usize = 6;
+/// Passes of the subspace iteration that finds the factored prior's output directions.
+const SUBSPACE_PASSES: usize = 8;
 
 /// A fitted learned in-betweener: ridge regression (the `linear` floor) or, with
 /// [`LinearBaseline::fit_mlp`], the ridge corrected by a small MLP on the same inputs (`mlp`).
@@ -57,9 +51,10 @@ pub struct LinearBaseline {
     outputs: usize,
     joints: usize,
     body: BodyJoints,
-    /// Segments it was fitted on.
+    /// Segments it was fitted on (0 for a network's prior, [`LinearBaseline::from_prior`]).
     pub segments: usize,
-    /// The penalty chosen on the held-out segments (per segment, standardised inputs).
+    /// The penalty chosen on the held-out segments (per segment, standardised inputs); NaN
+    /// for a network's prior.
     pub ridge: f64,
 }
 
@@ -160,11 +155,6 @@ fn flat(frame: &[JointFeature], to: &Transform) -> Vec<f64> {
         .collect()
 }
 
-/// The sine basis at normalised time `s`.
-fn basis(s: f64) -> [f64; BASIS] {
-    std::array::from_fn(|k| ((k + 1) as f64 * std::f64::consts::PI * s).sin())
-}
-
 /// One segment in its keypose's frame: the inputs, the straight line, and the keypose.
 struct Segment {
     inputs: Vec<f64>,
@@ -188,15 +178,8 @@ impl Segment {
         let (b, l, k) = (flat(before, &root), flat(last, &root), flat(key, &root));
         let offset: Vec<f64> = l.iter().zip(&k).map(|(x, y)| x - y).collect();
         let velocity: Vec<f64> = l.iter().zip(&b).map(|(x, y)| x - y).collect();
-        let g = frames as f64 / GAP_SCALE;
-        let mut inputs = Vec::with_capacity(INPUTS_PER_CHANNEL * offset.len() + 2);
-        for channels in [&offset, &velocity, &k] {
-            inputs.extend(channels.iter());
-            inputs.extend(channels.iter().map(|v| v * g));
-        }
-        inputs.extend([g, g * g]);
         Self {
-            inputs,
+            inputs: inputs(&offset, &velocity, &k, frames),
             last: offset,
             key: k,
             root,
@@ -348,7 +331,7 @@ impl SegmentSet {
                 }
             }
         }
-        let inputs = INPUTS_PER_CHANNEL * width + 2;
+        let inputs = input_count(width);
         let outputs = BASIS * width;
         if rows < 20 || joints == 0 {
             return Err(EvalError::Input(
@@ -409,8 +392,9 @@ impl SegmentSet {
     }
 
     /// Ridge weights, (inputs + 1, outputs), from [`Self::tensors`]' `x` and `y`, with the
-    /// penalty of least error on the held-out segments, refitted on all of them.
-    fn ridge(x: &Tensor, y: &Tensor) -> candle_core::Result<(Tensor, f64)> {
+    /// penalty of least error on the held-out segments, refitted on all of them (whose normal
+    /// equations come back too).
+    fn ridge(x: &Tensor, y: &Tensor) -> candle_core::Result<(Tensor, f64, Normal)> {
         let rows = x.dim(0)?;
         let (held, kept): (Vec<u32>, Vec<u32>) =
             (0..rows as u32).partition(|&r| Self::held_out(r as usize, rows));
@@ -428,8 +412,58 @@ impl SegmentSet {
             }
         }
         let all = fit.plus(&Normal::new(&x_held, &y_held)?)?;
-        Ok((all.solve(best.1)?, best.1))
+        Ok((all.solve(best.1)?, best.1, all))
     }
+}
+
+/// `weights` (d, o) as `down` (d, r) times `up` (r, o), `up`'s rows orthonormal and spanning
+/// the top `r` directions of the fitted outputs `X W`, whose second moment is `W^T G W` with
+/// `G` the normal equations' `X^T X`.
+fn factor(
+    weights: &Tensor,
+    normal: &Normal,
+    rank: usize,
+    seed: u64,
+) -> Result<(Tensor, Tensor), EvalError> {
+    let (d, o) = weights.dims2()?;
+    let rank = rank.clamp(1, o.min(d));
+    let gram = Tensor::from_slice(&normal.gram, (d, d), &Device::Cpu)?;
+    let mut rng = SplitMix64::new(seed ^ 0x5eed_fac7);
+    let start: Vec<f64> = (0..o * rank).map(|_| f64::from(rng.unit()) - 0.5).collect();
+    let mut q = orthonormal_columns(start, o, rank);
+    let wt = weights.t()?.contiguous()?;
+    for _ in 0..SUBSPACE_PASSES {
+        let qt = Tensor::from_vec(q, (o, rank), &Device::Cpu)?;
+        let z = wt.matmul(&gram.matmul(&weights.matmul(&qt)?)?)?;
+        q = orthonormal_columns(z.flatten_all()?.to_vec1()?, o, rank);
+    }
+    let q = Tensor::from_vec(q, (o, rank), &Device::Cpu)?;
+    Ok((weights.matmul(&q)?, q.t()?.contiguous()?))
+}
+
+/// The columns of `a` (rows x cols, row-major) made orthonormal, in order (modified
+/// Gram-Schmidt); a column that depends on those before it becomes zero.
+fn orthonormal_columns(a: Vec<f64>, rows: usize, cols: usize) -> Vec<f64> {
+    let mut columns: Vec<Vec<f64>> = (0..cols)
+        .map(|c| (0..rows).map(|r| a[r * cols + c]).collect())
+        .collect();
+    for c in 0..cols {
+        let (done, rest) = columns.split_at_mut(c);
+        let column = &mut rest[0];
+        for previous in done.iter() {
+            let along = dot(column, previous);
+            column
+                .iter_mut()
+                .zip(previous)
+                .for_each(|(v, p)| *v -= along * p);
+        }
+        let norm = dot(column, column).sqrt();
+        let scale = if norm > 1e-12 { 1.0 / norm } else { 0.0 };
+        column.iter_mut().for_each(|v| *v *= scale);
+    }
+    (0..rows * cols)
+        .map(|i| columns[i % cols][i / cols])
+        .collect()
 }
 
 fn rows_of(t: &Tensor, ids: &[u32]) -> candle_core::Result<Tensor> {
@@ -442,7 +476,7 @@ impl LinearBaseline {
     pub fn fit(train: &[PairMotion], body: &BodyJoints, seed: u64) -> Result<Self, EvalError> {
         let set = SegmentSet::collect(train, body, seed)?;
         let (x, y) = set.tensors()?;
-        let (weights, ridge) = SegmentSet::ridge(&x, &y)?;
+        let (weights, ridge, _) = SegmentSet::ridge(&x, &y)?;
         Ok(Self::new(
             set,
             body,
@@ -450,6 +484,73 @@ impl LinearBaseline {
             None,
             ridge,
         ))
+    }
+
+    /// Fits the ridge regression of [`LinearBaseline::fit`] and factors it to `rank`, the
+    /// network's linear prior ([`duet_nn::linear_prior`]): the map onto the `rank` output
+    /// directions that carry most of its fitted coefficients over the training segments,
+    /// found by subspace iteration. Returns the factored map as a baseline (to score it as
+    /// the network will run it) and its weights.
+    pub fn fit_prior(
+        train: &[PairMotion],
+        body: &BodyJoints,
+        seed: u64,
+        rank: usize,
+    ) -> Result<(Self, LinearPriorWeights), EvalError> {
+        let set = SegmentSet::collect(train, body, seed)?;
+        let (x, y) = set.tensors()?;
+        let (weights, ridge, normal) = SegmentSet::ridge(&x, &y)?;
+        drop((x, y));
+        let (down, up) = factor(&weights, &normal, rank, seed)?;
+        let product = down.matmul(&up)?.flatten_all()?.to_vec1()?;
+        let f32s = |t: &Tensor| -> candle_core::Result<Vec<f32>> {
+            t.to_dtype(DType::F32)?.flatten_all()?.to_vec1()
+        };
+        let prior = LinearPriorWeights {
+            mean: set.input_mean.iter().map(|&v| v as f32).collect(),
+            scale: set.input_scale.iter().map(|&v| v as f32).collect(),
+            down: f32s(&down)?,
+            up: f32s(&up)?,
+        };
+        Ok((Self::new(set, body, product, None, ridge), prior))
+    }
+
+    /// The in-betweener a network's linear prior runs (its bend on the straight line, without
+    /// the network's residuals), from the prior's weights: what [`LinearBaseline::fit_prior`]
+    /// returns next to them, for any weights.
+    pub fn from_prior(weights: &LinearPriorWeights, body: &BodyJoints) -> Result<Self, EvalError> {
+        let inputs = weights.mean.len();
+        let per_joint = duet_nn::linear_prior::INPUTS_PER_CHANNEL * CHANNELS;
+        let joints = inputs.saturating_sub(2) / per_joint;
+        let outputs = BASIS * joints * CHANNELS;
+        let rank = weights.up.len() / outputs.max(1);
+        if joints == 0
+            || input_count(joints * CHANNELS) != inputs
+            || weights.scale.len() != inputs
+            || weights.down.len() != (inputs + 1) * rank
+            || weights.up.len() != rank * outputs
+        {
+            return Err(EvalError::Input(format!(
+                "the linear prior's weights do not fit together ({inputs} inputs, {} and {} factor values)",
+                weights.down.len(),
+                weights.up.len()
+            )));
+        }
+        let f64s = |v: &[f32]| v.iter().map(|&x| f64::from(x)).collect::<Vec<_>>();
+        let down = Tensor::from_vec(f64s(&weights.down), (inputs + 1, rank), &Device::Cpu)?;
+        let up = Tensor::from_vec(f64s(&weights.up), (rank, outputs), &Device::Cpu)?;
+        Ok(Self {
+            ridge_weights: down.matmul(&up)?.flatten_all()?.to_vec1()?,
+            network: None,
+            input_mean: f64s(&weights.mean),
+            input_scale: f64s(&weights.scale),
+            inputs,
+            outputs,
+            joints,
+            body: *body,
+            segments: 0,
+            ridge: f64::NAN,
+        })
     }
 
     /// Fits the ridge regression of [`LinearBaseline::fit`], then an MLP (two hidden ReLU
@@ -466,7 +567,7 @@ impl LinearBaseline {
     ) -> Result<Self, EvalError> {
         let set = SegmentSet::collect(train, body, seed)?;
         let (x, y) = set.tensors()?;
-        let (weights, ridge) = SegmentSet::ridge(&x, &y)?;
+        let (weights, ridge, _) = SegmentSet::ridge(&x, &y)?;
         let residual = (&y - x.matmul(&weights)?)?.to_dtype(DType::F32)?;
         let rows: Vec<Vec<f32>> = residual.to_vec2()?;
         let output = Standardiser::fit(&rows);
@@ -649,5 +750,37 @@ mod tests {
                 assert!((p - e).abs() < 1e-9, "({i}, {j}): {p}");
             }
         }
+    }
+
+    /// A map of rank 3 factored at rank 3 is the map itself; at rank 2 it loses the least
+    /// of the fitted outputs, and still some.
+    #[test]
+    fn a_map_factored_at_its_own_rank_is_the_map() {
+        let (rows, d, o) = (60, 9, 7);
+        let mut rng = SplitMix64::new(8);
+        let mut values =
+            |n: usize| -> Vec<f64> { (0..n).map(|_| f64::from(rng.unit()) - 0.5).collect() };
+        let x = Tensor::from_vec(values(rows * d), (rows, d), &Device::Cpu).unwrap();
+        let a = Tensor::from_vec(values(d * 3), (d, 3), &Device::Cpu).unwrap();
+        let b = Tensor::from_vec(values(3 * o), (3, o), &Device::Cpu).unwrap();
+        let w = a.matmul(&b).unwrap();
+        let normal = Normal::new(&x, &x.matmul(&w).unwrap()).unwrap();
+        let lost = |rank: usize| -> f64 {
+            let (down, up) = factor(&w, &normal, rank, 1).unwrap();
+            let fitted = x.matmul(&w).unwrap();
+            let kept = x.matmul(&down.matmul(&up).unwrap()).unwrap();
+            let sum = |t: Tensor| {
+                t.sqr()
+                    .unwrap()
+                    .sum_all()
+                    .unwrap()
+                    .to_scalar::<f64>()
+                    .unwrap()
+            };
+            sum((&fitted - kept).unwrap()) / sum(fitted)
+        };
+        assert!(lost(3) < 1e-12, "{}", lost(3));
+        let two = lost(2);
+        assert!(two > 1e-4 && two < 0.5, "{two}");
     }
 }

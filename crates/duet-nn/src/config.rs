@@ -127,6 +127,10 @@ pub struct ModelConfig {
     /// drawing`). Off in checkpoints written before it.
     #[serde(default)]
     pub reach_limbs: bool,
+    /// Rank of the learned linear prior under the interpolation prior's residuals
+    /// ([`crate::linear_prior`]); 0, as in checkpoints written before it, has none.
+    #[serde(default)]
+    pub linear_prior: usize,
 }
 
 impl Default for ModelConfig {
@@ -152,6 +156,7 @@ impl Default for ModelConfig {
             posterior: false,
             global_mixing: false,
             reach_limbs: false,
+            linear_prior: 0,
         }
     }
 }
@@ -331,6 +336,8 @@ impl ModelConfig {
     pub const MAX_WIDTH: usize = 2048;
     pub const MAX_FRAMES: usize = 1024;
     pub const MAX_BLOCKS: usize = 16;
+    /// The largest rank of the linear prior (its factors grow with it and the joints).
+    pub const MAX_PRIOR_RANK: usize = 512;
 
     /// Refuses sizes that are zero, out of range, or inconsistent (a parent or key joint past
     /// the joints), before anything is allocated from them.
@@ -348,6 +355,14 @@ impl ModelConfig {
         in_range("discriminator_hidden", self.discriminator_hidden, 1, w)?;
         in_range("refiner_hidden", self.refiner_hidden, 1, w)?;
         in_range("coefficients", self.coefficients, 0, self.window())?;
+        in_range("linear_prior", self.linear_prior, 0, Self::MAX_PRIOR_RANK)?;
+        if self.linear_prior > 0 && self.prior != Prior::Interpolation {
+            return Err(ConfigError {
+                field: "linear_prior",
+                value: self.linear_prior.to_string(),
+                range: "0 unless the prior is interpolation".into(),
+            });
+        }
         if self.parents.len() != self.joints {
             return Err(ConfigError {
                 field: "parents",

@@ -9,6 +9,7 @@ use candle_nn::{Linear, VarBuilder, linear};
 use crate::config::{Ablation, ModelConfig, Prior};
 use crate::encoder::{C, CoefficientHead, MotionDecoder, MotionEncoder, to_motion};
 use crate::layers::Dct;
+use crate::linear_prior::LinearPrior;
 use crate::normalise::Normaliser;
 use crate::space::Rigid;
 
@@ -163,6 +164,8 @@ pub struct CrossSpaceInbetweener {
     modulated_encoder: MotionEncoder,
     decoder: MotionDecoder,
     posterior: Option<Posterior>,
+    /// Fitted, not trained: see [`crate::linear_prior`].
+    linear_prior: Option<LinearPrior>,
     dct: Dct,
 }
 
@@ -201,6 +204,15 @@ impl CrossSpaceInbetweener {
             } else {
                 None
             },
+            linear_prior: (config.linear_prior > 0)
+                .then(|| {
+                    LinearPrior::new(
+                        vb.pp(crate::linear_prior::PREFIX),
+                        config.joints,
+                        config.linear_prior,
+                    )
+                })
+                .transpose()?,
             dct: Dct::truncated(config.window(), config.kept_coefficients(), vb.device())?,
             config: config.clone(),
         })
@@ -212,7 +224,13 @@ impl CrossSpaceInbetweener {
 
     /// The window the residuals are added to: the context, then the prior's future frames.
     /// Returns (window, prior chunk).
-    fn prior(&self, context: &Tensor, timing: &Timing) -> Result<(Tensor, Tensor)> {
+    fn prior(
+        &self,
+        input: &StepInput,
+        norm: &Normaliser,
+        timing: &Timing,
+    ) -> Result<(Tensor, Tensor)> {
+        let context = &input.context;
         let (_, t, _, _) = context.dims4()?;
         let last = context.narrow(1, t - 1, 1)?;
         let future = match self.config.prior {
@@ -221,6 +239,25 @@ impl CrossSpaceInbetweener {
             // Offsets from the keypose shrink linearly to 0 at its frame: positions move on a
             // straight line and forward and up vectors blend (normalised when drawn).
             Prior::Interpolation => last.broadcast_mul(&timing.blend)?,
+        };
+        let future = match &self.linear_prior {
+            Some(linear) => {
+                let raw = |frame: usize| {
+                    norm.offsets_to_absolute(&context.narrow(1, frame, 1)?, &input.keypose_raw)?
+                        .squeeze(1)
+                };
+                let bend = linear.bend(
+                    &raw(t - 1)?,
+                    &raw(t - 2)?,
+                    &input.keypose_raw,
+                    &input.frames_to_key,
+                    self.config.chunk,
+                )?;
+                // In the network's units; bounded like every residual.
+                let bend = norm.normalise_offset_delta(&bend)?;
+                (future + crate::fused::clamp(&bend, -INPUT_LIMIT, INPUT_LIMIT)?)?
+            }
+            None => future,
         };
         Ok((Tensor::cat(&[context, &future], 1)?, future))
     }
@@ -251,7 +288,7 @@ impl CrossSpaceInbetweener {
     ) -> Result<StepOutput> {
         let device = input.context.device();
         let timing = Timing::new(&self.config, &input.frames_to_key, device)?;
-        let (x, prior) = self.prior(&input.context, &timing)?;
+        let (x, prior) = self.prior(input, norm, &timing)?;
         let residual = |coefficients: &Tensor| -> Result<Tensor> {
             crate::fused::clamp(
                 &to_motion(coefficients, &self.dct)?,

@@ -16,6 +16,7 @@ pub mod inbetween;
 pub mod infer;
 pub mod kinematics;
 pub mod layers;
+pub mod linear_prior;
 pub mod losses;
 pub mod model;
 pub mod normalise;

@@ -1,11 +1,12 @@
 //! The whole model: generator, periodic autoencoder, discriminator and refiner, each in its own
 //! variable map so each trains with its own optimiser (the PAE is pre-trained and then frozen).
 
-use candle_core::{DType, Device, Result};
+use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::{VarBuilder, VarMap};
 
 use crate::config::{Ablation, ModelConfig};
 use crate::inbetween::CrossSpaceInbetweener;
+use crate::linear_prior::LinearPriorWeights;
 use crate::periodic::{InteractionDiscriminator, PeriodicAutoencoder};
 use crate::refiner::MotionRefiner;
 
@@ -100,6 +101,48 @@ impl Model {
             hidden: best.1,
             ..config.clone()
         })
+    }
+
+    /// The generator's variables that train: all but the fitted linear prior's.
+    pub fn trained_generator_vars(&self) -> Vec<candle_core::Var> {
+        let prior = format!("{}.{}.", PARTS[0], crate::linear_prior::PREFIX);
+        self.vars[0].data().lock().map_or_else(
+            |_| Vec::new(),
+            |vars| {
+                vars.iter()
+                    .filter(|(name, _)| !name.starts_with(&prior))
+                    .map(|(_, v)| v.clone())
+                    .collect()
+            },
+        )
+    }
+
+    /// Sets the fitted linear prior ([`crate::linear_prior`]). Refuses weights of another
+    /// size, and a model without the prior.
+    pub fn set_linear_prior(&self, weights: &LinearPriorWeights) -> Result<()> {
+        let vars = self.vars[0].data().lock().map_err(|_| {
+            candle_core::Error::Msg("the generator's variables are poisoned".into())
+        })?;
+        for (name, values) in [
+            ("mean", &weights.mean),
+            ("scale", &weights.scale),
+            ("down", &weights.down),
+            ("up", &weights.up),
+        ] {
+            let key = format!("{}.{}.{name}", PARTS[0], crate::linear_prior::PREFIX);
+            let var = vars.get(&key).ok_or_else(|| {
+                candle_core::Error::Msg(format!("the model has no linear prior ('{key}')"))
+            })?;
+            if var.elem_count() != values.len() {
+                return Err(candle_core::Error::Msg(format!(
+                    "the linear prior's '{name}' has {} values, the model needs {}",
+                    values.len(),
+                    var.elem_count()
+                )));
+            }
+            var.set(&Tensor::from_slice(values, var.dims(), var.device())?)?;
+        }
+        Ok(())
     }
 
     pub fn parameters(&self) -> usize {

@@ -83,6 +83,11 @@ impl Normaliser {
             .broadcast_add(&self.offset_mean)
     }
 
+    /// A change of raw offsets (N, T, J, C) in normalised units: scaled, never centred.
+    pub fn normalise_offset_delta(&self, x: &Tensor) -> Result<Tensor> {
+        x.broadcast_div(&self.offset_std)
+    }
+
     /// Keyposes (N, J, C).
     pub fn normalise_keypose(&self, k: &Tensor) -> Result<Tensor> {
         k.unsqueeze(1)?

@@ -671,12 +671,12 @@ pub fn train(
         train_pae(model, run.train, &norm, &config, &mut rng)?;
     }
     let decay = config.weight_decay;
-    let mut gen_opt = adam(model.vars[0].all_vars(), config.learning_rate, decay)?;
+    let mut gen_opt = adam(model.trained_generator_vars(), config.learning_rate, decay)?;
     let mut disc_opt = adam(model.vars[2].all_vars(), config.learning_rate, 0.0)?;
     let mut ref_opt = adam(model.vars[3].all_vars(), config.learning_rate, decay)?;
     // What is scored and kept as the best: the trained weights, or their running average.
     let mut average = if config.ema > 0.0 {
-        let mut vars = model.vars[0].all_vars();
+        let mut vars = model.trained_generator_vars();
         vars.extend(model.vars[3].all_vars());
         Some(WeightAverage::new(vars, config.ema)?)
     } else {

@@ -94,6 +94,27 @@ fn check_outputs(args: &Args, csv: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Fits the model's linear prior on the training takes (a fresh model's; a resumed one keeps
+/// the prior it was fitted with).
+fn fit_linear_prior(model: &Model, dataset: &PairDataset, split: &Split, seed: u64) -> Result<()> {
+    let started = std::time::Instant::now();
+    let takes = duet_eval::motion::PairMotion::of_part(dataset, split, Part::Train);
+    let rank = model.config.linear_prior;
+    let (fitted, weights) =
+        duet_eval::linear::LinearBaseline::fit_prior(&takes, &dataset.joint_map.body, seed, rank)
+            .context("cannot fit the linear prior")?;
+    model
+        .set_linear_prior(&weights)
+        .context("cannot set the linear prior")?;
+    eprintln!(
+        "linear prior: rank {rank}, fitted on {} segments (penalty {}) in {:.0} s",
+        fitted.segments,
+        fitted.ridge,
+        started.elapsed().as_secs_f32()
+    );
+    Ok(())
+}
+
 pub fn run(args: &Args) -> Result<()> {
     let csv = args
         .csv
@@ -200,11 +221,11 @@ pub fn run(args: &Args) -> Result<()> {
             &train_windows,
             &dataset.name,
         );
-        (
-            Model::new(&model_config, &candle_core::Device::Cpu)?,
-            meta,
-            0,
-        )
+        let model = Model::new(&model_config, &candle_core::Device::Cpu)?;
+        if model_config.linear_prior > 0 {
+            fit_linear_prior(&model, &dataset, &split, train_config.seed)?;
+        }
+        (model, meta, 0)
     };
     let drawn = source.as_ref().map_or(String::new(), |s| {
         format!(

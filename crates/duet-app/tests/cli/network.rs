@@ -44,7 +44,8 @@ fn train_writes_a_checkpoint_that_resumes_and_loads() {
     let config = dir.join("tiny.json");
     std::fs::write(
         &config,
-        r#"{"model": {"hidden": 8, "conv_channels": 4, "latent": 4, "gcn_blocks": 1},
+        r#"{"model": {"hidden": 8, "conv_channels": 4, "latent": 4, "gcn_blocks": 1,
+                      "linear_prior": 4},
             "train": {"steps": 2, "batch": 2, "pae_steps": 2, "checkpoint_every": 1},
             "windows": {"stride": 40, "mirror": false}}"#,
     )
@@ -60,6 +61,31 @@ fn train_writes_a_checkpoint_that_resumes_and_loads() {
         s(&out),
     ]));
     assert!(text.contains("trained to step 2"), "{text}");
+    // The linear prior is fitted before the first step; it is not trained, and a resumed run
+    // keeps it as it was fitted.
+    let prior = || -> Vec<(String, Vec<f32>)> {
+        let (_, tensors) = duet_nn::checkpoint::read(&out).unwrap();
+        let mut prior: Vec<_> = tensors
+            .into_iter()
+            .filter(|(name, _)| name.starts_with("gen.linear_prior."))
+            .map(|(name, t)| (name, t.flatten_all().unwrap().to_vec1().unwrap()))
+            .collect();
+        prior.sort_by(|a, b| a.0.cmp(&b.0));
+        prior
+    };
+    let fitted = prior();
+    assert_eq!(
+        fitted.len(),
+        4,
+        "{:?}",
+        fitted.iter().map(|p| &p.0).collect::<Vec<_>>()
+    );
+    assert!(
+        fitted
+            .iter()
+            .all(|(_, v)| v.iter().any(|x| *x != 0.0 && *x != 1.0)),
+        "the prior was not fitted"
+    );
     let csv = std::fs::read_to_string(out.with_extension("csv")).unwrap();
     assert_eq!(csv.lines().count(), 3, "a header and two steps:\n{csv}");
     assert!(out.with_extension("split.json").exists());
@@ -76,6 +102,7 @@ fn train_writes_a_checkpoint_that_resumes_and_loads() {
         "2",
     ]));
     assert!(text.contains("trained to step 4"), "{text}");
+    assert!(prior() == fitted, "the linear prior changed in training");
     // Resuming continues the decayed learning rate instead of jumping back up the schedule.
     let csv = std::fs::read_to_string(out.with_extension("csv")).unwrap();
     let rates: Vec<f64> = csv

@@ -1,0 +1,142 @@
+//! The network's linear prior runs the same map as the `linear` floor: with its residual heads
+//! at zero, a network with a linear prior in-betweens exactly as `LinearBaseline` does with the
+//! same weights, on any gap.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
+
+use candle_core::{Device, Tensor};
+use duet_data::PairDataset;
+use duet_data::sparring::{self, SparringConfig};
+use duet_data::windows::{self, WindowConfig};
+use duet_eval::linear::LinearBaseline;
+use duet_motion::features::JointFeature;
+use duet_nn::checkpoint::CheckpointMeta;
+use duet_nn::infer::Inbetweener;
+use duet_nn::linear_prior::{BASIS, LinearPriorWeights, input_count};
+use duet_nn::{Model, ModelConfig};
+
+/// Every frame of character `c` of the first take: the network's joints' features in world.
+fn world(dataset: &PairDataset, c: usize) -> Vec<Vec<JointFeature>> {
+    let clip = dataset.takes[0].clips()[c];
+    (0..clip.frame_count())
+        .map(|f| {
+            let all = duet_motion::features::pose_features(
+                &clip.skeleton,
+                &clip.poses[f],
+                &duet_motion::Transform::IDENTITY,
+            );
+            dataset.joint_map.indices.iter().map(|&i| all[i]).collect()
+        })
+        .collect()
+}
+
+/// Seeded weights of a linear prior of `rank` for `joints` joints, large enough to bend the
+/// in-between by centimetres.
+fn weights(joints: usize, rank: usize) -> LinearPriorWeights {
+    let inputs = input_count(joints * duet_motion::features::CHANNELS);
+    let outputs = BASIS * joints * duet_motion::features::CHANNELS;
+    let values = |n: usize, std: f32| -> Vec<f32> {
+        Tensor::randn(0f32, std, n, &Device::Cpu)
+            .unwrap()
+            .to_vec1()
+            .unwrap()
+    };
+    LinearPriorWeights {
+        mean: values(inputs, 0.1),
+        scale: values(inputs, 0.2).iter().map(|v| 1.0 + v.abs()).collect(),
+        down: values((inputs + 1) * rank, 0.02),
+        up: values(rank * outputs, 0.02),
+    }
+}
+
+#[test]
+fn a_network_without_residuals_runs_its_linear_prior_as_the_floor_runs_the_same_map() {
+    let dir = std::env::temp_dir().join(format!("duet-eval-prior-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let bouts = sparring::generate(&SparringConfig {
+        seconds: 12.0,
+        seed: 3,
+        bout_seconds: 12.0,
+    })
+    .unwrap();
+    sparring::write_bouts(&dir, &bouts).unwrap();
+    let dataset = PairDataset::open(&dir).unwrap();
+    let windows = windows::sample(
+        &dataset,
+        &dataset.take_ids(),
+        &WindowConfig {
+            stride: 20,
+            mirror: false,
+            ..WindowConfig::default()
+        },
+    )
+    .unwrap();
+    let config = ModelConfig {
+        hidden: 16,
+        conv_channels: 4,
+        latent: 8,
+        gcn_blocks: 1,
+        dropout: 0.0,
+        linear_prior: 6,
+        ..ModelConfig::for_joint_map(&dataset.joint_map)
+    };
+    let model = Model::new(&config, &Device::Cpu).unwrap();
+    // The residual heads of the generator and the refiner's correction, at zero.
+    for vars in &model.vars {
+        for (name, var) in vars.data().lock().unwrap().iter() {
+            if ["coarse_head.out", "dec.head.out", "refiner.decode"]
+                .iter()
+                .any(|p| name.contains(p))
+            {
+                var.set(&var.zeros_like().unwrap()).unwrap();
+            }
+        }
+    }
+    let prior = weights(config.joints, config.linear_prior);
+    model.set_linear_prior(&prior).unwrap();
+    let floor = LinearBaseline::from_prior(&prior, &dataset.joint_map.body).unwrap();
+    let meta = CheckpointMeta::for_training(
+        &config,
+        &dataset.joint_map,
+        &dataset.takes[0].a.skeleton,
+        &windows,
+        &dataset.name,
+    );
+    let net = Inbetweener::new(model, meta).unwrap();
+    let (wa, wb) = (world(&dataset, 0), world(&dataset, 1));
+    let mut bent = 0f32;
+    // Gaps inside the fitted range and past it (where the gap input is held at its longest).
+    for gap in [3usize, 9, 25, 150] {
+        let key = [wa[40 + gap.min(60)].clone(), wb[40 + gap.min(60)].clone()];
+        let out = net
+            .step([&wa[20..40], &wb[20..40]], [&key[0], &key[1]], gap, None)
+            .unwrap();
+        for (c, history) in [&wa, &wb].into_iter().enumerate() {
+            // The keypose is predicted frame `gap`: a segment of `gap + 1` frames.
+            let expected = floor
+                .segment(&history[38], &history[39], &key[c], gap + 1)
+                .unwrap();
+            for (i, (got, want)) in out[c].iter().zip(&expected).enumerate() {
+                let straight = ((i + 1) as f32 / (gap + 1) as f32).min(1.0);
+                for (j, (g, w)) in got.iter().zip(want).enumerate() {
+                    let line = history[39][j].position.lerp(key[c][j].position, straight);
+                    bent = bent.max(w.position.distance(line));
+                    for (a, b) in [
+                        (g.position, w.position),
+                        (g.forward, w.forward),
+                        (g.up, w.up),
+                    ] {
+                        assert!(
+                            a.distance(b) < 2e-4,
+                            "gap {gap} character {c} frame {i} joint {j}: {a} vs {b}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+    // The weights bend the in-between, so the comparison above says something.
+    println!("the prior bends the line by up to {bent} m");
+    assert!(bent > 0.01, "the prior bent the line by {bent} m at most");
+    let _ = std::fs::remove_dir_all(&dir);
+}
