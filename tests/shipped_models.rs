@@ -8,7 +8,10 @@ use duet_nn::infer::{Frame, Inbetweener, mean_distance};
 use duet_tests::repo_root;
 use glam::{Quat, Vec3};
 
-fn check(name: &str, joints: usize) {
+/// Loads `name`, checks its skeleton and in-betweens a step from a held rest pose. With
+/// `jump_limit`, no frame may move further than it (m, mean over the joints) from the one
+/// before; without, the largest such move is printed.
+fn check(name: &str, joints: usize, jump_limit: Option<f32>) {
     let path = repo_root().join("models").join(name);
     let size = std::fs::metadata(&path)
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
@@ -44,14 +47,19 @@ fn check(name: &str, joints: usize) {
             // either data set: the salsa model moves 9 cm on its first frame) and lands on a
             // keypose due inside the chunk. Quality is the business of the tests below.
             let mut previous = &history[c][19];
+            let mut largest = 0f32;
             for (i, frame) in chunk[c].iter().enumerate() {
                 let jump = mean_distance(previous, frame);
-                assert!(
-                    jump < 0.15,
-                    "{name}: character {c} jumps {jump} m at frame {i}"
-                );
+                if let Some(limit) = jump_limit {
+                    assert!(
+                        jump < limit,
+                        "{name}: character {c} jumps {jump} m at frame {i}"
+                    );
+                }
+                largest = largest.max(jump);
                 previous = frame;
             }
+            println!("{name}: character {c} moves {largest} m in one frame at most");
             let end = mean_distance(&chunk[c][9], &keys[c]);
             if frames_to_key == 9 {
                 assert!(
@@ -63,14 +71,48 @@ fn check(name: &str, joints: usize) {
     }
 }
 
+/// The most a shipped model's frame may move from the one before in [`check`] (m).
+const NO_JUMP: f32 = 0.15;
+
 #[test]
 fn sparring_model_loads_and_inbetweens() {
-    check("sparring.safetensors", duet_data::mixamo::JOINT_COUNT);
+    check(
+        "sparring.safetensors",
+        duet_data::mixamo::JOINT_COUNT,
+        Some(NO_JUMP),
+    );
 }
 
 #[test]
 fn salsa_model_loads_and_inbetweens() {
-    check("salsa.safetensors", duet_data::cmu::SALSA_LIVE_JOINTS.len());
+    check(
+        "salsa.safetensors",
+        duet_data::cmu::SALSA_LIVE_JOINTS.len(),
+        Some(NO_JUMP),
+    );
+}
+
+/// The two experiments with a linear prior under the network (models/README.md) load with a
+/// prior of rank 64 and in-between, landing on the keypose. They are not held to the shipped
+/// models' [`NO_JUMP`]: from the held rest pose, which is far from the data the prior was
+/// fitted on, with the keypose 10 frames away, both move 34 to 39 cm in one frame (the shipped
+/// models 6 to 9 cm).
+#[test]
+fn linear_prior_experiments_load_and_inbetween() {
+    for (name, joints) in [
+        (
+            "experiments/salsa-linear-prior.safetensors",
+            duet_data::cmu::SALSA_LIVE_JOINTS.len(),
+        ),
+        (
+            "experiments/sparring-linear-prior.safetensors",
+            duet_data::mixamo::JOINT_COUNT,
+        ),
+    ] {
+        let model = Inbetweener::load(&repo_root().join("models").join(name)).unwrap();
+        assert_eq!(model.model().config.linear_prior, 64, "{name}");
+        check(name, joints, None);
+    }
 }
 
 /// Mean joint distance of 30-frame in-betweens to the truth over `motions` (as drawn through

@@ -392,16 +392,18 @@ impl SegmentSet {
     }
 
     /// Ridge weights, (inputs + 1, outputs), from [`Self::tensors`]' `x` and `y`, with the
-    /// penalty of least error on the held-out segments, refitted on all of them (whose normal
-    /// equations come back too).
-    fn ridge(x: &Tensor, y: &Tensor) -> candle_core::Result<(Tensor, f64, Normal)> {
+    /// penalty of least error on the held-out segments (of those at least `least`; `least`
+    /// itself when it is past them all), refitted on all of them (whose normal equations come
+    /// back too).
+    fn ridge(x: &Tensor, y: &Tensor, least: f64) -> candle_core::Result<(Tensor, f64, Normal)> {
         let rows = x.dim(0)?;
         let (held, kept): (Vec<u32>, Vec<u32>) =
             (0..rows as u32).partition(|&r| Self::held_out(r as usize, rows));
         let fit = Normal::new(&rows_of(x, &kept)?, &rows_of(y, &kept)?)?;
         let (x_held, y_held) = (rows_of(x, &held)?, rows_of(y, &held)?);
-        let mut best = (f64::INFINITY, RIDGE[0]);
-        for ridge in RIDGE {
+        let tried: Vec<f64> = RIDGE.into_iter().filter(|&r| r >= least).collect();
+        let mut best = (f64::INFINITY, tried.first().copied().unwrap_or(least));
+        for ridge in tried {
             let w = fit.solve(ridge)?;
             let error: f64 = (x_held.matmul(&w)? - &y_held)?
                 .sqr()?
@@ -476,7 +478,7 @@ impl LinearBaseline {
     pub fn fit(train: &[PairMotion], body: &BodyJoints, seed: u64) -> Result<Self, EvalError> {
         let set = SegmentSet::collect(train, body, seed)?;
         let (x, y) = set.tensors()?;
-        let (weights, ridge, _) = SegmentSet::ridge(&x, &y)?;
+        let (weights, ridge, _) = SegmentSet::ridge(&x, &y, 0.0)?;
         Ok(Self::new(
             set,
             body,
@@ -489,17 +491,18 @@ impl LinearBaseline {
     /// Fits the ridge regression of [`LinearBaseline::fit`] and factors it to `rank`, the
     /// network's linear prior ([`duet_nn::linear_prior`]): the map onto the `rank` output
     /// directions that carry most of its fitted coefficients over the training segments,
-    /// found by subspace iteration. Returns the factored map as a baseline (to score it as
-    /// the network will run it) and its weights.
+    /// found by subspace iteration. Its penalty is at least `least_penalty`. Returns the
+    /// factored map as a baseline (to score it as the network will run it) and its weights.
     pub fn fit_prior(
         train: &[PairMotion],
         body: &BodyJoints,
         seed: u64,
         rank: usize,
+        least_penalty: f64,
     ) -> Result<(Self, LinearPriorWeights), EvalError> {
         let set = SegmentSet::collect(train, body, seed)?;
         let (x, y) = set.tensors()?;
-        let (weights, ridge, normal) = SegmentSet::ridge(&x, &y)?;
+        let (weights, ridge, normal) = SegmentSet::ridge(&x, &y, least_penalty)?;
         drop((x, y));
         let (down, up) = factor(&weights, &normal, rank, seed)?;
         let product = down.matmul(&up)?.flatten_all()?.to_vec1()?;
@@ -567,7 +570,7 @@ impl LinearBaseline {
     ) -> Result<Self, EvalError> {
         let set = SegmentSet::collect(train, body, seed)?;
         let (x, y) = set.tensors()?;
-        let (weights, ridge, _) = SegmentSet::ridge(&x, &y)?;
+        let (weights, ridge, _) = SegmentSet::ridge(&x, &y, 0.0)?;
         let residual = (&y - x.matmul(&weights)?)?.to_dtype(DType::F32)?;
         let rows: Vec<Vec<f32>> = residual.to_vec2()?;
         let output = Standardiser::fit(&rows);

@@ -132,6 +132,8 @@ pub fn generate(
             let mut all: [Vec<Frame>; 2] =
                 [0, 1].map(|c| motion.frames[c][cond.start - context..cond.start].to_vec());
             let mut generated = 0;
+            // The keypose of the segment under way and the linear prior's plan for it.
+            let mut segment = None;
             while generated < cond.horizon {
                 // The first keypose not yet passed.
                 let next = cond
@@ -140,12 +142,19 @@ pub fn generate(
                     .copied()
                     .find(|&k| k >= generated)
                     .unwrap_or(generated);
-                let chunk = model.step(
+                let keys: [&[_]; 2] = [key(next, 0), key(next, 1)];
+                let plan = match segment {
+                    Some((k, plan)) if k == next => plan,
+                    _ => model.plan([&all[0], &all[1]], keys, next - generated)?,
+                };
+                let chunk = model.step_planned(
                     [&all[0], &all[1]],
-                    [key(next, 0), key(next, 1)],
+                    keys,
                     next - generated,
+                    plan.as_ref(),
                     noise,
                 )?;
+                segment = Some((next, plan));
                 let mut added = 0;
                 for (c, frames) in chunk.into_iter().enumerate() {
                     added = frames.len();

@@ -1,6 +1,7 @@
 //! The network's linear prior runs the same map as the `linear` floor: with its residual heads
 //! at zero, a network with a linear prior in-betweens exactly as `LinearBaseline` does with the
-//! same weights, on any gap.
+//! same weights, on any gap, over every chunk of the segment (the prior plans the segment once,
+//! from the frames before it, as the floor does).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
 
@@ -11,7 +12,7 @@ use duet_data::windows::{self, WindowConfig};
 use duet_eval::linear::LinearBaseline;
 use duet_motion::features::JointFeature;
 use duet_nn::checkpoint::CheckpointMeta;
-use duet_nn::infer::Inbetweener;
+use duet_nn::infer::{Inbetweener, ReachOptions};
 use duet_nn::linear_prior::{BASIS, LinearPriorWeights, input_count};
 use duet_nn::{Model, ModelConfig};
 
@@ -108,15 +109,24 @@ fn a_network_without_residuals_runs_its_linear_prior_as_the_floor_runs_the_same_
     // Gaps inside the fitted range and past it (where the gap input is held at its longest).
     for gap in [3usize, 9, 25, 150] {
         let key = [wa[40 + gap.min(60)].clone(), wb[40 + gap.min(60)].clone()];
+        // The keypose is predicted frame `gap`: a segment of `gap + 1` frames, in chunks that
+        // each start from the network's own last frames.
         let out = net
-            .step([&wa[20..40], &wb[20..40]], [&key[0], &key[1]], gap, None)
+            .inbetween(
+                [wa[20..40].to_vec(), wb[20..40].to_vec()],
+                &[(key.clone(), gap + 1)],
+                &ReachOptions {
+                    max_chunks: 0,
+                    ..ReachOptions::default()
+                },
+            )
             .unwrap();
         for (c, history) in [&wa, &wb].into_iter().enumerate() {
-            // The keypose is predicted frame `gap`: a segment of `gap + 1` frames.
             let expected = floor
                 .segment(&history[38], &history[39], &key[c], gap + 1)
                 .unwrap();
-            for (i, (got, want)) in out[c].iter().zip(&expected).enumerate() {
+            assert_eq!(out.frames[c].len(), gap + 1, "gap {gap}");
+            for (i, (got, want)) in out.frames[c].iter().zip(&expected).enumerate() {
                 let straight = ((i + 1) as f32 / (gap + 1) as f32).min(1.0);
                 for (j, (g, w)) in got.iter().zip(want).enumerate() {
                     let line = history[39][j].position.lerp(key[c][j].position, straight);

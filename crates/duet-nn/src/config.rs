@@ -247,6 +247,12 @@ pub struct TrainConfig {
     /// learns the best single guess while sampled latents still carry the future's variety.
     /// 0 (every run before it) always samples the posterior.
     pub mean_latent: f64,
+    /// With a linear prior (`ModelConfig::linear_prior`): the least ridge penalty its fit may
+    /// choose. At inference the prior plans from frames the network made, off the data it was
+    /// fitted on, and a weakly penalised map amplifies what it has not seen: when it re-planned
+    /// at every step, the sparring fit's own choice (1e-3) fed a 50-step run back into itself
+    /// until every value hit its bound.
+    pub linear_prior_penalty: f64,
 }
 
 impl Default for TrainConfig {
@@ -274,6 +280,7 @@ impl Default for TrainConfig {
             weight_decay: 0.0,
             ema: 0.0,
             mean_latent: 0.0,
+            linear_prior_penalty: 0.1,
         }
     }
 }
@@ -430,6 +437,7 @@ impl TrainConfig {
         // Below 1, so the average moves; 0 turns it off.
         in_range("ema", self.ema, 0.0, 0.9999)?;
         in_range("mean_latent", self.mean_latent, 0.0, 1.0)?;
+        in_range("linear_prior_penalty", self.linear_prior_penalty, 0.0, 1e6)?;
         Ok(())
     }
 }

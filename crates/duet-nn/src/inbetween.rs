@@ -33,6 +33,62 @@ pub struct StepInput {
     /// (2B, 1), with `truth`: 1 where a row's latent is the prior's mean instead of the
     /// posterior's sample (`TrainConfig::mean_latent`); absent, every row samples the posterior.
     pub mean_latent: Option<Tensor>,
+    /// With a linear prior: its plan for the segment this step is in, (2B, chunk + 1, J, C) raw
+    /// in the keypose's space, the bend at the last known frame and then at each predicted frame
+    /// ([`plan_window`] cuts it from [`CrossSpaceInbetweener::plan`]). Absent, the segment
+    /// starts at this step and is planned from its context.
+    pub plan: Option<Tensor>,
+}
+
+/// [`CrossSpaceInbetweener::plan`] with the model's `linear` prior.
+fn plan_segment(
+    linear: &LinearPrior,
+    context: &Tensor,
+    keypose_raw: &Tensor,
+    norm: &Normaliser,
+    frames_to_key: &[f32],
+    frames: usize,
+) -> Result<Tensor> {
+    let t = context.dim(1)?;
+    let raw = |frame: usize| {
+        norm.offsets_to_absolute(&context.narrow(1, frame, 1)?, keypose_raw)?
+            .squeeze(1)
+    };
+    // Planned from data (or, at inference, from frames already made): no gradient runs through
+    // it, and the network's later frames never feed back into it.
+    let bend = linear
+        .bend(
+            &raw(t - 1)?,
+            &raw(t - 2)?,
+            keypose_raw,
+            frames_to_key,
+            frames,
+        )?
+        .detach();
+    let last = bend.narrow(1, 0, 1)?.zeros_like()?;
+    Tensor::cat(&[&last, &bend], 1)
+}
+
+/// The part of a segment's `plan` (from [`CrossSpaceInbetweener::plan`]) that a step `elapsed`
+/// frames into the segment reads, (N, chunk + 1, J, C): zero past the plan's end, where the
+/// keypose has been reached and the plan bends nothing.
+pub fn plan_window(plan: &Tensor, elapsed: usize, chunk: usize) -> Result<Tensor> {
+    let (rows, frames, joints, channels) = plan.dims4()?;
+    let wanted = chunk + 1;
+    let start = elapsed.min(frames);
+    let have = (frames - start).min(wanted);
+    let mut parts = Vec::with_capacity(2);
+    if have > 0 {
+        parts.push(plan.narrow(1, start, have)?);
+    }
+    if have < wanted {
+        parts.push(Tensor::zeros(
+            (rows, wanted - have, joints, channels),
+            plan.dtype(),
+            plan.device(),
+        )?);
+    }
+    Tensor::cat(&parts, 1)
 }
 
 /// The posterior of the interaction latent (training only): an encoder of the window with the
@@ -242,17 +298,27 @@ impl CrossSpaceInbetweener {
         };
         let future = match &self.linear_prior {
             Some(linear) => {
-                let raw = |frame: usize| {
-                    norm.offsets_to_absolute(&context.narrow(1, frame, 1)?, &input.keypose_raw)?
-                        .squeeze(1)
+                let planned;
+                let plan = match &input.plan {
+                    Some(plan) => plan,
+                    None => {
+                        planned = plan_segment(
+                            linear,
+                            context,
+                            &input.keypose_raw,
+                            norm,
+                            &input.frames_to_key,
+                            self.config.chunk,
+                        )?;
+                        &planned
+                    }
                 };
-                let bend = linear.bend(
-                    &raw(t - 1)?,
-                    &raw(t - 2)?,
-                    &input.keypose_raw,
-                    &input.frames_to_key,
-                    self.config.chunk,
-                )?;
+                // The plan's bend over this chunk, less the share of its bend at the last known
+                // frame that interpolation already carries in `last`: on the plan, the prior
+                // is the plan; off it, the difference shrinks linearly to 0 at the keypose.
+                let chunk = self.config.chunk;
+                let bend = (plan.narrow(1, 1, chunk)?
+                    - plan.narrow(1, 0, 1)?.broadcast_mul(&timing.blend)?)?;
                 // In the network's units; bounded like every residual.
                 let bend = norm.normalise_offset_delta(&bend)?;
                 (future + crate::fused::clamp(&bend, -INPUT_LIMIT, INPUT_LIMIT)?)?
@@ -260,6 +326,25 @@ impl CrossSpaceInbetweener {
             None => future,
         };
         Ok((Tensor::cat(&[context, &future], 1)?, future))
+    }
+
+    /// The linear prior's plan for a segment that starts after the last frame of `context`
+    /// (2B, context, J, C, normalised), towards `keypose_raw` at `frames_to_key[n]` frames after
+    /// the first predicted frame: its bend away from the straight line over `frames` predicted
+    /// frames, behind a zero frame for the last known one, (2B, 1 + frames, J, C) raw. `None`
+    /// for a model without a linear prior. Steps of the segment read it with [`plan_window`].
+    pub fn plan(
+        &self,
+        context: &Tensor,
+        keypose_raw: &Tensor,
+        norm: &Normaliser,
+        frames_to_key: &[f32],
+        frames: usize,
+    ) -> Result<Option<Tensor>> {
+        self.linear_prior
+            .as_ref()
+            .map(|linear| plan_segment(linear, context, keypose_raw, norm, frames_to_key, frames))
+            .transpose()
     }
 
     /// Runs `encoder` on `motion` (N, window, J, c) within [`INPUT_LIMIT`], with the per-frame

@@ -53,6 +53,23 @@ pub struct Inbetweener {
     pub use_refiner: bool,
 }
 
+/// A segment's plan by the model's linear prior ([`Inbetweener::plan`]): its bend over the
+/// segment, made once from the history at the segment's start.
+#[derive(Clone, Debug)]
+pub struct SegmentPlan {
+    /// (2, 1 + frames, J, C): see [`crate::inbetween::CrossSpaceInbetweener::plan`].
+    bend: Tensor,
+    /// History frames at the segment's start.
+    start: usize,
+}
+
+/// One step's input with what turns its output back into world frames.
+struct Prepared {
+    input: StepInput,
+    roots: [Transform; 2],
+    keypose_raw: Tensor,
+}
+
 /// How far to go towards each keypose.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ReachOptions {
@@ -182,17 +199,13 @@ impl Inbetweener {
         character_root(&positions, &self.meta.joint_map.body)
     }
 
-    /// The next chunk of both characters. `history[c]` holds at least `context` frames (the last
-    /// ones are used); `keypose[c]` is the target pose in world space, to be reached
-    /// `frames_to_key` frames after the last history frame. `noise` (2, latent)
-    /// samples the interaction latent for diversity; `None` uses its mean.
-    pub fn step(
+    /// The network's input for one step (see [`Self::step`]), checked.
+    fn prepare(
         &self,
         history: [&[Frame]; 2],
         keypose: [&[JointFeature]; 2],
         frames_to_key: usize,
-        noise: Option<&Tensor>,
-    ) -> Result<[Vec<Frame>; 2], InferenceError> {
+    ) -> Result<Prepared, InferenceError> {
         let config = &self.model.config;
         let j = config.joints;
         // Sizes first: the roots index into the keyposes' joints.
@@ -257,7 +270,80 @@ impl Inbetweener {
             frames_to_key: vec![frames_to_key as f32; 2],
             truth: None,
             mean_latent: None,
+            plan: None,
         };
+        Ok(Prepared {
+            input,
+            roots,
+            keypose_raw,
+        })
+    }
+
+    /// The next chunk of both characters. `history[c]` holds at least `context` frames (the last
+    /// ones are used); `keypose[c]` is the target pose in world space, to be reached
+    /// `frames_to_key` frames after the last history frame. `noise` (2, latent)
+    /// samples the interaction latent for diversity; `None` uses its mean. A model with a
+    /// linear prior plans the segment from this history, as if it started here; a segment of
+    /// several chunks plans once ([`Self::plan`]) and steps with [`Self::step_planned`].
+    pub fn step(
+        &self,
+        history: [&[Frame]; 2],
+        keypose: [&[JointFeature]; 2],
+        frames_to_key: usize,
+        noise: Option<&Tensor>,
+    ) -> Result<[Vec<Frame>; 2], InferenceError> {
+        self.step_planned(history, keypose, frames_to_key, None, noise)
+    }
+
+    /// The linear prior's plan for the segment that starts after `history` towards `keypose`,
+    /// due `frames_to_key` frames after the last history frame (arguments as for
+    /// [`Self::step`]); `None` for a model without a linear prior.
+    pub fn plan(
+        &self,
+        history: [&[Frame]; 2],
+        keypose: [&[JointFeature]; 2],
+        frames_to_key: usize,
+    ) -> Result<Option<SegmentPlan>, InferenceError> {
+        let prepared = self.prepare(history, keypose, frames_to_key)?;
+        let bend = self.model.generator.plan(
+            &prepared.input.context,
+            &prepared.input.keypose_raw,
+            &self.norm,
+            &prepared.input.frames_to_key,
+            frames_to_key.saturating_add(1),
+        )?;
+        Ok(bend.map(|bend| SegmentPlan {
+            bend,
+            start: history[0].len(),
+        }))
+    }
+
+    /// [`Self::step`] within a planned segment: `plan`, from [`Self::plan`] with the history
+    /// as it was at the segment's start and the same keypose, or `None` to plan from this
+    /// history.
+    pub fn step_planned(
+        &self,
+        history: [&[Frame]; 2],
+        keypose: [&[JointFeature]; 2],
+        frames_to_key: usize,
+        plan: Option<&SegmentPlan>,
+        noise: Option<&Tensor>,
+    ) -> Result<[Vec<Frame>; 2], InferenceError> {
+        let config = &self.model.config;
+        let j = config.joints;
+        let Prepared {
+            mut input,
+            roots,
+            keypose_raw,
+        } = self.prepare(history, keypose, frames_to_key)?;
+        if let Some(plan) = plan {
+            let elapsed = history[0].len().saturating_sub(plan.start);
+            input.plan = Some(crate::inbetween::plan_window(
+                &plan.bend,
+                elapsed,
+                config.chunk,
+            )?);
+        }
         let out = self
             .model
             .generator
@@ -340,6 +426,11 @@ impl Inbetweener {
         for (index, (key, frames)) in keyposes.iter().enumerate() {
             due += frames;
             let mut extra = 0;
+            let plan = self.plan(
+                [&all[0], &all[1]],
+                [&key[0], &key[1]],
+                due.saturating_sub(all[0].len()).saturating_sub(1),
+            )?;
             loop {
                 let now = all[0].len();
                 let left = due.saturating_sub(now);
@@ -351,10 +442,11 @@ impl Inbetweener {
                     )?),
                     None => None,
                 };
-                let chunk_frames = self.step(
+                let chunk_frames = self.step_planned(
                     [&all[0], &all[1]],
                     [&key[0], &key[1]],
                     left.saturating_sub(1),
+                    plan.as_ref(),
                     eps.as_ref(),
                 )?;
                 // Stop at the keypose's frame when it falls inside this chunk.

@@ -325,6 +325,14 @@ pub fn rollout(
     } else {
         None
     };
+    // The linear prior's plan for the whole window, from its true context, once.
+    let plan = model.generator.plan(
+        &batch.context,
+        &batch.keypose_raw,
+        norm,
+        &batch.frames_to_key,
+        steps * chunk,
+    )?;
     for p in 0..steps {
         let frames_to_key: Vec<f32> = batch
             .frames_to_key
@@ -347,6 +355,10 @@ pub fn rollout(
             // The posterior sees the truth in training only: validation samples the prior.
             truth: train.then(|| truth.clone()),
             mean_latent: mean_latent.clone(),
+            plan: plan
+                .as_ref()
+                .map(|plan| crate::inbetween::plan_window(plan, p * chunk, chunk))
+                .transpose()?,
         };
         let noise = if train {
             Some(Tensor::randn(0f32, 1.0, (rows, config.latent), &device)?)

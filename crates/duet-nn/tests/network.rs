@@ -637,6 +637,7 @@ fn a_row_on_the_mean_latent_ignores_the_posterior_and_the_noise() {
         frames_to_key: batch.frames_to_key.clone(),
         truth: truth.then(|| batch.target.narrow(1, 0, config.chunk).unwrap()),
         mean_latent: on_mean.map(|v| Tensor::full(v, (rows, 1), &Device::Cpu).unwrap()),
+        plan: None,
     };
     let noise = Tensor::randn(0f32, 3.0, (rows, config.latent), &Device::Cpu).unwrap();
     let chunk = |input: &StepInput, noise: Option<&Tensor>| -> Vec<f32> {

@@ -96,13 +96,23 @@ fn check_outputs(args: &Args, csv: &Path) -> Result<()> {
 
 /// Fits the model's linear prior on the training takes (a fresh model's; a resumed one keeps
 /// the prior it was fitted with).
-fn fit_linear_prior(model: &Model, dataset: &PairDataset, split: &Split, seed: u64) -> Result<()> {
+fn fit_linear_prior(
+    model: &Model,
+    dataset: &PairDataset,
+    split: &Split,
+    config: &TrainConfig,
+) -> Result<()> {
     let started = std::time::Instant::now();
     let takes = duet_eval::motion::PairMotion::of_part(dataset, split, Part::Train);
     let rank = model.config.linear_prior;
-    let (fitted, weights) =
-        duet_eval::linear::LinearBaseline::fit_prior(&takes, &dataset.joint_map.body, seed, rank)
-            .context("cannot fit the linear prior")?;
+    let (fitted, weights) = duet_eval::linear::LinearBaseline::fit_prior(
+        &takes,
+        &dataset.joint_map.body,
+        config.seed,
+        rank,
+        config.linear_prior_penalty,
+    )
+    .context("cannot fit the linear prior")?;
     model
         .set_linear_prior(&weights)
         .context("cannot set the linear prior")?;
@@ -223,7 +233,7 @@ pub fn run(args: &Args) -> Result<()> {
         );
         let model = Model::new(&model_config, &candle_core::Device::Cpu)?;
         if model_config.linear_prior > 0 {
-            fit_linear_prior(&model, &dataset, &split, train_config.seed)?;
+            fit_linear_prior(&model, &dataset, &split, &train_config)?;
         }
         (model, meta, 0)
     };
@@ -254,10 +264,16 @@ pub fn run(args: &Args) -> Result<()> {
     };
     let terminal = std::io::stderr().is_terminal();
     let started = std::time::Instant::now();
+    // The baseline is the prior the residuals are added to, with the linear prior if any.
+    let prior_name = if model.config.linear_prior > 0 {
+        "the prior (interpolation and the linear prior)"
+    } else {
+        "interpolation"
+    };
     let mut report = |r: &StepReport| {
         if r.baseline {
             eprintln!(
-                "interpolation on the validation windows: chunk MSE {:.4}{}",
+                "{prior_name} on the validation windows: chunk MSE {:.4}{}",
                 r.validation.unwrap_or(f32::NAN),
                 r.validation_drawn
                     .map_or(String::new(), |d| format!(", as drawn {d:.4}"))
