@@ -63,11 +63,10 @@ pub struct SegmentPlan {
     start: usize,
 }
 
-/// One step's input with what turns its output back into world frames.
+/// One step's input with the keypose roots that turn its output back into world frames.
 struct Prepared {
     input: StepInput,
     roots: [Transform; 2],
-    keypose_raw: Tensor,
 }
 
 /// How far to go towards each keypose.
@@ -265,18 +264,14 @@ impl Inbetweener {
                 &self.device,
             )?)?,
             keypose: self.norm.normalise_keypose(&keypose_raw)?,
-            keypose_raw: keypose_raw.clone(),
+            keypose_raw,
             to_partner: Rigid::new(rot, trans, &self.device)?,
             frames_to_key: vec![frames_to_key as f32; 2],
             truth: None,
             mean_latent: None,
             plan: None,
         };
-        Ok(Prepared {
-            input,
-            roots,
-            keypose_raw,
-        })
+        Ok(Prepared { input, roots })
     }
 
     /// The next chunk of both characters. `history[c]` holds at least `context` frames (the last
@@ -304,6 +299,9 @@ impl Inbetweener {
         keypose: [&[JointFeature]; 2],
         frames_to_key: usize,
     ) -> Result<Option<SegmentPlan>, InferenceError> {
+        if self.model.config.linear_prior == 0 {
+            return Ok(None);
+        }
         let prepared = self.prepare(history, keypose, frames_to_key)?;
         let bend = self.model.generator.plan(
             &prepared.input.context,
@@ -331,11 +329,7 @@ impl Inbetweener {
     ) -> Result<[Vec<Frame>; 2], InferenceError> {
         let config = &self.model.config;
         let j = config.joints;
-        let Prepared {
-            mut input,
-            roots,
-            keypose_raw,
-        } = self.prepare(history, keypose, frames_to_key)?;
+        let Prepared { mut input, roots } = self.prepare(history, keypose, frames_to_key)?;
         if let Some(plan) = plan {
             let elapsed = history[0].len().saturating_sub(plan.start);
             input.plan = Some(crate::inbetween::plan_window(
@@ -355,7 +349,7 @@ impl Inbetweener {
         } else {
             out.chunk
         };
-        let absolute = self.norm.offsets_to_absolute(&chunk, &keypose_raw)?;
+        let absolute = self.norm.offsets_to_absolute(&chunk, &input.keypose_raw)?;
         let values: Vec<f32> = absolute.flatten_all()?.to_vec1()?;
         if values.iter().any(|v| !v.is_finite()) {
             return Err(InferenceError::NonFiniteOutput);
