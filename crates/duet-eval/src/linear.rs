@@ -47,6 +47,10 @@ pub struct LinearBaseline {
     /// Per input: mean and scale it was standardised with.
     input_mean: Vec<f64>,
     input_scale: Vec<f64>,
+    /// The most standard deviations an input may read: a network's prior's bound
+    /// ([`duet_nn::linear_prior::INPUT_BOUND`]); none for the fitted floor, which reads its
+    /// inputs as they are.
+    input_bound: Option<f64>,
     inputs: usize,
     outputs: usize,
     joints: usize,
@@ -547,6 +551,7 @@ impl LinearBaseline {
             network: None,
             input_mean: f64s(&weights.mean),
             input_scale: f64s(&weights.scale),
+            input_bound: Some(f64::from(duet_nn::linear_prior::INPUT_BOUND)),
             inputs,
             outputs,
             joints,
@@ -631,6 +636,7 @@ impl LinearBaseline {
             network,
             input_mean: set.input_mean,
             input_scale: set.input_scale,
+            input_bound: None,
             inputs: set.inputs,
             outputs: set.outputs,
             joints: set.joints,
@@ -696,7 +702,10 @@ impl LinearBaseline {
             .iter()
             .zip(&self.input_mean)
             .zip(&self.input_scale)
-            .map(|((v, m), s)| (v - m) / s)
+            .map(|((v, m), s)| {
+                let x = (v - m) / s;
+                self.input_bound.map_or(x, |b| x.clamp(-b, b))
+            })
             .chain(std::iter::once(1.0))
             .collect();
         let width = self.outputs / BASIS;

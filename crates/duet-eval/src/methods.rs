@@ -12,7 +12,8 @@ use crate::motion::{PairMotion, repose};
 /// A way of filling in a condition.
 #[derive(Clone, Copy, Debug)]
 pub enum Method<'a> {
-    /// A checkpoint, chunk by chunk from the ground-truth context, feeding back its own chunks.
+    /// A checkpoint, chunk by chunk from the ground-truth context, feeding back its own chunks;
+    /// as in the editor, a chunk that reaches a keypose stops on its frame.
     Model(&'a Inbetweener),
     /// Linear positions and slerped rotations from the last known pose to the next keypose.
     Interpolation,
@@ -155,10 +156,13 @@ pub fn generate(
                     noise,
                 )?;
                 segment = Some((next, plan));
+                // As the editor streams: a chunk that reaches the keypose stops on its frame,
+                // and the next segment starts from the arrival.
+                let keep = next + 1 - generated;
                 let mut added = 0;
                 for (c, frames) in chunk.into_iter().enumerate() {
-                    added = frames.len();
-                    all[c].extend(frames);
+                    added = frames.len().min(keep);
+                    all[c].extend(frames.into_iter().take(keep));
                 }
                 if added == 0 {
                     return Err(EvalError::Input("the model produced an empty chunk".into()));

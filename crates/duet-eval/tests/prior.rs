@@ -9,10 +9,13 @@ use candle_core::{Device, Tensor};
 use duet_data::PairDataset;
 use duet_data::sparring::{self, SparringConfig};
 use duet_data::windows::{self, WindowConfig};
+use duet_eval::conditions::Condition;
 use duet_eval::linear::LinearBaseline;
+use duet_eval::methods::{Method, generate};
+use duet_eval::motion::PairMotion;
 use duet_motion::features::JointFeature;
 use duet_nn::checkpoint::CheckpointMeta;
-use duet_nn::infer::{Inbetweener, ReachOptions};
+use duet_nn::infer::{Inbetweener, ReachOptions, mean_distance};
 use duet_nn::linear_prior::{BASIS, LinearPriorWeights, input_count};
 use duet_nn::{Model, ModelConfig};
 
@@ -50,9 +53,18 @@ fn weights(joints: usize, rank: usize) -> LinearPriorWeights {
     }
 }
 
-#[test]
-fn a_network_without_residuals_runs_its_linear_prior_as_the_floor_runs_the_same_map() {
-    let dir = std::env::temp_dir().join(format!("duet-eval-prior-{}", std::process::id()));
+/// A sparring bout written to a scratch folder, and a small network with seeded linear prior
+/// weights on its joints; with `residuals` false, its residual heads and the refiner's
+/// correction are zero, so it in-betweens with its prior alone.
+struct Fixture {
+    dir: std::path::PathBuf,
+    dataset: PairDataset,
+    prior: LinearPriorWeights,
+    net: Inbetweener,
+}
+
+fn fixture(name: &str, residuals: bool) -> Fixture {
+    let dir = std::env::temp_dir().join(format!("duet-eval-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let bouts = sparring::generate(&SparringConfig {
         seconds: 12.0,
@@ -82,20 +94,21 @@ fn a_network_without_residuals_runs_its_linear_prior_as_the_floor_runs_the_same_
         ..ModelConfig::for_joint_map(&dataset.joint_map)
     };
     let model = Model::new(&config, &Device::Cpu).unwrap();
-    // The residual heads of the generator and the refiner's correction, at zero.
-    for vars in &model.vars {
-        for (name, var) in vars.data().lock().unwrap().iter() {
-            if ["coarse_head.out", "dec.head.out", "refiner.decode"]
-                .iter()
-                .any(|p| name.contains(p))
-            {
-                var.set(&var.zeros_like().unwrap()).unwrap();
+    if !residuals {
+        // The residual heads of the generator and the refiner's correction, at zero.
+        for vars in &model.vars {
+            for (name, var) in vars.data().lock().unwrap().iter() {
+                if ["coarse_head.out", "dec.head.out", "refiner.decode"]
+                    .iter()
+                    .any(|p| name.contains(p))
+                {
+                    var.set(&var.zeros_like().unwrap()).unwrap();
+                }
             }
         }
     }
     let prior = weights(config.joints, config.linear_prior);
     model.set_linear_prior(&prior).unwrap();
-    let floor = LinearBaseline::from_prior(&prior, &dataset.joint_map.body).unwrap();
     let meta = CheckpointMeta::for_training(
         &config,
         &dataset.joint_map,
@@ -104,11 +117,37 @@ fn a_network_without_residuals_runs_its_linear_prior_as_the_floor_runs_the_same_
         &dataset.name,
     );
     let net = Inbetweener::new(model, meta).unwrap();
+    Fixture {
+        dir,
+        dataset,
+        prior,
+        net,
+    }
+}
+
+#[test]
+fn a_network_without_residuals_runs_its_linear_prior_as_the_floor_runs_the_same_map() {
+    let Fixture {
+        dir,
+        dataset,
+        prior,
+        net,
+    } = fixture("prior", false);
+    let floor = LinearBaseline::from_prior(&prior, &dataset.joint_map.body).unwrap();
     let (wa, wb) = (world(&dataset, 0), world(&dataset, 1));
     let mut bent = 0f32;
-    // Gaps inside the fitted range and past it (where the gap input is held at its longest).
-    for gap in [3usize, 9, 25, 150] {
-        let key = [wa[40 + gap.min(60)].clone(), wb[40 + gap.min(60)].clone()];
+    // Gaps inside the fitted range and past it (where the gap input is held at its longest),
+    // and a keypose 6 m away, whose inputs read past the prior's bound.
+    for (gap, away) in [(3usize, 0.0), (9, 0.0), (25, 0.0), (150, 0.0), (25, 6.0)] {
+        let shifted = |frame: &[JointFeature]| -> Vec<JointFeature> {
+            let mut frame = frame.to_vec();
+            frame.iter_mut().for_each(|f| f.position.x += away);
+            frame
+        };
+        let key = [
+            shifted(&wa[40 + gap.min(60)]),
+            shifted(&wb[40 + gap.min(60)]),
+        ];
         // The keypose is predicted frame `gap`: a segment of `gap + 1` frames, in chunks that
         // each start from the network's own last frames.
         let out = net
@@ -148,5 +187,51 @@ fn a_network_without_residuals_runs_its_linear_prior_as_the_floor_runs_the_same_
     // The weights bend the in-between, so the comparison above says something.
     println!("the prior bends the line by up to {bent} m");
     assert!(bent > 0.01, "the prior bent the line by {bent} m at most");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `duet eval` scores what the editor makes: its rollout of a network over several keyposes
+/// is the editor's (`Inbetweener::stream`) frame for frame, the chunk that reaches a keypose
+/// stopping on its frame and the next segment, with its prior's plan, starting from there.
+#[test]
+fn the_evaluated_rollout_over_several_keyposes_is_the_editors() {
+    let Fixture {
+        dir, dataset, net, ..
+    } = fixture("rollout", true);
+    let context = net.model().config.context;
+    let motion = PairMotion {
+        id: "bout".into(),
+        frames: [world(&dataset, 0), world(&dataset, 1)],
+        skeleton: None,
+        limbs: Vec::new(),
+    };
+    // The first keypose falls inside the third chunk, the second ends the horizon.
+    let cond = Condition {
+        take: 0,
+        start: 40,
+        horizon: 58,
+        keys: vec![24, 57],
+    };
+    let evaluated = generate(Method::Model(&net), &motion, &cond, context, None).unwrap();
+    let key = |k: usize| [0, 1].map(|c| motion.frames[c][cond.take_frame(k)].clone());
+    let history = [0, 1].map(|c| motion.frames[c][cond.start - context..cond.start].to_vec());
+    let edited = net
+        .inbetween(
+            history,
+            &[(key(24), 25), (key(57), 33)],
+            &ReachOptions {
+                max_chunks: 0,
+                ..ReachOptions::default()
+            },
+        )
+        .unwrap();
+    for c in 0..2 {
+        assert_eq!(evaluated[c].len(), 58);
+        assert_eq!(edited.frames[c].len(), 58);
+        for (i, (a, b)) in evaluated[c].iter().zip(&edited.frames[c]).enumerate() {
+            let d = mean_distance(a, b);
+            assert!(d < 1e-5, "character {c} frame {i}: {d} m from the editor's");
+        }
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

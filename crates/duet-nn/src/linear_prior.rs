@@ -28,6 +28,11 @@ pub const GAP_SCALE: f64 = 60.0;
 /// Inputs per joint channel: the offset from the keypose, the velocity and the keypose, each
 /// alone and times the gap length.
 pub const INPUTS_PER_CHANNEL: usize = 6;
+/// The most standard deviations from its mean an input may read. The map is fitted on data, and
+/// a linear map's gains off the data are unbounded: a frame unlike any it was fitted on (a rest
+/// pose, a fast snap onto a keypose the network made) would bend the whole segment by as much,
+/// and each segment after it more.
+pub const INPUT_BOUND: f32 = 3.0;
 /// Prefix of the prior's tensors in the generator's variables: fitted, never trained.
 pub const PREFIX: &str = "linear_prior";
 
@@ -131,7 +136,8 @@ impl LinearPrior {
         parts.push(Tensor::cat(&[&g, &g.sqr()?], 1)?);
         let x = Tensor::cat(&parts, 1)?
             .broadcast_sub(&self.mean)?
-            .broadcast_div(&self.scale)?;
+            .broadcast_div(&self.scale)?
+            .clamp(-INPUT_BOUND, INPUT_BOUND)?;
         let x = Tensor::cat(&[&x, &Tensor::ones((rows, 1), x.dtype(), device)?], 1)?;
         let coefficients = x
             .matmul(&self.down)?
@@ -150,5 +156,65 @@ impl LinearPrior {
         Tensor::from_vec(at, (rows, chunk, BASIS), device)?
             .matmul(&coefficients)?
             .reshape((rows, chunk, joints, channels))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)] // a test fails loudly by design
+    use super::*;
+    use candle_core::{DType, Device};
+    use candle_nn::VarMap;
+
+    /// A prior of rank 2 for one joint whose factors are all `value`.
+    fn prior(value: f32) -> LinearPrior {
+        let map = VarMap::new();
+        let prior = LinearPrior::new(
+            VarBuilder::from_varmap(&map, DType::F32, &Device::Cpu),
+            1,
+            2,
+        )
+        .unwrap();
+        for (name, var) in map.data().lock().unwrap().iter() {
+            if name == "down" || name == "up" {
+                var.set(
+                    &var.ones_like()
+                        .unwrap()
+                        .affine(f64::from(value), 0.0)
+                        .unwrap(),
+                )
+                .unwrap();
+            }
+        }
+        prior
+    }
+
+    /// The largest bend of a segment whose last frame is `offset` from the keypose at rest.
+    fn largest_bend(prior: &LinearPrior, offset: f32) -> f32 {
+        let key = Tensor::zeros((1, 1, C), DType::F32, &Device::Cpu).unwrap();
+        let last = (key.ones_like().unwrap() * f64::from(offset)).unwrap();
+        let bend = prior.bend(&last, &last, &key, &[20.0], 10).unwrap();
+        bend.abs()
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .max(0)
+            .unwrap()
+            .to_scalar()
+            .unwrap()
+    }
+
+    #[test]
+    fn a_frame_far_off_the_fitted_data_bends_the_segment_no_more_than_the_bound_allows() {
+        let prior = prior(0.01);
+        // Inside the bound the bend grows with the offset.
+        let near = largest_bend(&prior, 0.5);
+        let twice = largest_bend(&prior, 1.0);
+        assert!(near > 1e-4 && twice > near * 1.2, "{near} then {twice}");
+        // Past it every input reads its bound: a keypose 50 m away bends as one 500 m away.
+        let far = largest_bend(&prior, 50.0);
+        let farther = largest_bend(&prior, 500.0);
+        assert!(far > twice, "{far}");
+        assert!((far - farther).abs() < 1e-5, "{far} then {farther}");
     }
 }
