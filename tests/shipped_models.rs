@@ -8,10 +8,10 @@ use duet_nn::infer::{Frame, Inbetweener, mean_distance};
 use duet_tests::repo_root;
 use glam::{Quat, Vec3};
 
-/// Loads `name`, checks its skeleton and in-betweens a step from a held rest pose. With
-/// `jump_limit`, no frame may move further than it (m, mean over the joints) from the one
-/// before; without, the largest such move is printed.
-fn check(name: &str, joints: usize, jump_limit: Option<f32>) {
+/// Loads `name`, checks its skeleton and in-betweens a step from a held rest pose. No frame may
+/// move further than `jump_limit` (m, mean over the joints) from the one before; the largest
+/// such move is printed.
+fn check(name: &str, joints: usize, jump_limit: f32) {
     let path = repo_root().join("models").join(name);
     let size = std::fs::metadata(&path)
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
@@ -50,12 +50,10 @@ fn check(name: &str, joints: usize, jump_limit: Option<f32>) {
             let mut largest = 0f32;
             for (i, frame) in chunk[c].iter().enumerate() {
                 let jump = mean_distance(previous, frame);
-                if let Some(limit) = jump_limit {
-                    assert!(
-                        jump < limit,
-                        "{name}: character {c} jumps {jump} m at frame {i}"
-                    );
-                }
+                assert!(
+                    jump < jump_limit,
+                    "{name}: character {c} jumps {jump} m at frame {i}"
+                );
                 largest = largest.max(jump);
                 previous = frame;
             }
@@ -74,12 +72,15 @@ fn check(name: &str, joints: usize, jump_limit: Option<f32>) {
 /// The most a shipped model's frame may move from the one before in [`check`] (m).
 const NO_JUMP: f32 = 0.15;
 
+/// The most an experiment's frame with a linear prior may move in [`check`] (m).
+const OFF_DATA_JUMP: f32 = 0.25;
+
 #[test]
 fn sparring_model_loads_and_inbetweens() {
     check(
         "sparring.safetensors",
         duet_data::mixamo::JOINT_COUNT,
-        Some(NO_JUMP),
+        NO_JUMP,
     );
 }
 
@@ -88,15 +89,16 @@ fn salsa_model_loads_and_inbetweens() {
     check(
         "salsa.safetensors",
         duet_data::cmu::SALSA_LIVE_JOINTS.len(),
-        Some(NO_JUMP),
+        NO_JUMP,
     );
 }
 
 /// The two experiments with a linear prior under the network (models/README.md) load with a
-/// prior of rank 64 and in-between, landing on the keypose. They are not held to the shipped
-/// models' [`NO_JUMP`]: from the held rest pose, which is far from the data the prior was
-/// fitted on, with the keypose 10 frames away, both move 34 to 39 cm in one frame (the shipped
-/// models 6 to 9 cm).
+/// prior of rank 64 and in-between, landing on the keypose. From the held rest pose, which is
+/// far from the data the prior was fitted on, with the keypose 10 frames away, they move 11 to
+/// 18 cm in one frame (the shipped models 6 to 9 cm), so they are held to [`OFF_DATA_JUMP`]
+/// rather than [`NO_JUMP`]. Before the prior's inputs were bounded
+/// (`duet_nn::linear_prior::INPUT_BOUND`) they moved 34 to 39 cm.
 #[test]
 fn linear_prior_experiments_load_and_inbetween() {
     for (name, joints) in [
@@ -111,7 +113,7 @@ fn linear_prior_experiments_load_and_inbetween() {
     ] {
         let model = Inbetweener::load(&repo_root().join("models").join(name)).unwrap();
         assert_eq!(model.model().config.linear_prior, 64, "{name}");
-        check(name, joints, None);
+        check(name, joints, OFF_DATA_JUMP);
     }
 }
 
