@@ -551,3 +551,58 @@ fn unseen_bout(seed: u64) -> [duet_motion::Clip; 2] {
     .swap_remove(0);
     [bout.a, bout.b]
 }
+
+/// Over several keyposes in a row, as the editor streams them, the sparring experiment with a
+/// linear prior keeps its fighters where they box: each segment after the first is planned
+/// from the network's own arrival at the keypose before, and with the prior's inputs unbounded
+/// those plans bent each segment further than the last until the fighters flew metres a
+/// frame (docs/RESULTS.md, "Bounded inputs").
+#[test]
+fn the_sparring_linear_prior_experiment_stays_put_over_many_keyposes() {
+    use duet_nn::infer::ReachOptions;
+    let model = Inbetweener::load(
+        &repo_root().join("models/experiments/sparring-linear-prior.safetensors"),
+    )
+    .unwrap();
+    let bout = unseen_bout(8);
+    let features = bout.each_ref().map(|c| model.joint_map().clip_features(c));
+    let start = 60;
+    let history = [0, 1].map(|c| features[c][start - 20..start].to_vec());
+    let mut due = start - 1;
+    let keyposes: Vec<([Frame; 2], usize)> = [60, 62, 65, 58, 63, 61, 64, 59]
+        .into_iter()
+        .map(|gap| {
+            due += gap;
+            ([0, 1].map(|c| features[c][due].clone()), gap)
+        })
+        .collect();
+    assert!(due < features[0].len(), "the bout is too short");
+    let made = model
+        .inbetween(
+            history.clone(),
+            &keyposes,
+            &ReachOptions {
+                max_chunks: 0,
+                ..ReachOptions::default()
+            },
+        )
+        .unwrap();
+    for c in 0..2 {
+        let frames = &made.frames[c];
+        assert_eq!(frames.len(), due + 1 - start, "character {c}");
+        let mut largest = 0f32;
+        let mut previous = &history[c][19];
+        for frame in frames {
+            largest = largest.max(mean_distance(previous, frame));
+            previous = frame;
+        }
+        println!(
+            "character {c} moves {largest} m in one frame at most over {} frames",
+            frames.len()
+        );
+        assert!(
+            largest < OFF_DATA_JUMP,
+            "character {c} moves {largest} m in one frame"
+        );
+    }
+}
