@@ -42,6 +42,9 @@ enum Command {
     /// Whether a model's arms and legs are better drawn onto its own hands and feet, on the
     /// validation takes; `--write` stores the choice in the checkpoint.
     Drawing(commands::drawing::Args),
+    /// Attach a linear prior, fitted on the training takes, to a trained model and blend its
+    /// frames with the network's.
+    Blend(commands::blend::Args),
     /// Write the skinned mannequin of a skeleton as a .glb.
     Mannequin(commands::mannequin::Args),
     /// Render two characters' motion headless to a GIF, an MP4 or PNG frames.
@@ -64,6 +67,7 @@ fn main() -> ExitCode {
         Some(Command::Scene(args)) => commands::scene::run(&args),
         Some(Command::Eval(args)) => commands::eval::run(&args),
         Some(Command::Drawing(args)) => commands::drawing::run(&args),
+        Some(Command::Blend(args)) => commands::blend::run(&args),
         Some(Command::Mannequin(args)) => commands::mannequin::run(&args),
         Some(Command::Render(args)) => commands::render::run(&args),
         Some(Command::Bench(args)) => commands::bench::run(&args),

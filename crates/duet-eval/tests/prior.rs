@@ -59,11 +59,17 @@ fn weights(joints: usize, rank: usize) -> LinearPriorWeights {
 struct Fixture {
     dir: std::path::PathBuf,
     dataset: PairDataset,
+    /// Seeded weights of a prior of rank [`RANK`], set in `net` when it has a prior.
     prior: LinearPriorWeights,
+    meta: CheckpointMeta,
     net: Inbetweener,
 }
 
-fn fixture(name: &str, residuals: bool) -> Fixture {
+/// The rank of the fixture's prior.
+const RANK: usize = 6;
+
+/// [`Fixture`], its network with a linear prior when `with_prior` is set.
+fn fixture(name: &str, residuals: bool, with_prior: bool) -> Fixture {
     let dir = std::env::temp_dir().join(format!("duet-eval-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let bouts = sparring::generate(&SparringConfig {
@@ -90,7 +96,7 @@ fn fixture(name: &str, residuals: bool) -> Fixture {
         latent: 8,
         gcn_blocks: 1,
         dropout: 0.0,
-        linear_prior: 6,
+        linear_prior: if with_prior { RANK } else { 0 },
         ..ModelConfig::for_joint_map(&dataset.joint_map)
     };
     let model = Model::new(&config, &Device::Cpu).unwrap();
@@ -107,8 +113,10 @@ fn fixture(name: &str, residuals: bool) -> Fixture {
             }
         }
     }
-    let prior = weights(config.joints, config.linear_prior);
-    model.set_linear_prior(&prior).unwrap();
+    let prior = weights(config.joints, RANK);
+    if with_prior {
+        model.set_linear_prior(&prior).unwrap();
+    }
     let meta = CheckpointMeta::for_training(
         &config,
         &dataset.joint_map,
@@ -116,11 +124,12 @@ fn fixture(name: &str, residuals: bool) -> Fixture {
         &windows,
         &dataset.name,
     );
-    let net = Inbetweener::new(model, meta).unwrap();
+    let net = Inbetweener::new(model, meta.clone()).unwrap();
     Fixture {
         dir,
         dataset,
         prior,
+        meta,
         net,
     }
 }
@@ -132,7 +141,8 @@ fn a_network_without_residuals_runs_its_linear_prior_as_the_floor_runs_the_same_
         dataset,
         prior,
         net,
-    } = fixture("prior", false);
+        ..
+    } = fixture("prior", false, true);
     let floor = LinearBaseline::from_prior(&prior, &dataset.joint_map.body).unwrap();
     let (wa, wb) = (world(&dataset, 0), world(&dataset, 1));
     let mut bent = 0f32;
@@ -197,7 +207,7 @@ fn a_network_without_residuals_runs_its_linear_prior_as_the_floor_runs_the_same_
 fn the_evaluated_rollout_over_several_keyposes_is_the_editors() {
     let Fixture {
         dir, dataset, net, ..
-    } = fixture("rollout", true);
+    } = fixture("rollout", true, true);
     let context = net.model().config.context;
     let motion = PairMotion {
         id: "bout".into(),
@@ -231,6 +241,60 @@ fn the_evaluated_rollout_over_several_keyposes_is_the_editors() {
         for (i, (a, b)) in evaluated[c].iter().zip(&edited.frames[c]).enumerate() {
             let d = mean_distance(a, b);
             assert!(d < 1e-5, "character {c} frame {i}: {d} m from the editor's");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A blended model (`prior_blend`) puts out its network's frames, made on plain interpolation as
+/// the network was trained, and its prior's own in-between, each in its share: at 1 the prior
+/// alone, at 0.5 halfway between the network without a prior and the `linear` floor that runs
+/// the same map.
+#[test]
+fn a_blended_model_puts_out_its_networks_frames_and_its_priors_in_their_shares() {
+    let Fixture {
+        dir,
+        dataset,
+        prior,
+        meta,
+        net: base,
+    } = fixture("blend", true, false);
+    let blended = |w: f32| {
+        let config = ModelConfig {
+            linear_prior: RANK,
+            prior_blend: w,
+            ..base.model().config.clone()
+        };
+        let model = base.model().extended(&config).unwrap();
+        model.set_linear_prior(&prior).unwrap();
+        Inbetweener::new(
+            model,
+            CheckpointMeta {
+                config,
+                ..meta.clone()
+            },
+        )
+        .unwrap()
+    };
+    let floor = LinearBaseline::from_prior(&prior, &dataset.joint_map.body).unwrap();
+    let (wa, wb) = (world(&dataset, 0), world(&dataset, 1));
+    let history = [&wa[20..40], &wb[20..40]];
+    let key = [&wa[65][..], &wb[65][..]];
+    let network = base.step(history, key, 25, None).unwrap();
+    for w in [0.5f32, 1.0] {
+        let out = blended(w).step(history, key, 25, None).unwrap();
+        for (c, h) in [&wa, &wb].into_iter().enumerate() {
+            let line = floor.segment(&h[38], &h[39], key[c], 26).unwrap();
+            for (i, frame) in out[c].iter().enumerate() {
+                for (j, f) in frame.iter().enumerate() {
+                    let want = network[c][i][j].position * (1.0 - w) + line[i][j].position * w;
+                    let d = f.position.distance(want);
+                    assert!(
+                        d < 2e-4,
+                        "blend {w} character {c} frame {i} joint {j}: {d} m off"
+                    );
+                }
+            }
         }
     }
     let _ = std::fs::remove_dir_all(&dir);

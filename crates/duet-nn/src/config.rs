@@ -131,6 +131,14 @@ pub struct ModelConfig {
     /// ([`crate::linear_prior`]); 0, as in checkpoints written before it, has none.
     #[serde(default)]
     pub linear_prior: usize,
+    /// With a linear prior: its share of every frame the model puts out, the network's frames
+    /// the rest. Above 0 the network runs on plain interpolation, as a network trained without
+    /// the prior does, and its frames are blended with the prior's own in-between (the
+    /// interpolation bent by the prior) after the refiner: two predictors that make different
+    /// errors, averaged (`duet blend` attaches a fitted prior to a trained model). 0, as in
+    /// every checkpoint written before it, puts the bend under the network's residuals instead.
+    #[serde(default)]
+    pub prior_blend: f32,
 }
 
 impl Default for ModelConfig {
@@ -157,6 +165,7 @@ impl Default for ModelConfig {
             global_mixing: false,
             reach_limbs: false,
             linear_prior: 0,
+            prior_blend: 0.0,
         }
     }
 }
@@ -363,6 +372,14 @@ impl ModelConfig {
         in_range("refiner_hidden", self.refiner_hidden, 1, w)?;
         in_range("coefficients", self.coefficients, 0, self.window())?;
         in_range("linear_prior", self.linear_prior, 0, Self::MAX_PRIOR_RANK)?;
+        in_range("prior_blend", self.prior_blend, 0.0, 1.0)?;
+        if self.prior_blend > 0.0 && self.linear_prior == 0 {
+            return Err(ConfigError {
+                field: "prior_blend",
+                value: self.prior_blend.to_string(),
+                range: "0 without a linear prior".into(),
+            });
+        }
         if self.linear_prior > 0 && self.prior != Prior::Interpolation {
             return Err(ConfigError {
                 field: "linear_prior",

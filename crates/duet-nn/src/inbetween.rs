@@ -204,6 +204,9 @@ pub struct StepOutput {
     pub logvar: Tensor,
     /// The latent's posterior mean and log-variance (training with a posterior only).
     pub posterior: Option<(Tensor, Tensor)>,
+    /// With a prior blend (`ModelConfig::prior_blend`): the linear prior's own in-between over
+    /// the chunk, (2B, chunk, J, C), which the output is blended with after the refiner.
+    pub floor: Option<Tensor>,
 }
 
 /// The generator G.
@@ -279,13 +282,14 @@ impl CrossSpaceInbetweener {
     }
 
     /// The window the residuals are added to: the context, then the prior's future frames.
-    /// Returns (window, prior chunk).
+    /// Returns (window, prior chunk, and with a prior blend the linear prior's own chunk,
+    /// which the window then leaves out).
     fn prior(
         &self,
         input: &StepInput,
         norm: &Normaliser,
         timing: &Timing,
-    ) -> Result<(Tensor, Tensor)> {
+    ) -> Result<(Tensor, Tensor, Option<Tensor>)> {
         let context = &input.context;
         let (_, t, _, _) = context.dims4()?;
         let last = context.narrow(1, t - 1, 1)?;
@@ -296,7 +300,7 @@ impl CrossSpaceInbetweener {
             // straight line and forward and up vectors blend (normalised when drawn).
             Prior::Interpolation => last.broadcast_mul(&timing.blend)?,
         };
-        let future = match &self.linear_prior {
+        let bent = match &self.linear_prior {
             Some(linear) => {
                 let planned;
                 let plan = match &input.plan {
@@ -321,11 +325,17 @@ impl CrossSpaceInbetweener {
                     - plan.narrow(1, 0, 1)?.broadcast_mul(&timing.blend)?)?;
                 // In the network's units; bounded like every residual.
                 let bend = norm.normalise_offset_delta(&bend)?;
-                (future + crate::fused::clamp(&bend, -INPUT_LIMIT, INPUT_LIMIT)?)?
+                Some((&future + crate::fused::clamp(&bend, -INPUT_LIMIT, INPUT_LIMIT)?)?)
             }
-            None => future,
+            None => None,
         };
-        Ok((Tensor::cat(&[context, &future], 1)?, future))
+        let (future, floor) = match bent {
+            // Blended: the network sees the interpolation it was trained on.
+            Some(bent) if self.config.prior_blend > 0.0 => (future, Some(bent)),
+            Some(bent) => (bent, None),
+            None => (future, None),
+        };
+        Ok((Tensor::cat(&[context, &future], 1)?, future, floor))
     }
 
     /// The linear prior's plan for a segment that starts after the last frame of `context`
@@ -373,7 +383,7 @@ impl CrossSpaceInbetweener {
     ) -> Result<StepOutput> {
         let device = input.context.device();
         let timing = Timing::new(&self.config, &input.frames_to_key, device)?;
-        let (x, prior) = self.prior(input, norm, &timing)?;
+        let (x, prior, floor) = self.prior(input, norm, &timing)?;
         let residual = |coefficients: &Tensor| -> Result<Tensor> {
             crate::fused::clamp(
                 &to_motion(coefficients, &self.dct)?,
@@ -478,6 +488,7 @@ impl CrossSpaceInbetweener {
             mu,
             logvar,
             posterior,
+            floor,
         })
     }
 }

@@ -349,6 +349,15 @@ impl Inbetweener {
         } else {
             out.chunk
         };
+        // Blended with the linear prior's own in-between: keypose offsets, so a frame on the
+        // keypose stays on it, and forward and up vectors are normalised when drawn.
+        let chunk = match &out.floor {
+            Some(floor) => {
+                let w = f64::from(config.prior_blend);
+                ((chunk * (1.0 - w))? + (floor * w)?)?
+            }
+            None => chunk,
+        };
         let absolute = self.norm.offsets_to_absolute(&chunk, &input.keypose_raw)?;
         let values: Vec<f32> = absolute.flatten_all()?.to_vec1()?;
         if values.iter().any(|v| !v.is_finite()) {

@@ -117,6 +117,32 @@ impl Model {
         )
     }
 
+    /// A model of `config` holding this model's weights: for a configuration that only adds
+    /// variables (a linear prior), which start as [`Model::new`] makes them. Refuses one that
+    /// drops a variable of this model or changes its shape.
+    pub fn extended(&self, config: &ModelConfig) -> Result<Self> {
+        let model = Self::new(config, &Device::Cpu)?;
+        let poisoned = || candle_core::Error::Msg("a variable map is poisoned".into());
+        for (from, to) in self.vars.iter().zip(&model.vars) {
+            let from = from.data().lock().map_err(|_| poisoned())?;
+            let to = to.data().lock().map_err(|_| poisoned())?;
+            for (name, var) in from.iter() {
+                let target = to.get(name).ok_or_else(|| {
+                    candle_core::Error::Msg(format!("the new configuration has no '{name}'"))
+                })?;
+                if target.dims() != var.dims() {
+                    return Err(candle_core::Error::Msg(format!(
+                        "the new configuration gives '{name}' shape {:?}, not {:?}",
+                        target.dims(),
+                        var.dims()
+                    )));
+                }
+                target.set(var.as_tensor())?;
+            }
+        }
+        Ok(model)
+    }
+
     /// Sets the fitted linear prior ([`crate::linear_prior`]). Refuses weights of another
     /// size, and a model without the prior.
     pub fn set_linear_prior(&self, weights: &LinearPriorWeights) -> Result<()> {

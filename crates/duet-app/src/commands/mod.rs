@@ -5,6 +5,7 @@ pub mod bench_editor;
 pub mod bench_network;
 pub mod bench_render;
 pub mod bench_train;
+pub mod blend;
 pub mod characters;
 pub mod convert;
 pub mod data;

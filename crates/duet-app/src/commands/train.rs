@@ -95,12 +95,13 @@ fn check_outputs(args: &Args, csv: &Path) -> Result<()> {
 }
 
 /// Fits the model's linear prior on the training takes (a fresh model's; a resumed one keeps
-/// the prior it was fitted with).
-fn fit_linear_prior(
+/// the prior it was fitted with), with its ridge penalty at least `least_penalty`.
+pub(crate) fn fit_linear_prior(
     model: &Model,
     dataset: &PairDataset,
     split: &Split,
-    config: &TrainConfig,
+    seed: u64,
+    least_penalty: f64,
 ) -> Result<()> {
     let started = std::time::Instant::now();
     let takes = duet_eval::motion::PairMotion::of_part(dataset, split, Part::Train);
@@ -108,9 +109,9 @@ fn fit_linear_prior(
     let (fitted, weights) = duet_eval::linear::LinearBaseline::fit_prior(
         &takes,
         &dataset.joint_map.body,
-        config.seed,
+        seed,
         rank,
-        config.linear_prior_penalty,
+        least_penalty,
     )
     .context("cannot fit the linear prior")?;
     model
@@ -173,6 +174,11 @@ pub fn run(args: &Args) -> Result<()> {
     model_config
         .validate()
         .context("the model configuration is out of range")?;
+    if model_config.prior_blend > 0.0 {
+        bail!(
+            "prior_blend is not trained: train without it, then attach the prior with `duet blend`"
+        );
+    }
     train_config
         .validate()
         .context("the training configuration is out of range")?;
@@ -233,7 +239,13 @@ pub fn run(args: &Args) -> Result<()> {
         );
         let model = Model::new(&model_config, &candle_core::Device::Cpu)?;
         if model_config.linear_prior > 0 {
-            fit_linear_prior(&model, &dataset, &split, &train_config)?;
+            fit_linear_prior(
+                &model,
+                &dataset,
+                &split,
+                train_config.seed,
+                train_config.linear_prior_penalty,
+            )?;
         }
         (model, meta, 0)
     };

@@ -137,6 +137,88 @@ fn train_writes_a_checkpoint_that_resumes_and_loads() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `duet blend` attaches a fitted linear prior to a trained model, which then loads and runs
+/// with its frames blended; it refuses a model that has a prior already, a share outside
+/// (0, 1], and a training configuration that asks for a blend.
+#[test]
+fn blend_attaches_a_fitted_prior_to_a_trained_model() {
+    let dir = scratch("blend");
+    let data = dir.join("data");
+    synth(&data, 12, 4);
+    let config = dir.join("tiny.json");
+    std::fs::write(
+        &config,
+        r#"{"model": {"hidden": 8, "conv_channels": 4, "latent": 4, "gcn_blocks": 1},
+            "train": {"steps": 1, "batch": 2, "pae_steps": 1, "checkpoint_every": 1},
+            "windows": {"stride": 40, "mirror": false}}"#,
+    )
+    .unwrap();
+    let trained = dir.join("tiny.safetensors");
+    let train = |config: &Path, out: &Path| {
+        duet(&[
+            "train",
+            "--data",
+            s(&data),
+            "--config",
+            s(config),
+            "--out",
+            s(out),
+        ])
+    };
+    ok(&train(&config, &trained));
+    let blended = dir.join("blended.safetensors");
+    let blend = |from: &Path, weight: &str, out: &Path| {
+        duet(&[
+            "blend",
+            "--checkpoint",
+            s(from),
+            "--data",
+            s(&data),
+            "--weight",
+            weight,
+            "--rank",
+            "8",
+            "--out",
+            s(out),
+        ])
+    };
+    let text = ok(&blend(&trained, "0.5", &blended));
+    assert!(text.contains("rank-8 linear prior at 0.5"), "{text}");
+    let (model, meta) = duet_nn::checkpoint::load(&blended).unwrap();
+    assert_eq!(
+        (model.config.linear_prior, meta.config.prior_blend),
+        (8, 0.5)
+    );
+    assert!(blended.with_extension("split.json").exists());
+    ok(&duet(&[
+        "bench",
+        "--checkpoint",
+        s(&blended),
+        "--chunks",
+        "2",
+    ]));
+    for (from, weight, says) in [
+        (&blended, "0.5", "already has a linear prior"),
+        (&trained, "1.5", "is not in (0, 1]"),
+    ] {
+        let out = blend(from, weight, &dir.join("again.safetensors"));
+        assert_eq!(out.status.code(), Some(1));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(says), "{err}");
+    }
+    let asks = dir.join("asks.json");
+    std::fs::write(
+        &asks,
+        r#"{"model": {"hidden": 8, "conv_channels": 4, "latent": 4, "gcn_blocks": 1,
+                      "linear_prior": 4, "prior_blend": 0.5}}"#,
+    )
+    .unwrap();
+    let out = train(&asks, &dir.join("asks.safetensors"));
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("duet blend"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `duet bench --train` times the first models' network, today's on candle's compositions and
 /// today's on the fused kernels, and prints a rate for each.
 #[test]

@@ -1,0 +1,103 @@
+//! `duet blend --checkpoint IN --data DIR --out OUT`: a trained model with a linear prior
+//! attached, fitted in closed form on the split's training takes, whose frames the model's
+//! are blended with (`ModelConfig::prior_blend`). The network's weights are unchanged.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use duet_data::PairDataset;
+use duet_data::split::Split;
+use duet_motion::output::{self, Kind};
+use duet_nn::checkpoint;
+use duet_nn::infer::Inbetweener;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The trained model, without a linear prior.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// The data set it was trained on.
+    #[arg(long)]
+    data: PathBuf,
+    /// The split by take (default: the checkpoint's, next to it); the prior is fitted on its
+    /// training takes.
+    #[arg(long)]
+    split: Option<PathBuf>,
+    /// The prior's share of every output frame, from 0 to 1 (the network's the rest).
+    #[arg(long, default_value_t = 0.5)]
+    weight: f32,
+    /// The rank the prior is stored at.
+    #[arg(long, default_value_t = 64)]
+    rank: usize,
+    /// The least ridge penalty the fit may choose.
+    #[arg(long, default_value_t = 0.1)]
+    penalty: f64,
+    /// Seeds the fit's held-out blocks and its factoring.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// The blended model; its split is written next to it.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+pub fn run(args: &Args) -> Result<()> {
+    let split_path = args
+        .split
+        .clone()
+        .unwrap_or_else(|| args.checkpoint.with_extension("split.json"));
+    let out_split = args.out.with_extension("split.json");
+    output::check(
+        &args.out,
+        Kind::Checkpoint,
+        &[&args.checkpoint, &split_path],
+    )?;
+    output::check(
+        &out_split,
+        Kind::Json,
+        &[&args.checkpoint, &split_path, &args.out],
+    )?;
+    if !(args.weight > 0.0 && args.weight <= 1.0) {
+        bail!("--weight {} is not in (0, 1]", args.weight);
+    }
+    let (model, mut meta) = checkpoint::load(&args.checkpoint)
+        .with_context(|| format!("cannot load {}", args.checkpoint.display()))?;
+    if model.config.linear_prior > 0 {
+        bail!(
+            "{} already has a linear prior (rank {})",
+            args.checkpoint.display(),
+            model.config.linear_prior
+        );
+    }
+    let dataset = PairDataset::open(&args.data)
+        .with_context(|| format!("cannot open the data set {}", args.data.display()))?;
+    checkpoint::check_skeleton(&args.checkpoint, &meta, &dataset.joint_map.names)?;
+    let split = Split::read(&split_path, &dataset.take_ids())
+        .with_context(|| format!("cannot read the split {}", split_path.display()))?;
+    let config = duet_nn::ModelConfig {
+        linear_prior: args.rank,
+        prior_blend: args.weight,
+        ..model.config.clone()
+    };
+    config
+        .validate()
+        .context("the blended model's configuration is out of range")?;
+    let blended = model
+        .extended(&config)
+        .context("cannot carry the weights over")?;
+    super::train::fit_linear_prior(&blended, &dataset, &split, args.seed, args.penalty)?;
+    meta.config = config;
+    // It loads as the editor will load it.
+    let check = Inbetweener::new(blended, meta).context("the blended model does not load")?;
+    checkpoint::save(&args.out, check.model(), check.meta())
+        .with_context(|| format!("cannot write {}", args.out.display()))?;
+    split
+        .write(&out_split)
+        .with_context(|| format!("cannot write {}", out_split.display()))?;
+    println!(
+        "wrote {}: the network's frames blended with a rank-{} linear prior at {}",
+        args.out.display(),
+        args.rank,
+        args.weight
+    );
+    Ok(())
+}
