@@ -35,7 +35,7 @@ pub struct Args {
     /// Seeds the fit's held-out blocks and its factoring.
     #[arg(long, default_value_t = 7)]
     seed: u64,
-    /// The blended model; its split is written next to it.
+    /// The blended model; its split is written next to it (unless the split is there).
     #[arg(long)]
     out: PathBuf,
 }
@@ -51,11 +51,15 @@ pub fn run(args: &Args) -> Result<()> {
         Kind::Checkpoint,
         &[&args.checkpoint, &split_path],
     )?;
-    output::check(
-        &out_split,
-        Kind::Json,
-        &[&args.checkpoint, &split_path, &args.out],
-    )?;
+    // The split is the model's own: written next to it unless it is there already.
+    let write_split = !output::same_file(&out_split, &split_path);
+    if write_split {
+        output::check(
+            &out_split,
+            Kind::Json,
+            &[&args.checkpoint, &split_path, &args.out],
+        )?;
+    }
     if !(args.weight > 0.0 && args.weight <= 1.0) {
         bail!("--weight {} is not in (0, 1]", args.weight);
     }
@@ -90,9 +94,11 @@ pub fn run(args: &Args) -> Result<()> {
     let check = Inbetweener::new(blended, meta).context("the blended model does not load")?;
     checkpoint::save(&args.out, check.model(), check.meta())
         .with_context(|| format!("cannot write {}", args.out.display()))?;
-    split
-        .write(&out_split)
-        .with_context(|| format!("cannot write {}", out_split.display()))?;
+    if write_split {
+        split
+            .write(&out_split)
+            .with_context(|| format!("cannot write {}", out_split.display()))?;
+    }
     println!(
         "wrote {}: the network's frames blended with a rank-{} linear prior at {}",
         args.out.display(),
