@@ -249,7 +249,7 @@ fn the_evaluated_rollout_over_several_keyposes_is_the_editors() {
 /// A blended model (`prior_blend`) puts out its network's frames, made on plain interpolation as
 /// the network was trained, and its prior's own in-between, each in its share: at 1 the prior
 /// alone, at 0.5 halfway between the network without a prior and the `linear` floor that runs
-/// the same map.
+/// the same map. A sampled latent keeps its whole reach.
 #[test]
 fn a_blended_model_puts_out_its_networks_frames_and_its_priors_in_their_shares() {
     let Fixture {
@@ -297,5 +297,29 @@ fn a_blended_model_puts_out_its_networks_frames_and_its_priors_in_their_shares()
             }
         }
     }
+    // A sampled latent moves the blend as far from its mean in-between as it moves the network
+    // alone: the blend corrects the mean, not the variety.
+    let latent = base.model().config.latent;
+    let eps = Tensor::randn(0f32, 1.0, (2, latent), &Device::Cpu).unwrap();
+    let sampled = base.step(history, key, 25, Some(&eps)).unwrap();
+    let model = blended(0.5);
+    let mean = model.step(history, key, 25, None).unwrap();
+    let blend_sampled = model.step(history, key, 25, Some(&eps)).unwrap();
+    let mut moved = 0f32;
+    for c in 0..2 {
+        for i in 0..sampled[c].len() {
+            for j in 0..sampled[c][i].len() {
+                let by_network = sampled[c][i][j].position - network[c][i][j].position;
+                let by_blend = blend_sampled[c][i][j].position - mean[c][i][j].position;
+                moved = moved.max(by_network.length());
+                let d = by_network.distance(by_blend);
+                assert!(d < 2e-4, "character {c} frame {i} joint {j}: {d} m off");
+            }
+        }
+    }
+    assert!(
+        moved > 1e-3,
+        "the sample moved the network by {moved} m at most"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -133,10 +133,11 @@ pub struct ModelConfig {
     pub linear_prior: usize,
     /// With a linear prior: its share of every frame the model puts out, the network's frames
     /// the rest. Above 0 the network runs on plain interpolation, as a network trained without
-    /// the prior does, and its frames are blended with the prior's own in-between (the
+    /// the prior does, and its mean in-between is blended with the prior's own (the
     /// interpolation bent by the prior) after the refiner: two predictors that make different
-    /// errors, averaged (`duet blend` attaches a fitted prior to a trained model). 0, as in
-    /// every checkpoint written before it, puts the bend under the network's residuals instead.
+    /// errors, averaged (`duet blend` attaches a fitted prior to a trained model). A sampled
+    /// latent's departure from the mean is kept whole. 0, as in every checkpoint written
+    /// before it, puts the bend under the network's residuals instead.
     #[serde(default)]
     pub prior_blend: f32,
 }

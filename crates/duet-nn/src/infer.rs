@@ -338,23 +338,34 @@ impl Inbetweener {
                 config.chunk,
             )?);
         }
-        let out = self
-            .model
-            .generator
-            .step(&input, &self.norm, noise, false)?;
-        let chunk = if self.use_refiner {
-            self.model
-                .refiner
-                .forward(&out.chunk, Some(&out.weight), false)?
-        } else {
-            out.chunk
+        let run = |noise: Option<&Tensor>| -> candle_core::Result<(Tensor, Option<Tensor>)> {
+            let out = self
+                .model
+                .generator
+                .step(&input, &self.norm, noise, false)?;
+            let chunk = if self.use_refiner {
+                self.model
+                    .refiner
+                    .forward(&out.chunk, Some(&out.weight), false)?
+            } else {
+                out.chunk
+            };
+            Ok((chunk, out.floor))
         };
-        // Blended with the linear prior's own in-between: keypose offsets, so a frame on the
-        // keypose stays on it, and forward and up vectors are normalised when drawn.
-        let chunk = match &out.floor {
+        let (chunk, floor) = run(noise)?;
+        // Blended with the linear prior's own in-between, in keypose offsets (a frame on the
+        // keypose stays on it; forward and up vectors are normalised when drawn). The blend
+        // moves the network's mean in-between, (1 - w) mean + w prior; a sampled latent's
+        // departure from that mean is kept whole, so sampling varies the motion as much as the
+        // network alone does.
+        let chunk = match floor {
             Some(floor) => {
                 let w = f64::from(config.prior_blend);
-                ((chunk * (1.0 - w))? + (floor * w)?)?
+                let mean = match noise {
+                    Some(_) => run(None)?.0,
+                    None => chunk.clone(),
+                };
+                (chunk + ((floor - mean)? * w)?)?
             }
             None => chunk,
         };
