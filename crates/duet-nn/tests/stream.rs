@@ -1,6 +1,6 @@
 //! Streaming in-betweening on the shipped sparring model: chunks come out as they are made and
-//! are the motion a hand-written rollout of `step` gives, the caller can stop it, a seed samples
-//! the latent, and the model loads from memory as from its file.
+//! are the motion a hand-written rollout of `plan` and `step_planned` gives, the caller can stop
+//! it, a seed samples the latent, and the model loads from memory as from its file.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
 
@@ -39,18 +39,25 @@ fn inputs(model: &Inbetweener) -> ([Vec<Frame>; 2], Keys) {
     (history, keys)
 }
 
-/// The rollout `stream` promises, written out with nothing but `step`: chunks of 10 frames, each
-/// told how many frames remain to its keypose, cut at the keypose's frame, the next keypose's
-/// segment starting there. (The shipped model lands exactly, so no chunk runs past a key.)
+/// The rollout `stream` promises, written out with nothing but `plan` and `step_planned`: each
+/// keypose's segment planned once where it starts (the shipped model blends a linear prior),
+/// then chunks of 10 frames, each told how many frames remain to its keypose, cut at the
+/// keypose's frame, the next keypose's segment starting there. (The shipped model lands
+/// exactly, so no chunk runs past a key.)
 fn rollout_by_hand(model: &Inbetweener, history: &[Vec<Frame>; 2], keys: &Keys) -> [Vec<Frame>; 2] {
     let mut all = history.clone();
     let mut due = history[0].len();
     for (key, gap) in keys {
         due += gap;
+        let keypose = [key[0].as_slice(), key[1].as_slice()];
+        let plan = model
+            .plan([&all[0], &all[1]], keypose, due - all[0].len() - 1)
+            .unwrap();
+        assert!(plan.is_some(), "the shipped model plans its prior");
         while all[0].len() < due {
             let left = due - all[0].len();
             let chunk = model
-                .step([&all[0], &all[1]], [&key[0], &key[1]], left - 1, None)
+                .step_planned([&all[0], &all[1]], keypose, left - 1, plan.as_ref(), None)
                 .unwrap();
             for (c, frames) in chunk.into_iter().enumerate() {
                 assert_eq!(frames.len(), 10, "a chunk is 10 frames");
@@ -62,7 +69,7 @@ fn rollout_by_hand(model: &Inbetweener, history: &[Vec<Frame>; 2], keys: &Keys) 
 }
 
 #[test]
-fn stream_hands_out_the_chunks_of_a_rollout_of_step() {
+fn stream_hands_out_the_chunks_of_a_rollout_by_hand() {
     let model = Inbetweener::load(&model_path()).unwrap();
     let (history, keys) = inputs(&model);
     let options = ReachOptions::default();
