@@ -1,8 +1,10 @@
 //! The methods under evaluation, each generating a condition's frames.
 
+use std::ops::ControlFlow;
+
 use candle_core::Tensor;
 use duet_motion::baselines::interpolate_features;
-use duet_nn::infer::{Frame, Inbetweener};
+use duet_nn::infer::{Frame, Inbetweener, ReachOptions};
 
 use crate::EvalError;
 use crate::conditions::Condition;
@@ -12,8 +14,9 @@ use crate::motion::{PairMotion, repose};
 /// A way of filling in a condition.
 #[derive(Clone, Copy, Debug)]
 pub enum Method<'a> {
-    /// A checkpoint, chunk by chunk from the ground-truth context, feeding back its own chunks;
-    /// as in the editor, a chunk that reaches a keypose stops on its frame.
+    /// A checkpoint, streamed from the ground-truth context as the editor streams a scene
+    /// ([`Inbetweener::stream_with_latent`]): chunk by chunk, feeding back its own chunks, a
+    /// chunk that reaches a keypose stopping on its frame.
     Model(&'a Inbetweener),
     /// Linear positions and slerped rotations from the last known pose to the next keypose.
     Interpolation,
@@ -130,51 +133,45 @@ pub fn generate(
             out
         })),
         Method::Model(model) => {
-            let mut all: [Vec<Frame>; 2] =
+            let history =
                 [0, 1].map(|c| motion.frames[c][cond.start - context..cond.start].to_vec());
-            let mut generated = 0;
-            // The keypose of the segment under way and the linear prior's plan for it.
-            let mut segment = None;
-            while generated < cond.horizon {
-                // The first keypose not yet passed.
-                let next = cond
-                    .keys
-                    .iter()
-                    .copied()
-                    .find(|&k| k >= generated)
-                    .unwrap_or(generated);
-                let keys: [&[_]; 2] = [key(next, 0), key(next, 1)];
-                let plan = match segment {
-                    Some((k, plan)) if k == next => plan,
-                    _ => model.plan([&all[0], &all[1]], keys, next - generated)?,
-                };
-                let chunk = model.step_planned(
-                    [&all[0], &all[1]],
-                    keys,
-                    next - generated,
-                    plan.as_ref(),
-                    noise,
-                )?;
-                segment = Some((next, plan));
-                // As the editor streams: a chunk that reaches the keypose stops on its frame,
-                // and the next segment starts from the arrival.
-                let keep = next + 1 - generated;
-                let mut added = 0;
-                for (c, frames) in chunk.into_iter().enumerate() {
-                    added = frames.len().min(keep);
-                    all[c].extend(frames.into_iter().take(keep));
+            // Streamed as the editor streams a scene: each keypose with its frames after the one
+            // before, up to the first that ends the horizon; no chunks past a keypose's frame
+            // (a model lands on its keypose there).
+            let mut keyposes = Vec::with_capacity(cond.keys.len());
+            let mut made = 0;
+            for &k in &cond.keys {
+                if k < made {
+                    continue;
                 }
-                if added == 0 {
-                    return Err(EvalError::Input("the model produced an empty chunk".into()));
+                keyposes.push(([key(k, 0).clone(), key(k, 1).clone()], k + 1 - made));
+                made = k + 1;
+                if made >= cond.horizon {
+                    break;
                 }
-                generated += added;
             }
-            Ok(all.map(|frames| {
+            let reach = ReachOptions {
+                max_chunks: 0,
+                ..ReachOptions::default()
+            };
+            let horizon = cond.horizon;
+            let generated =
+                model.stream_with_latent(history, &keyposes, &reach, noise, |chunk| {
+                    if chunk.start + chunk.frames[0].len() >= horizon {
+                        ControlFlow::Break(())
+                    } else {
+                        ControlFlow::Continue(())
+                    }
+                })?;
+            if generated.frames.iter().any(|f| f.len() < horizon) {
+                return Err(EvalError::Input(format!(
+                    "condition at frame {} of take {}: its keyposes end before its horizon",
+                    cond.start, motion.id
+                )));
+            }
+            Ok(generated.frames.map(|mut frames| {
+                frames.truncate(horizon);
                 frames
-                    .into_iter()
-                    .skip(context)
-                    .take(cond.horizon)
-                    .collect()
             }))
         }
     }

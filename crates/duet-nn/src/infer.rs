@@ -418,17 +418,59 @@ impl Inbetweener {
         keyposes: &[([Frame; 2], usize)],
         options: &ReachOptions,
         noise: Noise,
-        mut on_chunk: F,
+        on_chunk: F,
     ) -> Result<Generated, InferenceError>
     where
         F: FnMut(&StreamChunk<'_>) -> ControlFlow<()>,
     {
-        let chunk = self.model.config.chunk.max(1);
         let latent = self.model.config.latent;
         let mut rng = match noise {
             Noise::Mean => None,
             Noise::Seeded(seed) => Some(SplitMix64::new(seed)),
         };
+        let draw = || match rng.as_mut() {
+            Some(rng) => Ok(Some(Tensor::from_vec(
+                normal_samples(rng, 2 * latent),
+                (2, latent),
+                &self.device,
+            )?)),
+            None => Ok(None),
+        };
+        self.stream_drawing(history, keyposes, options, draw, on_chunk)
+    }
+
+    /// [`Self::stream`] with one sample of the interaction latent held for every chunk: `eps`
+    /// is its standard normal noise, shape (2, latent), one row per character; `None` uses the
+    /// mean. `duet eval` scores a sample's whole in-between this way.
+    pub fn stream_with_latent<F>(
+        &self,
+        history: [Vec<Frame>; 2],
+        keyposes: &[([Frame; 2], usize)],
+        options: &ReachOptions,
+        eps: Option<&Tensor>,
+        on_chunk: F,
+    ) -> Result<Generated, InferenceError>
+    where
+        F: FnMut(&StreamChunk<'_>) -> ControlFlow<()>,
+    {
+        let draw = || Ok(eps.cloned());
+        self.stream_drawing(history, keyposes, options, draw, on_chunk)
+    }
+
+    /// The stream itself, with `draw` giving each chunk's latent noise in turn.
+    fn stream_drawing<D, F>(
+        &self,
+        history: [Vec<Frame>; 2],
+        keyposes: &[([Frame; 2], usize)],
+        options: &ReachOptions,
+        mut draw: D,
+        mut on_chunk: F,
+    ) -> Result<Generated, InferenceError>
+    where
+        D: FnMut() -> Result<Option<Tensor>, InferenceError>,
+        F: FnMut(&StreamChunk<'_>) -> ControlFlow<()>,
+    {
+        let chunk = self.model.config.chunk.max(1);
         let mut all = history;
         let start = [all[0].len(), all[1].len()];
         let mut reached = Vec::with_capacity(keyposes.len());
@@ -448,14 +490,7 @@ impl Inbetweener {
             loop {
                 let now = all[0].len();
                 let left = due.saturating_sub(now);
-                let eps = match rng.as_mut() {
-                    Some(rng) => Some(Tensor::from_vec(
-                        normal_samples(rng, 2 * latent),
-                        (2, latent),
-                        &self.device,
-                    )?),
-                    None => None,
-                };
+                let eps = draw()?;
                 let chunk_frames = self.step_planned(
                     [&all[0], &all[1]],
                     [&key[0], &key[1]],
