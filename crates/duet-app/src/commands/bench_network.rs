@@ -1,5 +1,7 @@
 //! `duet bench --checkpoint F [--chunks 200] [--json]`: milliseconds per 10-frame chunk of both
 //! characters, on one thread and on all, against the real-time budget and the paper's figure.
+//! A chunk is timed as the editor's stream makes it: a model with a linear prior plans it once
+//! per keypose, so the plan is timed on its own and the chunks step within one plan.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -43,6 +45,9 @@ struct Report {
     threads_all: usize,
     ms_per_chunk_single_thread: f64,
     ms_per_chunk_all_threads: f64,
+    /// Planning the linear prior for a keypose's segment, once per keypose (one thread);
+    /// `None` for a model without a prior.
+    ms_plan_per_keypose_single_thread: Option<f64>,
     real_time_budget_ms: f64,
     ratio_to_real_time_single_thread: f64,
     paper_ms: f64,
@@ -72,20 +77,58 @@ fn inputs(model: &Inbetweener) -> ([Vec<Frame>; 2], [Frame; 2]) {
     (history, keys)
 }
 
+/// Frames from the last history frame to the keypose in the timed chunks.
+const FRAMES_TO_KEY: usize = 30;
+
+/// The median of `runs` timings of `f` (ms).
+fn median_ms(runs: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
+    let mut times = Vec::with_capacity(runs.max(1));
+    for _ in 0..runs.max(1) {
+        let t = Instant::now();
+        f()?;
+        times.push(t.elapsed().as_secs_f64() * 1000.0);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(times[times.len() / 2])
+}
+
+/// Median ms per chunk, stepping within one plan of the segment as the editor's stream does.
 fn time(
     model: &Inbetweener,
     chunks: usize,
     history: &[Vec<Frame>; 2],
     keys: &[Frame; 2],
 ) -> Result<f64> {
-    let mut times = Vec::with_capacity(chunks);
-    for _ in 0..chunks.max(1) {
-        let t = Instant::now();
-        model.step([&history[0], &history[1]], [&keys[0], &keys[1]], 30, None)?;
-        times.push(t.elapsed().as_secs_f64() * 1000.0);
+    let (history, keys) = (
+        [&history[0][..], &history[1][..]],
+        [&keys[0][..], &keys[1][..]],
+    );
+    let plan = model.plan(history, keys, FRAMES_TO_KEY)?;
+    median_ms(chunks, || {
+        model.step_planned(history, keys, FRAMES_TO_KEY, plan.as_ref(), None)?;
+        Ok(())
+    })
+}
+
+/// Median ms to plan a keypose's segment, `None` for a model without a linear prior.
+fn time_plan(
+    model: &Inbetweener,
+    runs: usize,
+    history: &[Vec<Frame>; 2],
+    keys: &[Frame; 2],
+) -> Result<Option<f64>> {
+    if model.model().config.linear_prior == 0 {
+        return Ok(None);
     }
-    times.sort_by(f64::total_cmp);
-    Ok(times[times.len() / 2])
+    let (history, keys) = (
+        [&history[0][..], &history[1][..]],
+        [&keys[0][..], &keys[1][..]],
+    );
+    median_ms(runs, || {
+        model.plan(history, keys, FRAMES_TO_KEY)?;
+        Ok(())
+    })
+    .map(Some)
 }
 
 pub fn run(args: &NetworkArgs, checkpoint: &std::path::Path) -> Result<()> {
@@ -101,6 +144,7 @@ pub fn run(args: &NetworkArgs, checkpoint: &std::path::Path) -> Result<()> {
         .context("cannot start a one-thread pool")?;
     let one = single.install(|| time(&model, args.chunks, &history, &keys))?;
     let all = time(&model, args.chunks, &history, &keys)?;
+    let plan = single.install(|| time_plan(&model, args.chunks, &history, &keys))?;
     let report = Report {
         checkpoint: checkpoint.display().to_string(),
         joints: model.joint_map().len(),
@@ -109,6 +153,7 @@ pub fn run(args: &NetworkArgs, checkpoint: &std::path::Path) -> Result<()> {
         threads_all: rayon::current_num_threads(),
         ms_per_chunk_single_thread: one,
         ms_per_chunk_all_threads: all,
+        ms_plan_per_keypose_single_thread: plan,
         real_time_budget_ms: REAL_TIME_MS,
         ratio_to_real_time_single_thread: one / REAL_TIME_MS,
         paper_ms: PAPER_MS,
@@ -134,6 +179,9 @@ pub fn run(args: &NetworkArgs, checkpoint: &std::path::Path) -> Result<()> {
             PAPER_MS
         );
         println!("  {} threads: {:.2} ms", report.threads_all, all);
+        if let Some(plan) = plan {
+            println!("  planning the linear prior, once per keypose (1 thread): {plan:.2} ms");
+        }
     }
     Ok(())
 }

@@ -128,6 +128,13 @@ fn train_writes_a_checkpoint_that_resumes_and_loads() {
             .as_f64()
             .is_some()
     );
+    // The model has a linear prior: its plan, made once per keypose, is timed on its own.
+    assert!(
+        report["ms_plan_per_keypose_single_thread"]
+            .as_f64()
+            .unwrap()
+            > 0.0
+    );
     // Another file is refused, clearly.
     let junk = dir.join("junk.safetensors");
     std::fs::write(&junk, b"nope").unwrap();
@@ -197,6 +204,20 @@ fn blend_attaches_a_fitted_prior_to_a_trained_model() {
         "--chunks",
         "2",
     ]));
+    // Without a prior there is no plan to time.
+    let plain = ok(&duet(&[
+        "bench",
+        "--checkpoint",
+        s(&trained),
+        "--chunks",
+        "2",
+        "--json",
+    ]));
+    let plain: serde_json::Value = serde_json::from_str(&plain).unwrap();
+    assert!(
+        plain["ms_plan_per_keypose_single_thread"].is_null(),
+        "{plain}"
+    );
     for (from, weight, says) in [
         (&blended, "0.5", "already has a linear prior"),
         (&trained, "1.5", "is not in (0, 1]"),
