@@ -590,12 +590,7 @@ fn the_sparring_linear_prior_experiment_stays_put_over_many_keyposes() {
     for c in 0..2 {
         let frames = &made.frames[c];
         assert_eq!(frames.len(), due + 1 - start, "character {c}");
-        let mut largest = 0f32;
-        let mut previous = &history[c][19];
-        for frame in frames {
-            largest = largest.max(mean_distance(previous, frame));
-            previous = frame;
-        }
+        let largest = largest_step(&history[c][19], frames);
         println!(
             "character {c} moves {largest} m in one frame at most over {} frames",
             frames.len()
@@ -605,4 +600,80 @@ fn the_sparring_linear_prior_experiment_stays_put_over_many_keyposes() {
             "character {c} moves {largest} m in one frame"
         );
     }
+}
+
+/// The largest move of any frame from the one before over `frames`, starting from `from` (m,
+/// mean over the joints).
+fn largest_step(from: &Frame, frames: &[Frame]) -> f32 {
+    let mut previous = from;
+    let mut largest = 0f32;
+    for frame in frames {
+        largest = largest.max(mean_distance(previous, frame));
+        previous = frame;
+    }
+    largest
+}
+
+/// `model` in-betweens the longest gap the editor allows (`MAX_GAP_FRAMES`, 25 times the longest
+/// trained one) from `history` towards `key`: it lands on its frame, stays finite, and moves no
+/// frame further than [`NO_JUMP`] from the one before.
+fn lands_the_longest_gap(
+    name: &str,
+    model: &Inbetweener,
+    history: [Vec<Frame>; 2],
+    key: [Frame; 2],
+) {
+    use duet_engine::scene::MAX_GAP_FRAMES;
+    use duet_nn::infer::ReachOptions;
+    let made = model
+        .inbetween(
+            history.clone(),
+            &[(key.clone(), MAX_GAP_FRAMES)],
+            &ReachOptions::default(),
+        )
+        .unwrap();
+    assert_eq!(made.reached[0].0, MAX_GAP_FRAMES, "{name}");
+    for c in 0..2 {
+        let frames = &made.frames[c];
+        assert_eq!(frames.len(), MAX_GAP_FRAMES, "{name}");
+        assert!(frames.iter().flatten().all(|j| j.is_finite()), "{name}");
+        let off = mean_distance(&frames[MAX_GAP_FRAMES - 1], &key[c]);
+        assert!(off < 1e-3, "{name} character {c}: {off} m off its keypose");
+        let step = largest_step(&history[c][history[c].len() - 1], frames);
+        println!("{name} character {c}: {step} m in one frame at most");
+        assert!(
+            step < NO_JUMP,
+            "{name} character {c} moves {step} m in one frame"
+        );
+    }
+}
+
+/// Both shipped models, each a network blended with a linear prior, cross the editor's longest
+/// gap without a blow-up: the network reads the time to its keypose within the range it was
+/// trained on (`duet_nn::inbetween::time_input` and the per-frame timing channel are clamped),
+/// so 3000 frames look to it like the longest trained gap. With those clamps lifted, the
+/// sparring model moves 19 cm in one frame here; with them, 1 to 3 cm.
+#[test]
+fn the_shipped_models_cross_the_longest_gap_the_editor_allows() {
+    let sparring = Inbetweener::load(&repo_root().join("models/sparring.safetensors")).unwrap();
+    assert!(sparring.meta().config.prior_blend > 0.0);
+    let bout = unseen_bout(8);
+    let features = bout
+        .each_ref()
+        .map(|c| sparring.joint_map().clip_features(c));
+    let history = [0, 1].map(|c| features[c][40..60].to_vec());
+    let key = [0, 1].map(|c| features[c][300].clone());
+    lands_the_longest_gap("sparring", &sparring, history, key);
+
+    let Some(dir) = duet_tests::dataset("cmu-salsa") else {
+        return;
+    };
+    let salsa = Inbetweener::load(&repo_root().join("models/salsa.safetensors")).unwrap();
+    assert!(salsa.meta().config.prior_blend > 0.0);
+    let dataset = duet_data::PairDataset::open(&dir).unwrap();
+    let take = dataset.take("04").unwrap();
+    let motion = duet_eval::motion::PairMotion::from_take(take, &dataset.joint_map);
+    let history = [0, 1].map(|c| motion.frames[c][100..120].to_vec());
+    let key = [0, 1].map(|c| motion.frames[c][400].clone());
+    lands_the_longest_gap("salsa", &salsa, history, key);
 }
