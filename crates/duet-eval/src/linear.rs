@@ -504,6 +504,14 @@ impl LinearBaseline {
         rank: usize,
         least_penalty: f64,
     ) -> Result<(Self, LinearPriorWeights), EvalError> {
+        // Written so that a NaN is refused too: no penalty would be tried, and the map solved
+        // at the bad value itself.
+        if !(least_penalty >= 0.0 && least_penalty.is_finite()) {
+            return Err(EvalError::Input(format!(
+                "the linear prior's least penalty is {least_penalty}; it must be finite and at \
+                 least 0"
+            )));
+        }
         let set = SegmentSet::collect(train, body, seed)?;
         let (x, y) = set.tensors()?;
         let (weights, ridge, normal) = SegmentSet::ridge(&x, &y, least_penalty)?;
@@ -738,6 +746,24 @@ impl LinearBaseline {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_prior_fit_refuses_a_penalty_that_is_not_a_finite_non_negative_number() {
+        let body = BodyJoints {
+            hips: 0,
+            left_hip: 0,
+            right_hip: 0,
+            left_shoulder: 0,
+            right_shoulder: 0,
+        };
+        for bad in [f64::NAN, f64::INFINITY, -0.5] {
+            let err = LinearBaseline::fit_prior(&[], &body, 7, 8, bad)
+                .err()
+                .map(|e| e.to_string())
+                .unwrap_or_default();
+            assert!(err.contains("least penalty is"), "{bad}: {err}");
+        }
+    }
 
     #[test]
     fn the_inverse_of_a_positive_definite_matrix_times_it_is_the_identity() {

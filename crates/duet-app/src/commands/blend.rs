@@ -41,6 +41,11 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> Result<()> {
+    if !(args.weight > 0.0 && args.weight <= 1.0) {
+        bail!("--weight {} is not in (0, 1]", args.weight);
+    }
+    super::check_flag("--rank", args.rank, 1, duet_nn::ModelConfig::MAX_PRIOR_RANK)?;
+    super::check_flag("--penalty", args.penalty, 0.0, 1e6)?;
     let split_path = args
         .split
         .clone()
@@ -59,9 +64,6 @@ pub fn run(args: &Args) -> Result<()> {
             Kind::Json,
             &[&args.checkpoint, &split_path, &args.out],
         )?;
-    }
-    if !(args.weight > 0.0 && args.weight <= 1.0) {
-        bail!("--weight {} is not in (0, 1]", args.weight);
     }
     let (model, mut meta) = checkpoint::load(&args.checkpoint)
         .with_context(|| format!("cannot load {}", args.checkpoint.display()))?;

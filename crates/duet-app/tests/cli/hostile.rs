@@ -101,6 +101,49 @@ fn readers_refuse_devices_and_sizes_past_the_budget() {
     );
 }
 
+/// `duet blend` refuses a share, rank or penalty out of range before it reads anything: a NaN
+/// penalty used to fit a map of NaNs and write it as a model.
+#[test]
+fn blend_refuses_flags_out_of_range() {
+    let d = Dir::new("blend-flags");
+    let out = d.s("blended.safetensors");
+    let data = d.s("none");
+    let ckpt = checkpoint();
+    let blend = |extra: &[&str], needle: &str| {
+        let mut args = vec![
+            "blend",
+            "--checkpoint",
+            &ckpt,
+            "--data",
+            &data,
+            "--out",
+            &out,
+        ];
+        args.extend_from_slice(extra);
+        refused(&args, needle);
+    };
+    blend(&["--weight", "0"], "--weight 0 is not in (0, 1]");
+    blend(&["--weight", "NaN"], "--weight NaN is not in (0, 1]");
+    blend(&["--rank", "0"], "--rank is 0; it must be from 1 to 512");
+    blend(
+        &["--rank", "1024"],
+        "--rank is 1024; it must be from 1 to 512",
+    );
+    blend(
+        &["--penalty", "NaN"],
+        "--penalty is NaN; it must be from 0 to 1000000",
+    );
+    blend(
+        &["--penalty", "inf"],
+        "--penalty is inf; it must be from 0 to 1000000",
+    );
+    blend(
+        &["--penalty=-1"],
+        "--penalty is -1; it must be from 0 to 1000000",
+    );
+    assert!(!d.path("blended.safetensors").exists());
+}
+
 #[test]
 fn nothing_a_user_owns_is_overwritten() {
     let d = Dir::new("owned");
