@@ -78,6 +78,9 @@ pub struct Request {
     pub use_refiner: bool,
     /// Some: sample the interaction latent from this seed (diversity); None: its mean.
     pub noise_seed: Option<u64>,
+    /// Some: a blended model's share of its linear prior, 0 (the network alone) to 1 (the
+    /// prior alone); None, or a model that is not a blend: the checkpoint's own.
+    pub prior_share: Option<f32>,
 }
 
 impl Request {
@@ -96,6 +99,7 @@ impl Request {
             keys: scene.keys(body),
             use_refiner,
             noise_seed,
+            prior_share: None,
         }
     }
 
@@ -118,6 +122,9 @@ pub enum Event {
         /// Draw the arms and legs onto the frames' own hand and foot positions (the model's
         /// choice, `ModelConfig::reach_limbs`).
         reach_limbs: bool,
+        /// A blended model's own share of its linear prior (`ModelConfig::prior_blend`); `None`
+        /// for a model that is not a blend.
+        prior_share: Option<f32>,
     },
     /// A model did not load; the previous model stays in use.
     ModelFailed { source: String, message: String },
@@ -414,6 +421,7 @@ fn start(source: ModelSource, shared: &Arc<Mutex<ModelSource>>, config: &WorkerC
             let mut state = State {
                 model: None,
                 refiner_default: true,
+                prior_default: None,
                 commands: command_rx,
                 events: event_tx,
                 source: shared,
@@ -477,6 +485,8 @@ pub fn fallback(request: &Request) -> [Vec<Frame>; 2] {
 struct State {
     model: Option<Inbetweener>,
     refiner_default: bool,
+    /// The loaded model's own prior share, which a request without one gets back.
+    prior_default: Option<f32>,
     commands: Receiver<Command>,
     events: SyncSender<Event>,
     source: Arc<Mutex<ModelSource>>,
@@ -556,8 +566,10 @@ impl State {
                     joint_map: model.joint_map().clone(),
                     skeleton: model.meta().skeleton.clone(),
                     reach_limbs: model.meta().config.reach_limbs,
+                    prior_share: model.prior_share(),
                 };
                 self.refiner_default = model.use_refiner;
+                self.prior_default = model.prior_share();
                 self.model = Some(model);
                 *lock(&self.source) = source;
                 self.emit(event)
@@ -603,11 +615,14 @@ impl State {
         request: &Request,
         queue: &mut VecDeque<Command>,
     ) -> Result<Outcome, String> {
-        let refiner_default = self.refiner_default;
+        let (refiner_default, prior_default) = (self.refiner_default, self.prior_default);
         let Some(model) = self.model.as_mut() else {
             return Err("no model is loaded".into());
         };
         model.use_refiner = request.use_refiner && refiner_default;
+        if let Some(share) = request.prior_share.or(prior_default) {
+            model.set_prior_share(share);
+        }
         let model = &*model;
         let (commands, events) = (&self.commands, &self.events);
         let mut outcome = Outcome::Done;

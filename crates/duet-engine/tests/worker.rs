@@ -330,3 +330,56 @@ fn a_model_that_outputs_nan_falls_back_and_a_good_model_recovers() {
     let (track, _) = run_to_end(&mut worker, 2);
     assert!(!track.is_fallback(), "{:?}", track.error());
 }
+
+/// A request's prior share sets the embedded blend's share for that request: at 0 the worker
+/// streams the network alone, as the shipped network without its prior in-betweens the request
+/// directly, and a request without a share gets the checkpoint's own back.
+#[test]
+fn a_request_sets_the_blends_prior_share_and_one_without_gets_the_models_own() {
+    let mut worker = Worker::spawn(ModelSource::Embedded);
+    let (map, share) = match next(&mut worker) {
+        Event::ModelReady {
+            joint_map,
+            prior_share,
+            ..
+        } => (joint_map, prior_share),
+        other => panic!("expected the model, got {other:?}"),
+    };
+    assert_eq!(share, Some(0.3), "the embedded model is a blend at 0.3");
+    let mut run = |revision: u64, share: Option<f32>| {
+        let mut r = request(revision, &map);
+        r.prior_share = share;
+        worker.submit(r.clone());
+        let (track, _) = run_to_end(&mut worker, revision);
+        assert!(
+            track.is_complete() && !track.is_fallback(),
+            "{:?}",
+            track.error()
+        );
+        (r, track.frames().clone())
+    };
+    let (_, own) = run(1, None);
+    let (r, network) = run(2, Some(0.0));
+    let (_, again) = run(3, None);
+    assert_eq!(
+        own, again,
+        "a request without a share did not get the model's own back"
+    );
+    let net =
+        Inbetweener::load(&repo().join("models/experiments/sparring-network.safetensors")).unwrap();
+    let direct = net
+        .inbetween(r.history.clone(), &r.keys, &ReachOptions::default())
+        .unwrap();
+    let mut apart = 0f32;
+    for c in 0..2 {
+        assert_eq!(direct.frames[c].len(), network[c].len());
+        for ((a, b), o) in direct.frames[c].iter().zip(&network[c]).zip(&own[c]) {
+            for ((x, y), z) in a.iter().zip(b).zip(o) {
+                assert!(x.position.distance(y.position) < 1e-3);
+                apart = apart.max(y.position.distance(z.position));
+            }
+        }
+    }
+    // The prior's share does move the motion.
+    assert!(apart > 0.01, "{apart}");
+}

@@ -51,6 +51,9 @@ pub struct Inbetweener {
     device: Device,
     /// Pass every chunk through the motion refiner (off in the no-refiner ablation).
     pub use_refiner: bool,
+    /// A blended model's share of its linear prior in every frame ([`Self::set_prior_share`]);
+    /// the checkpoint's `prior_blend` until changed.
+    prior_share: f32,
 }
 
 /// A segment's plan by the model's linear prior ([`Inbetweener::plan`]): its bend over the
@@ -172,13 +175,31 @@ impl Inbetweener {
         let device = Device::Cpu;
         let norm = Normaliser::new(&meta.stats, model.config.joints, &device)?;
         let use_refiner = model.config.ablation != Ablation::NoRefiner;
+        let prior_share = model.config.prior_blend;
         Ok(Self {
             model,
             meta,
             norm,
             device,
             use_refiner,
+            prior_share,
         })
+    }
+
+    /// The linear prior's share of every frame a blended model puts out (the network's the
+    /// rest); `None` for a model that is not a blend.
+    pub fn prior_share(&self) -> Option<f32> {
+        (self.model.config.prior_blend > 0.0).then_some(self.prior_share)
+    }
+
+    /// Sets a blended model's prior share, clamped to 0 (the network alone) to 1 (the prior
+    /// alone); a NaN leaves it as it is, and a model that is not a blend has none to set.
+    /// Returns the share in effect.
+    pub fn set_prior_share(&mut self, share: f32) -> Option<f32> {
+        if self.model.config.prior_blend > 0.0 && !share.is_nan() {
+            self.prior_share = share.clamp(0.0, 1.0);
+        }
+        self.prior_share()
     }
 
     pub fn meta(&self) -> &CheckpointMeta {
@@ -360,7 +381,7 @@ impl Inbetweener {
         // network alone does.
         let chunk = match floor {
             Some(floor) => {
-                let w = f64::from(config.prior_blend);
+                let w = f64::from(self.prior_share);
                 let mean = match noise {
                     Some(_) => run(None)?.0,
                     None => chunk.clone(),

@@ -267,6 +267,14 @@ impl EditorApp {
         });
         let mut settings = self.settings;
         ui.checkbox(&mut settings.use_refiner, "Refiner");
+        if let Some(mut share) = settings.prior_share {
+            ui.add(egui::Slider::new(&mut share, 0.0..=1.0).text("Prior share"))
+                .on_hover_text(
+                    "the linear prior's share of every frame: 0 the network alone, 1 the prior \
+                     alone (the model's own when it opens)",
+                );
+            settings.prior_share = Some(share);
+        }
         ui.horizontal(|ui| {
             ui.checkbox(&mut settings.sample_z, "Sample z");
             if ui

@@ -968,3 +968,34 @@ fn the_salsa_model_opens_on_a_scene_from_a_salsa_take() {
     assert!(!app.status().error, "{:?}", app.status());
     assert_eq!(app.track().frames()[0].len(), 60);
 }
+
+/// The embedded model is a blend: the panel shows its prior share as a slider at the model's
+/// own share, and setting it to 0 streams a new in-between, the network's alone.
+#[test]
+fn the_prior_share_slider_starts_at_the_models_share_and_moves_the_in_between() {
+    let Some(mut harness) = ready_editor() else {
+        return;
+    };
+    assert_eq!(harness.state().model_settings().prior_share, Some(0.3));
+    let before = harness.state().track().frames()[0].clone();
+    let serial = harness.state().track().revision();
+    harness
+        .get_by_role_and_label(egui::accesskit::Role::Slider, "Prior share")
+        .set_value_accesskit(0.0);
+    harness.step();
+    assert_eq!(harness.state().model_settings().prior_share, Some(0.0));
+    step_until(&mut harness, "the in-between at share 0", |app| {
+        app.track().revision() != serial && ready_and_complete(app)
+    });
+    let after = &harness.state().track().frames()[0];
+    assert_eq!(after.len(), before.len());
+    let moved = before
+        .iter()
+        .zip(after)
+        .map(|(a, b)| duet_nn::infer::mean_distance(a, b))
+        .fold(0f32, f32::max);
+    assert!(
+        moved > 0.01,
+        "the share moved the in-between {moved} m at most"
+    );
+}

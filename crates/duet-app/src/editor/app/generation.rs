@@ -38,6 +38,7 @@ impl EditorApp {
                 joint_map,
                 skeleton,
                 reach_limbs,
+                prior_share,
             } => {
                 let source = self.pending_source.take();
                 if joint_map.names != self.doc.scene().joints {
@@ -75,6 +76,8 @@ impl EditorApp {
                         if let Some(source) = source {
                             self.model_source = source;
                         }
+                        // Each model starts at its own share.
+                        self.settings.prior_share = *prior_share;
                         self.set_note(format!("model: {label}"));
                         // The new model in-betweens the scene again.
                         self.requested = None;
@@ -141,6 +144,7 @@ impl EditorApp {
             keys: scene.keys(&rig.map.body),
             use_refiner: self.settings.use_refiner,
             noise_seed: self.settings.sample_z.then_some(self.settings.seed),
+            prior_share: self.settings.prior_share,
         };
         self.worker.submit(request);
         let old = std::mem::replace(&mut self.track, Track::new(self.request_serial));

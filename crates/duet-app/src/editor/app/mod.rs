@@ -44,6 +44,9 @@ pub struct ModelSettings {
     /// Sample the latent z (a different motion per seed) instead of its mean.
     pub sample_z: bool,
     pub seed: u64,
+    /// A blended model's share of its linear prior (0 the network alone, 1 the prior alone),
+    /// the model's own when it loads; `None` for a model that is not a blend.
+    pub prior_share: Option<f32>,
 }
 
 /// The text fields of the panel.
@@ -186,6 +189,7 @@ impl EditorApp {
                 use_refiner: true,
                 sample_z: false,
                 seed: 1,
+                prior_share: None,
             },
             fields: Fields {
                 checkpoint: startup
@@ -221,6 +225,11 @@ impl EditorApp {
 
     pub fn status(&self) -> &Status {
         &self.status
+    }
+
+    /// The model settings the panel holds (sent with every request).
+    pub fn model_settings(&self) -> ModelSettings {
+        self.settings
     }
 
     /// The model in use, once the worker has loaded one.
