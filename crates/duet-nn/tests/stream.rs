@@ -1,6 +1,7 @@
 //! Streaming in-betweening on the shipped sparring model: chunks come out as they are made and
 //! are the motion a hand-written rollout of `plan` and `step_planned` gives, the caller can stop
-//! it, a seed samples the latent, and the model loads from memory as from its file.
+//! it, a seed samples the latent, the model loads from memory as from its file, and a blend's
+//! prior share is set within its range.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
 
@@ -173,4 +174,22 @@ fn the_model_loads_from_memory_as_from_its_file() {
     assert!(err.to_string().contains("not a safetensors file"), "{err}");
     let err = checkpoint::load_bytes(&bytes[..5], &path).unwrap_err();
     assert!(err.to_string().contains("not a safetensors file"), "{err}");
+}
+
+/// A blended model's prior share is the checkpoint's until set, and is set within 0 to 1: a
+/// share past either end is clamped and a NaN leaves it as it was; a model that is not a blend
+/// has none.
+#[test]
+fn a_blends_prior_share_is_set_within_0_to_1() {
+    let mut model = Inbetweener::load(&model_path()).unwrap();
+    assert_eq!(model.prior_share(), Some(0.3));
+    assert_eq!(model.set_prior_share(0.0), Some(0.0));
+    assert_eq!(model.set_prior_share(2.0), Some(1.0));
+    assert_eq!(model.set_prior_share(-1.0), Some(0.0));
+    assert_eq!(model.set_prior_share(f32::NAN), Some(0.0));
+    let mut network =
+        Inbetweener::load(&support::repo().join("models/experiments/sparring-network.safetensors"))
+            .unwrap();
+    assert_eq!(network.prior_share(), None);
+    assert_eq!(network.set_prior_share(0.5), None);
 }
