@@ -2,7 +2,8 @@
 //! in-betweens a take from its own context and keyposes, and writes the result next to the
 //! truth as BVH pairs on the full skeleton at 30 fps.
 //!
-//! `duet inbetween --scene SCENE.json [--checkpoint F] [--no-refiner] [--seed N] --out DIR`:
+//! `duet inbetween --scene SCENE.json [--checkpoint F] [--no-refiner] [--seed N]
+//! [--prior-share S] --out DIR`:
 //! in-betweens an editor scene headless, through the editor's own inference worker and request
 //! (edited keyposes at their frames), and writes `a.bvh` and `b.bvh`: the history, then the
 //! in-between, so keypose `frame` f is BVH frame H - 1 + f for H history frames.
@@ -29,6 +30,10 @@ pub struct Args {
     /// With --scene: sample the interaction latent from this seed, as the editor's "sample z".
     #[arg(long, requires = "scene")]
     seed: Option<u64>,
+    /// With --scene and a blended model: its linear prior's share, 0 (the network alone) to 1
+    /// (the prior alone), as the editor's "Prior share" slider (default: the model's own).
+    #[arg(long, requires = "scene")]
+    prior_share: Option<f32>,
     #[arg(long, required_unless_present = "scene")]
     data: Option<PathBuf>,
     /// The take, as the data set names it (e.g. `07` for CMU salsa 60_07/61_07).
@@ -149,6 +154,9 @@ const WORKER_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(300);
 fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
     use duet_engine::{Event, ModelSource, Request, Worker};
 
+    if let Some(share) = args.prior_share {
+        super::check_flag("--prior-share", share, 0.0, 1.0)?;
+    }
     let scene = duet_engine::storage::load(scene_path)
         .with_context(|| format!("cannot open the scene {}", scene_path.display()))?;
     let source = args
@@ -168,14 +176,23 @@ fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
                 joint_map,
                 skeleton,
                 reach_limbs,
+                prior_share,
                 ..
-            } => break (joint_map, skeleton, reach_limbs),
+            } => {
+                if args.prior_share.is_some() && prior_share.is_none() {
+                    bail!("--prior-share: {label} is not blended with a linear prior");
+                }
+                break (joint_map, skeleton, reach_limbs);
+            }
             Event::ModelFailed { message, .. } => bail!("cannot load {label}: {message}"),
             _ => {}
         }
     };
     checkpoint::check_joint_names(std::path::Path::new(&label), &map.names, &scene.joints)?;
-    let request = Request::from_scene(&scene, 1, &map.body, !args.no_refiner, args.seed);
+    let request = Request {
+        prior_share: args.prior_share,
+        ..Request::from_scene(&scene, 1, &map.body, !args.no_refiner, args.seed)
+    };
     let wanted = request.frames();
     worker.submit(request);
     let mut generated: [Vec<Frame>; 2] = Default::default();

@@ -473,36 +473,73 @@ fn inbetween_a_scene_lands_every_keypose_in_the_bvh() {
     let (map, skeleton) = (model.joint_map(), &model.meta().skeleton);
     let h = scene.history[0].len();
     let last = scene.keyposes.last().unwrap().frame;
-    for (c, name) in ["a", "b"].iter().enumerate() {
-        let clip =
-            duet_motion::bvh::read_file(out.join(format!("{name}.bvh")), &Default::default())
-                .unwrap();
-        assert_eq!(
-            clip.skeleton.len(),
-            skeleton.len(),
-            "{name}: the full skeleton"
-        );
-        assert_eq!(
-            clip.frame_count(),
-            h + last,
-            "{name}: history and in-between"
-        );
-        for k in 0..scene.keyposes.len() {
-            let frame = h - 1 + scene.keyposes[k].frame;
-            let drawn = map.select(&clip.world_positions(frame));
-            let key = scene.keypose_world(k, c, &map.body);
-            let wanted =
-                map.select(&skeleton.world_positions(&map.full_pose(skeleton, &key, false)));
-            let worst = drawn
-                .iter()
-                .zip(&wanted)
-                .map(|(a, b)| a.distance(*b))
-                .fold(0f32, f32::max);
-            assert!(
-                worst < 0.01,
-                "{name} keypose {k} at BVH frame {frame}: {worst} m off"
+    let lands = |out: &Path| {
+        for (c, name) in ["a", "b"].iter().enumerate() {
+            let clip =
+                duet_motion::bvh::read_file(out.join(format!("{name}.bvh")), &Default::default())
+                    .unwrap();
+            assert_eq!(
+                clip.skeleton.len(),
+                skeleton.len(),
+                "{name}: the full skeleton"
             );
+            assert_eq!(
+                clip.frame_count(),
+                h + last,
+                "{name}: history and in-between"
+            );
+            for k in 0..scene.keyposes.len() {
+                let frame = h - 1 + scene.keyposes[k].frame;
+                let drawn = map.select(&clip.world_positions(frame));
+                let key = scene.keypose_world(k, c, &map.body);
+                let wanted =
+                    map.select(&skeleton.world_positions(&map.full_pose(skeleton, &key, false)));
+                let worst = drawn
+                    .iter()
+                    .zip(&wanted)
+                    .map(|(a, b)| a.distance(*b))
+                    .fold(0f32, f32::max);
+                assert!(
+                    worst < 0.01,
+                    "{name} keypose {k} at BVH frame {frame}: {worst} m off"
+                );
+            }
         }
+    };
+    lands(&out);
+    // The editor's Prior share, as a flag: the network alone lands too, on other frames between.
+    let alone = dir.join("alone");
+    ok(&duet(&[
+        "inbetween",
+        "--scene",
+        s(&path),
+        "--prior-share",
+        "0",
+        "--out",
+        s(&alone),
+    ]));
+    lands(&alone);
+    let read = |p: std::path::PathBuf| std::fs::read_to_string(p).unwrap();
+    assert_ne!(read(out.join("a.bvh")), read(alone.join("a.bvh")));
+    let none = dir.join("none");
+    for (extra, says) in [
+        (vec!["--prior-share", "1.5"], "--prior-share is 1.5"),
+        (
+            vec![
+                "--prior-share",
+                "0.5",
+                "--checkpoint",
+                s(&repo_root().join("models/experiments/sparring-network.safetensors")),
+            ],
+            "is not blended with a linear prior",
+        ),
+    ] {
+        let mut args = vec!["inbetween", "--scene", s(&path), "--out", s(&none)];
+        args.extend(extra);
+        let refused = duet(&args);
+        assert_eq!(refused.status.code(), Some(1));
+        let err = String::from_utf8_lossy(&refused.stderr);
+        assert!(err.contains(says), "{err}");
     }
     // A scene for another skeleton is refused before anything is written.
     let mut other = scene.clone();
