@@ -5,24 +5,16 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
-use duet_data::PairDataset;
-use duet_data::split::Split;
 use duet_motion::output::{self, Kind};
 use duet_nn::checkpoint;
 use duet_nn::infer::Inbetweener;
 
+/// The trained model must not have a linear prior of its own; the prior is fitted on the
+/// split's training takes.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The trained model, without a linear prior.
-    #[arg(long)]
-    checkpoint: PathBuf,
-    /// The data set it was trained on.
-    #[arg(long)]
-    data: PathBuf,
-    /// The split by take (default: the checkpoint's, next to it); the prior is fitted on its
-    /// training takes.
-    #[arg(long)]
-    split: Option<PathBuf>,
+    #[command(flatten)]
+    trained: super::TrainedArgs,
     /// The prior's share of every output frame, from 0 to 1 (the network's the rest).
     #[arg(long, default_value_t = 0.5)]
     weight: f32,
@@ -46,39 +38,26 @@ pub fn run(args: &Args) -> Result<()> {
     }
     super::check_flag("--rank", args.rank, 1, duet_nn::ModelConfig::MAX_PRIOR_RANK)?;
     super::check_flag("--penalty", args.penalty, 0.0, 1e6)?;
-    let split_path = args
-        .split
-        .clone()
-        .unwrap_or_else(|| args.checkpoint.with_extension("split.json"));
+    let input = &args.trained.checkpoint;
+    let split_path = args.trained.split_path();
     let out_split = args.out.with_extension("split.json");
-    output::check(
-        &args.out,
-        Kind::Checkpoint,
-        &[&args.checkpoint, &split_path],
-    )?;
+    output::check(&args.out, Kind::Checkpoint, &[input, &split_path])?;
     // The split is the model's own: written next to it unless it is there already.
     let write_split = !output::same_file(&out_split, &split_path);
     if write_split {
-        output::check(
-            &out_split,
-            Kind::Json,
-            &[&args.checkpoint, &split_path, &args.out],
-        )?;
+        output::check(&out_split, Kind::Json, &[input, &split_path, &args.out])?;
     }
-    let (model, mut meta) = checkpoint::load(&args.checkpoint)
-        .with_context(|| format!("cannot load {}", args.checkpoint.display()))?;
+    let (model, mut meta) =
+        checkpoint::load(input).with_context(|| format!("cannot load {}", input.display()))?;
     if model.config.linear_prior > 0 {
         bail!(
             "{} already has a linear prior (rank {})",
-            args.checkpoint.display(),
+            input.display(),
             model.config.linear_prior
         );
     }
-    let dataset = PairDataset::open(&args.data)
-        .with_context(|| format!("cannot open the data set {}", args.data.display()))?;
-    checkpoint::check_skeleton(&args.checkpoint, &meta, &dataset.joint_map.names)?;
-    let split = Split::read(&split_path, &dataset.take_ids())
-        .with_context(|| format!("cannot read the split {}", split_path.display()))?;
+    let (dataset, split) = args.trained.open()?;
+    checkpoint::check_skeleton(input, &meta, &dataset.joint_map.names)?;
     let config = duet_nn::ModelConfig {
         linear_prior: args.rank,
         prior_blend: args.weight,

@@ -2,7 +2,7 @@
 //! better drawn from its rotations alone or onto its own hand and foot positions, measured on
 //! the split's validation takes, and with `--write` that choice stored in the checkpoint.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use duet_data::PairDataset;
@@ -12,16 +12,11 @@ use duet_eval::motion::PairMotion;
 use duet_nn::checkpoint;
 use duet_nn::infer::Inbetweener;
 
+/// The split's validation takes are scored.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    #[arg(long)]
-    checkpoint: PathBuf,
-    #[arg(long)]
-    data: PathBuf,
-    /// The split by take (default: the checkpoint's, next to it); its validation takes are
-    /// scored.
-    #[arg(long)]
-    split: Option<PathBuf>,
+    #[command(flatten)]
+    trained: super::TrainedArgs,
     /// Frames between consecutive conditions.
     #[arg(long, default_value_t = 10)]
     stride: usize,
@@ -40,15 +35,14 @@ fn describe(reach: bool) -> &'static str {
 
 pub fn run(args: &Args) -> Result<()> {
     super::check_flag("--stride", args.stride, 1, 10_000)?;
-    let dataset = PairDataset::open(&args.data)
-        .with_context(|| format!("cannot open {}", args.data.display()))?;
-    let split_path = args
-        .split
-        .clone()
-        .unwrap_or_else(|| args.checkpoint.with_extension("split.json"));
-    let split = Split::read(&split_path, &dataset.take_ids())
-        .with_context(|| format!("cannot read the split {}", split_path.display()))?;
-    choose(&args.checkpoint, &dataset, &split, args.stride, args.write)
+    let (dataset, split) = args.trained.open()?;
+    choose(
+        &args.trained.checkpoint,
+        &dataset,
+        &split,
+        args.stride,
+        args.write,
+    )
 }
 
 /// Scores both drawings of the checkpoint at `path` on the split's validation takes, prints

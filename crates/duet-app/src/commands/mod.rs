@@ -64,6 +64,41 @@ impl UnitArgs {
     }
 }
 
+/// A trained checkpoint, the data set it was trained on and its split by take: the arguments
+/// of the commands that work on a trained model's own takes (`blend`, `drawing`).
+#[derive(Debug, clap::Args)]
+pub struct TrainedArgs {
+    /// The trained checkpoint.
+    #[arg(long)]
+    pub checkpoint: std::path::PathBuf,
+    /// The data set it was trained on.
+    #[arg(long)]
+    pub data: std::path::PathBuf,
+    /// The split by take (default: the checkpoint's, next to it).
+    #[arg(long)]
+    pub split: Option<std::path::PathBuf>,
+}
+
+impl TrainedArgs {
+    /// The split file: `--split`, else the one next to the checkpoint.
+    pub fn split_path(&self) -> std::path::PathBuf {
+        self.split
+            .clone()
+            .unwrap_or_else(|| self.checkpoint.with_extension("split.json"))
+    }
+
+    /// Opens the data set and reads the split against its takes.
+    pub fn open(&self) -> anyhow::Result<(duet_data::PairDataset, duet_data::split::Split)> {
+        use anyhow::Context;
+        let dataset = duet_data::PairDataset::open(&self.data)
+            .with_context(|| format!("cannot open the data set {}", self.data.display()))?;
+        let path = self.split_path();
+        let split = duet_data::split::Split::read(&path, &dataset.take_ids())
+            .with_context(|| format!("cannot read the split {}", path.display()))?;
+        Ok((dataset, split))
+    }
+}
+
 /// Refuses a command-line number outside `lo..=hi`, naming the flag and the range.
 pub fn check_flag<T>(flag: &str, value: T, lo: T, hi: T) -> anyhow::Result<()>
 where
