@@ -421,7 +421,6 @@ fn start(source: ModelSource, shared: &Arc<Mutex<ModelSource>>, config: &WorkerC
             let mut state = State {
                 model: None,
                 refiner_default: true,
-                prior_default: None,
                 commands: command_rx,
                 events: event_tx,
                 source: shared,
@@ -485,8 +484,6 @@ pub fn fallback(request: &Request) -> [Vec<Frame>; 2] {
 struct State {
     model: Option<Inbetweener>,
     refiner_default: bool,
-    /// The loaded model's own prior share, which a request without one gets back.
-    prior_default: Option<f32>,
     commands: Receiver<Command>,
     events: SyncSender<Event>,
     source: Arc<Mutex<ModelSource>>,
@@ -569,7 +566,6 @@ impl State {
                     prior_share: model.prior_share(),
                 };
                 self.refiner_default = model.use_refiner;
-                self.prior_default = model.prior_share();
                 self.model = Some(model);
                 *lock(&self.source) = source;
                 self.emit(event)
@@ -615,14 +611,14 @@ impl State {
         request: &Request,
         queue: &mut VecDeque<Command>,
     ) -> Result<Outcome, String> {
-        let (refiner_default, prior_default) = (self.refiner_default, self.prior_default);
+        let refiner_default = self.refiner_default;
         let Some(model) = self.model.as_mut() else {
             return Err("no model is loaded".into());
         };
         model.use_refiner = request.use_refiner && refiner_default;
-        if let Some(share) = request.prior_share.or(prior_default) {
-            model.set_prior_share(share);
-        }
+        // A request without a share gets the checkpoint's own back.
+        let own = model.model().config.prior_blend;
+        model.set_prior_share(request.prior_share.unwrap_or(own));
         let model = &*model;
         let (commands, events) = (&self.commands, &self.events);
         let mut outcome = Outcome::Done;

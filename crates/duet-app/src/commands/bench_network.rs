@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use duet_motion::Transform;
-use duet_motion::features::pose_features;
+use duet_motion::features::{JointFeature, pose_features};
 use duet_nn::infer::{Frame, Inbetweener};
 use glam::{Quat, Vec3};
 use serde::Serialize;
@@ -59,7 +59,7 @@ struct Report {
 fn inputs(model: &Inbetweener) -> ([Vec<Frame>; 2], [Frame; 2]) {
     let meta = model.meta();
     let skeleton = &meta.skeleton;
-    let pick = |features: Vec<duet_motion::features::JointFeature>| -> Frame {
+    let pick = |features: Vec<JointFeature>| -> Frame {
         meta.joint_map
             .indices
             .iter()
@@ -92,17 +92,11 @@ fn median_ms(runs: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
     Ok(times[times.len() / 2])
 }
 
+/// Both characters' history and keypose, as [`Inbetweener::step_planned`] reads them.
+type Input<'a> = ([&'a [Frame]; 2], [&'a [JointFeature]; 2]);
+
 /// Median ms per chunk, stepping within one plan of the segment as the editor's stream does.
-fn time(
-    model: &Inbetweener,
-    chunks: usize,
-    history: &[Vec<Frame>; 2],
-    keys: &[Frame; 2],
-) -> Result<f64> {
-    let (history, keys) = (
-        [&history[0][..], &history[1][..]],
-        [&keys[0][..], &keys[1][..]],
-    );
+fn time(model: &Inbetweener, chunks: usize, (history, keys): Input<'_>) -> Result<f64> {
     let plan = model.plan(history, keys, FRAMES_TO_KEY)?;
     median_ms(chunks, || {
         model.step_planned(history, keys, FRAMES_TO_KEY, plan.as_ref(), None)?;
@@ -111,19 +105,10 @@ fn time(
 }
 
 /// Median ms to plan a keypose's segment, `None` for a model without a linear prior.
-fn time_plan(
-    model: &Inbetweener,
-    runs: usize,
-    history: &[Vec<Frame>; 2],
-    keys: &[Frame; 2],
-) -> Result<Option<f64>> {
+fn time_plan(model: &Inbetweener, runs: usize, (history, keys): Input<'_>) -> Result<Option<f64>> {
     if model.model().config.linear_prior == 0 {
         return Ok(None);
     }
-    let (history, keys) = (
-        [&history[0][..], &history[1][..]],
-        [&keys[0][..], &keys[1][..]],
-    );
     median_ms(runs, || {
         model.plan(history, keys, FRAMES_TO_KEY)?;
         Ok(())
@@ -135,16 +120,20 @@ pub fn run(args: &NetworkArgs, checkpoint: &std::path::Path) -> Result<()> {
     let model = Inbetweener::load(checkpoint)
         .with_context(|| format!("cannot load {}", checkpoint.display()))?;
     let (history, keys) = inputs(&model);
+    let input: Input<'_> = (
+        [&history[0][..], &history[1][..]],
+        [&keys[0][..], &keys[1][..]],
+    );
     // Warm up allocations and caches before timing.
-    time(&model, 5, &history, &keys)?;
+    time(&model, 5, input)?;
     let single = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .thread_name(|i| format!("bench-{i}"))
         .build()
         .context("cannot start a one-thread pool")?;
-    let one = single.install(|| time(&model, args.chunks, &history, &keys))?;
-    let all = time(&model, args.chunks, &history, &keys)?;
-    let plan = single.install(|| time_plan(&model, args.chunks, &history, &keys))?;
+    let one = single.install(|| time(&model, args.chunks, input))?;
+    let all = time(&model, args.chunks, input)?;
+    let plan = single.install(|| time_plan(&model, args.chunks, input))?;
     let report = Report {
         checkpoint: checkpoint.display().to_string(),
         joints: model.joint_map().len(),
