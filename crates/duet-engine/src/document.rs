@@ -139,11 +139,25 @@ impl Document {
         !self.redo.is_empty()
     }
 
-    /// Replaces the whole scene (a load), as one undo step. The new scene counts as unsaved
-    /// until [`Self::mark_saved`]; a caller that loaded it from its own file marks it saved.
-    pub fn replace(&mut self, scene: SceneDoc) {
+    /// Opens another scene in this document: the undo history starts afresh (an undo must not
+    /// bring back a scene that belongs to another file, which a save would then write there),
+    /// the revision moves on, and the scene is clean when it is what its file holds (`saved`),
+    /// unsaved otherwise (an autosave recovered in its place).
+    pub fn open(&mut self, scene: SceneDoc, saved: bool) {
+        let id = self.fresh_id();
+        self.current = State { scene, id };
+        self.undo.clear();
+        self.redo.clear();
         self.gesture = None;
-        self.commit(scene);
+        self.revision += 1;
+        self.saved_id = saved.then_some(id);
+    }
+
+    /// A document holding `scene` that differs from what is on disk (a recovered autosave).
+    pub fn unsaved(scene: SceneDoc) -> Self {
+        let mut doc = Self::new(scene);
+        doc.saved_id = None;
+        doc
     }
 
     /// Whether the scene differs from the one last saved (or loaded with [`Self::new`]).
@@ -239,19 +253,28 @@ mod tests {
     }
 
     #[test]
-    fn replace_is_undoable_and_saving_clears_dirty() {
+    fn opening_a_scene_starts_a_fresh_history_and_says_whether_it_is_saved() {
         let mut d = doc();
+        d.apply(translate(0.5)).unwrap();
+        let r = d.revision();
         let mut other = d.scene().clone();
         other.keyposes.pop();
-        d.replace(other.clone());
-        assert!(d.is_dirty());
+        d.open(other.clone(), true);
+        assert_eq!(d.scene(), &other);
+        assert!(d.revision() > r);
+        assert!(!d.is_dirty());
+        assert!(!d.can_undo(), "the scene before belongs to another file");
+        assert!(!d.can_redo());
+        d.apply(translate(0.25)).unwrap();
+        assert!(d.undo());
+        assert!(!d.is_dirty(), "back at the opened file");
+        d.open(other.clone(), false);
+        assert!(
+            d.is_dirty(),
+            "a recovered autosave is not what the file holds"
+        );
         d.mark_saved();
         assert!(!d.is_dirty());
-        assert!(d.undo());
-        assert_eq!(d.scene().keyposes.len(), 2);
-        assert!(d.is_dirty());
-        assert!(d.redo());
-        assert!(!d.is_dirty());
-        assert_eq!(d.scene(), &other);
+        assert!(Document::unsaved(other).is_dirty());
     }
 }

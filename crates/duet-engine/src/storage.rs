@@ -179,8 +179,9 @@ pub fn parse(text: &str, path: &Path) -> Result<SceneDoc, StorageError> {
 }
 
 /// Saves the open scene now and then while it has unsaved changes, to a file of its own:
-/// `<scene>.autosave.json` beside the scene, or [`Autosave::unsaved_path`] while the scene has
-/// no file.
+/// `<scene's file name>.autosave.json` beside the scene (`fight.json.autosave.json`: the whole
+/// name, so that `fight.json` and `fight.bak` never share one), or [`Autosave::unsaved_path`]
+/// while the scene has no file.
 #[derive(Debug)]
 pub struct Autosave {
     path: PathBuf,
@@ -193,7 +194,11 @@ impl Autosave {
     /// The autosave of a scene file, or of an unsaved scene.
     pub fn path_for(scene: Option<&Path>) -> PathBuf {
         match scene {
-            Some(scene) => scene.with_extension("autosave.json"),
+            Some(scene) => {
+                let mut name = scene.file_name().unwrap_or_default().to_owned();
+                name.push(".autosave.json");
+                scene.with_file_name(name)
+            }
             None => Self::unsaved_path(),
         }
     }
@@ -432,7 +437,11 @@ mod tests {
         let mut doc = Document::new(crate::scene::tests::scene());
         save_atomic(&scene_path, doc.scene()).unwrap();
         let mut auto = Autosave::new(Some(&scene_path), Duration::from_secs(5));
-        assert_eq!(auto.path(), d.join("fight.autosave.json"));
+        assert_eq!(auto.path(), d.join("fight.json.autosave.json"));
+        // Files that differ only in their extension have autosaves of their own.
+        for other in ["fight", "fight.bak"] {
+            assert_ne!(Autosave::path_for(Some(&d.join(other))), auto.path());
+        }
         let t0 = Instant::now();
         assert!(!auto.tick(&doc, t0).unwrap(), "clean: nothing to save");
         assert_eq!(Autosave::recover(Some(&scene_path)), None);

@@ -24,7 +24,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use duet_engine::scene::SceneDoc;
 
-pub use app::{EditorApp, Selection};
+pub use app::{Answer, EditorApp, Pending, Selection};
 pub use viewport::SurfaceInfo;
 
 /// `duet edit [--scene F] [--checkpoint F] [--data DIR]`.
@@ -53,6 +53,8 @@ pub struct Startup {
     pub dataset: Option<dataset::DatasetSource>,
     /// A message for the status line (e.g. a recovered autosave).
     pub notice: Option<String>,
+    /// `scene` is an autosave recovered in place of what is on disk: it opens as unsaved.
+    pub recovered: bool,
     /// Autosave the scene while it has unsaved changes (beside its file, or in the user's state
     /// folder while it has none).
     pub autosave: bool,
@@ -61,12 +63,14 @@ pub struct Startup {
 impl Startup {
     pub fn from_args(args: &Args) -> Result<Self> {
         let mut notice = None;
+        let mut recovered_scene = false;
         let scene = match &args.scene {
             Some(path) if path.exists() => {
                 let saved = duet_engine::storage::load(path)
                     .with_context(|| format!("cannot open the scene {}", path.display()))?;
                 match duet_engine::storage::Autosave::recover(Some(path)) {
                     Some(recovered) if recovered != saved => {
+                        recovered_scene = true;
                         notice = Some(format!(
                             "recovered unsaved changes of {} from its autosave",
                             path.display()
@@ -85,6 +89,7 @@ impl Startup {
             }
             None => match duet_engine::storage::Autosave::recover(None) {
                 Some(recovered) => {
+                    recovered_scene = true;
                     notice = Some(
                         "recovered the unsaved scene of the last session from its autosave"
                             .to_owned(),
@@ -107,6 +112,7 @@ impl Startup {
             checkpoint: args.checkpoint.clone(),
             dataset,
             notice,
+            recovered: recovered_scene,
             autosave: true,
         })
     }
@@ -120,6 +126,7 @@ impl Startup {
             checkpoint: None,
             dataset: None,
             notice: None,
+            recovered: false,
             autosave: false,
         }
     }

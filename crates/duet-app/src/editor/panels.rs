@@ -349,10 +349,7 @@ impl EditorApp {
         });
         ui.horizontal(|ui| {
             if ui.button("Save").clicked() {
-                match self.scene_path.clone() {
-                    Some(path) => self.save_to(path),
-                    None => self.save_to_field(),
-                }
+                self.save();
             }
             if ui.button("Save as").clicked() {
                 self.save_to_field();
@@ -402,30 +399,9 @@ impl EditorApp {
         }
     }
 
-    fn field_path(&mut self) -> Option<PathBuf> {
-        let text = self.fields.scene.trim();
-        if text.is_empty() {
-            self.set_error("type a scene path (.json) first");
-            None
-        } else {
-            Some(PathBuf::from(text))
-        }
-    }
-
     fn save_to_field(&mut self) {
         if let Some(path) = self.field_path() {
             self.save_to(path);
-        }
-    }
-
-    fn save_to(&mut self, path: PathBuf) {
-        match duet_engine::storage::save_atomic(&path, self.doc.scene()) {
-            Ok(()) => {
-                self.remember(&path);
-                self.set_info(format!("saved {}", path.display()));
-                self.scene_saved_to(path);
-            }
-            Err(e) => self.set_error(format!("cannot save: {e}")),
         }
     }
 
@@ -509,23 +485,6 @@ impl EditorApp {
                  the two BVH files of a pair",
                 path.display()
             )),
-        }
-    }
-
-    fn open_scene(&mut self, path: PathBuf) {
-        match duet_engine::storage::load(&path) {
-            Ok(scene) if scene.joints != self.doc.scene().joints => self.set_error(format!(
-                "{} is a scene for other joints ({}), not this model's",
-                path.display(),
-                scene.joints.len()
-            )),
-            Ok(scene) => {
-                self.replace_scene(scene);
-                self.remember(&path);
-                self.set_info(format!("opened {}", path.display()));
-                self.scene_saved_to(path);
-            }
-            Err(e) => self.set_error(format!("cannot open the scene: {e}")),
         }
     }
 }

@@ -10,8 +10,8 @@
 
 use std::time::Duration;
 
-use duet_app::editor::{EditorApp, Startup};
-use duet_engine::scene::RootEdit;
+use duet_app::editor::{EditorApp, Pending, Startup};
+use duet_engine::scene::{RootEdit, SceneEdit, Who};
 use egui_kittest::kittest::Queryable;
 use egui_kittest::{Harness, SnapshotOptions};
 
@@ -998,4 +998,125 @@ fn the_prior_share_slider_starts_at_the_models_share_and_moves_the_in_between() 
         moved > 0.01,
         "the share moved the in-between {moved} m at most"
     );
+}
+
+/// The scene in `path` as the editor would open it.
+fn scene_on_disk(path: &std::path::Path) -> duet_engine::scene::SceneDoc {
+    duet_engine::storage::load(path).unwrap()
+}
+
+#[test]
+fn opening_or_closing_with_unsaved_changes_asks_first_and_undo_never_crosses_files() {
+    let Some(mut harness) = ready_editor() else {
+        return;
+    };
+    let dir = std::env::temp_dir().join(format!("duet-unsaved-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let (a, b) = (dir.join("a.json"), dir.join("b.json"));
+    harness.get_by_label("Scene path").click();
+    harness.step();
+    harness
+        .get_by_label("Scene path")
+        .type_text(&a.display().to_string());
+    harness.step();
+    harness.get_by_label("Save as").click();
+    harness.step();
+    let original = harness.state().document().scene().clone();
+    assert_eq!(scene_on_disk(&a), original);
+    assert!(!harness.state().document().is_dirty());
+    let mut other = original.clone();
+    other.keyposes[1].frame += 1;
+    duet_engine::storage::save_atomic(&b, &other).unwrap();
+    let moved = |app: &mut EditorApp| {
+        assert!(app.apply_edit(SceneEdit::Translate {
+            key: 0,
+            who: Who::A,
+            delta: [0.3, 0.0],
+        }));
+    };
+    moved(harness.state_mut());
+    let edited = harness.state().document().scene().clone();
+    // Opening another scene waits for an answer; Cancel keeps the edits.
+    harness.state_mut().open_scene(b.clone());
+    // A dialog is laid out on its first frame and shown on the next.
+    harness.step();
+    harness.step();
+    assert_eq!(harness.state().pending(), Some(&Pending::Open(b.clone())));
+    assert_eq!(harness.state().document().scene(), &edited);
+    harness.get_by_label("Cancel").click();
+    harness.step();
+    assert_eq!(harness.state().pending(), None);
+    assert_eq!(harness.state().document().scene(), &edited);
+    assert!(harness.state().document().is_dirty());
+    // Discarding opens it, with a history of its own: undo cannot bring a's scene back into
+    // b's file, and Save writes b's scene to b.
+    harness.state_mut().open_scene(b.clone());
+    // A dialog is laid out on its first frame and shown on the next.
+    harness.step();
+    harness.step();
+    harness.get_by_label("Discard changes").click();
+    harness.step();
+    assert_eq!(harness.state().document().scene(), &other);
+    assert!(!harness.state().document().is_dirty());
+    assert!(!harness.state().document().can_undo());
+    harness.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    harness.step();
+    assert_eq!(harness.state().document().scene(), &other);
+    harness.get_by_label("Save").click();
+    harness.step();
+    assert_eq!(scene_on_disk(&b), other);
+    assert_eq!(
+        scene_on_disk(&a),
+        original,
+        "the discarded edits never reach a"
+    );
+    // Closing with unsaved changes asks too; "Save first" saves, then closes.
+    moved(harness.state_mut());
+    let edited = harness.state().document().scene().clone();
+    harness
+        .input_mut()
+        .viewports
+        .entry(egui::ViewportId::ROOT)
+        .or_default()
+        .events
+        .push(egui::ViewportEvent::Close);
+    harness.step();
+    harness.step();
+    assert_eq!(harness.state().pending(), Some(&Pending::Quit));
+    assert!(!harness.state().is_quitting());
+    harness.get_by_label("Save first").click();
+    harness.step();
+    assert!(harness.state().is_quitting());
+    assert_eq!(scene_on_disk(&b), edited);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn a_recovered_autosave_opens_as_unsaved_changes() {
+    let dir = std::env::temp_dir().join(format!("duet-recover-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("fight.json");
+    let saved = duet_engine::defaults::default_scene();
+    duet_engine::storage::save_atomic(&path, &saved).unwrap();
+    let mut lost = saved.clone();
+    lost.keyposes[1].frame += 2;
+    let autosave = duet_engine::storage::Autosave::path_for(Some(&path));
+    duet_engine::storage::save_atomic(&autosave, &lost).unwrap();
+    let mut startup = Startup::from_args(&duet_app::editor::Args {
+        scene: Some(path.clone()),
+        ..Default::default()
+    })
+    .unwrap();
+    assert!(startup.recovered);
+    // Without the user's recent files and an autosave of its own.
+    startup.autosave = false;
+    let Some(harness) = editor_with(startup) else {
+        return;
+    };
+    let doc = harness.state().document();
+    assert_eq!(doc.scene(), &lost);
+    assert!(doc.is_dirty(), "the recovered work is not in the file yet");
+    let _ = std::fs::remove_dir_all(dir);
 }

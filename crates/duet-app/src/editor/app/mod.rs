@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use duet_engine::document::Document;
-use duet_engine::scene::{SceneDoc, SceneEdit, Who};
+use duet_engine::scene::{SceneEdit, Who};
 use duet_engine::storage::Autosave;
 use duet_engine::track::Track;
 use duet_engine::worker::{ModelSource, Worker};
@@ -16,6 +16,7 @@ use duet_render::OrbitCamera;
 
 use super::Startup;
 
+mod files;
 mod generation;
 mod view;
 use super::dataset::DatasetSource;
@@ -26,6 +27,7 @@ use super::record::RecordPanel;
 use super::rig::ModelRig;
 use super::timeline::{self, TimelineState, TimelineView};
 use super::viewport::SurfaceInfo;
+pub use files::{Answer, Pending};
 
 /// How often an unsaved scene is autosaved.
 const AUTOSAVE_INTERVAL: Duration = Duration::from_secs(5);
@@ -107,6 +109,10 @@ pub struct EditorApp {
     pub(super) fields: Fields,
     pub(super) scene_path: Option<PathBuf>,
     autosave: Option<Autosave>,
+    /// An action held back until the user says what becomes of the unsaved changes.
+    pending: Option<Pending>,
+    /// The user chose to close the editor.
+    quitting: bool,
     pub(super) dataset: Option<DatasetSource>,
     timeline: TimelineState,
     plots: PlotData,
@@ -157,7 +163,11 @@ impl EditorApp {
             joint: None,
         };
         Self {
-            doc: Document::new(startup.scene),
+            doc: if startup.recovered {
+                Document::unsaved(startup.scene)
+            } else {
+                Document::new(startup.scene)
+            },
             worker,
             pending_source: Some(model_source.clone()),
             model_source,
@@ -205,6 +215,8 @@ impl EditorApp {
             },
             scene_path: startup.scene_path,
             autosave,
+            pending: None,
+            quitting: false,
             dataset: startup.dataset,
             timeline: TimelineState::default(),
             plots: PlotData::default(),
@@ -322,13 +334,6 @@ impl EditorApp {
         };
     }
 
-    /// Replaces the scene (open), keeping the undo history so the old scene is one undo away.
-    pub(super) fn replace_scene(&mut self, scene: SceneDoc) {
-        self.doc.replace(scene);
-        self.selection.key = (!self.doc.scene().keyposes.is_empty()).then_some(0);
-        self.camera_fitted = false;
-    }
-
     /// Asks the worker to open a checkpoint; the current model stays until it answers.
     /// Puts a file first in the recent files (when the editor keeps them).
     pub(super) fn remember(&mut self, path: &std::path::Path) {
@@ -385,15 +390,6 @@ impl EditorApp {
 
     pub(super) fn autosave_path(&self) -> Option<PathBuf> {
         self.autosave.as_ref().map(|a| a.path().to_owned())
-    }
-
-    pub(super) fn scene_saved_to(&mut self, path: PathBuf) {
-        self.doc.mark_saved();
-        if let Some(autosave) = &mut self.autosave {
-            autosave.set_scene_path(Some(&path));
-        }
-        self.fields.scene = path.display().to_string();
-        self.scene_path = Some(path);
     }
 
     // ----- layout -----
@@ -521,6 +517,10 @@ impl EditorApp {
                 .collect()
         });
         self.open_dropped_files(dropped);
+        // Closing with unsaved changes asks first; the answer closes it (`frame_ui`).
+        if ctx.input(|i| i.viewport().close_requested()) && !self.close_requested() {
+            ctx.send_viewport_cmd(egui::ViewportCommand::CancelClose);
+        }
         self.poll_worker();
         self.record.poll(&mut self.status);
         let now = ctx.input(|i| i.time);
@@ -566,6 +566,10 @@ impl EditorApp {
         egui::CentralPanel::default()
             .frame(egui::Frame::NONE)
             .show(ui, |ui| self.viewport_ui(ui));
+        self.pending_ui(&ctx);
+        if self.quitting {
+            ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+        }
         // Edits made anywhere this frame become one request.
         self.sync_request();
     }
