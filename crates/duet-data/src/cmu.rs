@@ -1,7 +1,7 @@
 //! The CMU salsa skeleton's live joints. The CMU conversion carries 43 joints, but fingers and
 //! eyes were never captured: their channels hold no motion. These 21 are the ones that move.
 
-use duet_motion::{Joint, Skeleton, SkeletonError};
+use duet_motion::{Joint, Pose, Skeleton, SkeletonError};
 
 /// The 21 joints of the CMU salsa files that carry motion, parents first: the joint map's list.
 pub use crate::joint_map::CMU_SALSA_JOINTS as SALSA_LIVE_JOINTS;
@@ -69,6 +69,32 @@ pub fn subset(skeleton: &Skeleton, names: &[&str]) -> Result<Skeleton, SubsetErr
     Ok(Skeleton::new(joints)?)
 }
 
+/// A pose of `full` carried onto `reduced`, one of its [`subset`]s: every kept joint ends where
+/// it is in `full` (its world rotation and position), whatever the dropped joints between it
+/// and its kept parent did.
+pub fn subset_pose(full: &Skeleton, reduced: &Skeleton, pose: &Pose) -> Result<Pose, SubsetError> {
+    let world = full.world_transforms(pose);
+    let index = |j: usize| -> Result<usize, SubsetError> {
+        let name = &reduced.joint(j).name;
+        full.find(name)
+            .ok_or_else(|| SubsetError::Missing(name.clone()))
+    };
+    let (mut translations, mut rotations) = (Vec::new(), Vec::new());
+    for j in 0..reduced.len() {
+        let own = world[index(j)?];
+        let local = match reduced.parent(j) {
+            Some(p) => world[index(p)?].inverse().mul_transform(&own),
+            None => own,
+        };
+        translations.push(local.translation);
+        rotations.push(local.rotation);
+    }
+    Ok(Pose {
+        translations,
+        rotations,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -105,5 +131,21 @@ mod tests {
             subset(&s, &["tip", "eye"]),
             Err(SubsetError::Orphan(_))
         ));
+        // A pose that turns the dropped joint: the kept ones end where they are in the full one.
+        let mut pose = s.rest_pose();
+        pose.rotations[0] = glam::Quat::from_rotation_y(0.4);
+        pose.rotations[1] = glam::Quat::from_rotation_z(0.9);
+        pose.rotations[2] = glam::Quat::from_rotation_x(-0.3);
+        pose.translations[0] = Vec3::new(1.0, 0.5, -2.0);
+        let carried = subset_pose(&s, &reduced, &pose).unwrap();
+        let (a, b) = (
+            s.world_transforms(&pose),
+            reduced.world_transforms(&carried),
+        );
+        for (name, k) in [("hip", 0), ("tip", 1)] {
+            let j = s.find(name).unwrap();
+            assert!(a[j].translation.distance(b[k].translation) < 1e-5, "{name}");
+            assert!(a[j].rotation.angle_between(b[k].rotation) < 1e-4, "{name}");
+        }
     }
 }

@@ -31,6 +31,8 @@ pub enum StorageError {
     Invalid { path: PathBuf, source: SceneError },
     #[error("the scene was not saved to {path}, it is not valid: {source}")]
     NotSaved { path: PathBuf, source: SceneError },
+    #[error("the scene was not saved over {path}: {reason}; choose another name")]
+    NotAScene { path: PathBuf, reason: String },
 }
 
 /// Whether a file name is one of [`save_atomic`]'s temporary files (left behind by a crash).
@@ -40,12 +42,14 @@ pub use duet_motion::output::is_temp_file;
 /// moment: the JSON goes to a temporary file in the same folder
 /// ([`duet_motion::output::AtomicFile`]), is flushed to the disk, and is renamed over `path`.
 /// On any error the temporary file is removed and `path` is untouched. An invalid scene is
-/// refused, so a saved scene always loads.
+/// refused, so a saved scene always loads; so is a `path` that holds something other than a
+/// scene ([`check_target`]).
 pub fn save_atomic(path: &Path, scene: &SceneDoc) -> Result<(), StorageError> {
     scene.validate().map_err(|source| StorageError::NotSaved {
         path: path.to_owned(),
         source,
     })?;
+    check_target(path)?;
     let mut json = serde_json::to_vec(scene).map_err(|e| StorageError::Write {
         path: path.to_owned(),
         source: std::io::Error::other(e),
@@ -61,6 +65,33 @@ pub fn save_atomic(path: &Path, scene: &SceneDoc) -> Result<(), StorageError> {
             path: path.to_owned(),
             source,
         })
+}
+
+/// Refuses a save over a file that is not a scene: a folder, another kind of file (a model,
+/// a BVH), or JSON without a scene's `format` field (a split, a training configuration). A
+/// missing or empty file, or a scene of any version, may be replaced.
+pub fn check_target(path: &Path) -> Result<(), StorageError> {
+    let refuse = |reason: String| StorageError::NotAScene {
+        path: path.to_owned(),
+        reason,
+    };
+    duet_motion::output::check(path, duet_motion::output::Kind::Json, &[])
+        .map_err(|e| refuse(e.to_string()))?;
+    if fs::metadata(path).map_or(true, |m| m.len() == 0) {
+        return Ok(());
+    }
+    #[derive(Deserialize)]
+    struct Peek {
+        format: Option<serde_json::Value>,
+    }
+    let text = duet_motion::budget::read_text(path, duet_motion::budget::MAX_JSON_BYTES)
+        .map_err(|e| refuse(e.to_string()))?;
+    match serde_json::from_str::<Peek>(&text) {
+        Ok(Peek {
+            format: Some(serde_json::Value::Number(_)),
+        }) => Ok(()),
+        _ => Err(refuse("it holds JSON that is not a duet scene".into())),
+    }
 }
 
 /// The user's state folder for duet: `$XDG_STATE_HOME/duet`, else `~/.local/state/duet`, else
@@ -413,15 +444,39 @@ mod tests {
     }
 
     #[test]
-    fn a_failed_save_leaves_no_temporary_file_and_the_old_file_intact() {
+    fn a_save_never_replaces_a_file_that_is_not_a_scene() {
+        let d = dir("not-a-scene");
+        let scene = crate::scene::tests::scene();
+        let split = d.join("salsa.split.json");
+        let model = d.join("model.safetensors");
+        fs::write(&split, b"{\"seed\": 7, \"train\": [\"02\"]}\n").unwrap();
+        fs::write(&model, b"\x08\0\0\0\0\0\0\0{}      ").unwrap();
+        for path in [&split, &model] {
+            let before = fs::read(path).unwrap();
+            let err = save_atomic(path, &scene).unwrap_err();
+            assert!(matches!(err, StorageError::NotAScene { .. }), "{err}");
+            assert_eq!(fs::read(path).unwrap(), before);
+        }
+        // A scene, even an older one, and an empty file may be replaced.
+        let old = d.join("old.json");
+        fs::write(&old, b"{\"format\": 0}").unwrap();
+        save_atomic(&old, &scene).unwrap();
+        let empty = d.join("empty.json");
+        fs::write(&empty, b"").unwrap();
+        save_atomic(&empty, &scene).unwrap();
+        assert_eq!(load(&empty).unwrap(), scene);
+    }
+
+    #[test]
+    fn a_save_over_a_folder_is_refused_and_leaves_no_temporary_file() {
         let d = dir("failed");
         let scene = crate::scene::tests::scene();
-        // The target is a folder: the rename fails after the temporary file was written.
+        // (A rename that fails after the temporary file was written is `AtomicFile`'s test.)
         let target = d.join("taken");
         fs::create_dir_all(target.join("inside")).unwrap();
         assert!(matches!(
             save_atomic(&target, &scene),
-            Err(StorageError::Write { .. })
+            Err(StorageError::NotAScene { .. })
         ));
         let names: Vec<String> = fs::read_dir(&d)
             .unwrap()

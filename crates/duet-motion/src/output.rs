@@ -307,6 +307,13 @@ mod tests {
         f.commit().unwrap();
         assert_eq!(std::fs::read(&target).unwrap(), b"GIF89a new");
         assert_eq!(names(&d), ["out.gif"]);
+        // A rename that fails (the target is a folder) after the data was written.
+        let folder = d.join("taken");
+        std::fs::create_dir_all(folder.join("inside")).unwrap();
+        let mut f = AtomicFile::create(&folder).unwrap();
+        f.write_all(b"GIF89a lost").unwrap();
+        assert!(f.commit().is_err());
+        assert_eq!(names(&d), ["out.gif", "taken"]);
     }
 
     #[test]

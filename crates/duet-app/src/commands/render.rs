@@ -142,16 +142,7 @@ pub fn run(args: &Args) -> Result<()> {
         .chain(&args.character)
         .map(PathBuf::as_path)
         .collect();
-    match output::Kind::from_extension(&args.out) {
-        Some(kind @ (output::Kind::Gif | output::Kind::Mp4)) => {
-            output::check(&args.out, kind, &inputs)?;
-        }
-        _ if args.out.is_file() => bail!(
-            "{} exists and is a file: PNG frames go to a folder (or give .gif or .mp4)",
-            args.out.display()
-        ),
-        _ => {}
-    }
+    check_recording(&args.out, &inputs)?;
     let keys = match &args.keys {
         Some(path) => Some(read_keys(path)?),
         None => None,
@@ -257,5 +248,19 @@ pub fn run(args: &Args) -> Result<()> {
         renderer.gpu().adapter.name,
         renderer.samples(),
     );
+    Ok(())
+}
+
+/// Refuses a recording target that would replace one of `inputs` or a file of another kind: a
+/// `.gif` or `.mp4` may replace only a file of its kind, PNG frames go to a folder.
+pub(crate) fn check_recording(out: &Path, inputs: &[&Path]) -> Result<()> {
+    match output::Kind::from_extension(out) {
+        Some(kind @ (output::Kind::Gif | output::Kind::Mp4)) => output::check(out, kind, inputs)?,
+        _ if out.is_file() => bail!(
+            "{} exists and is a file: PNG frames go to a folder (or give .gif or .mp4)",
+            out.display()
+        ),
+        _ => {}
+    }
     Ok(())
 }

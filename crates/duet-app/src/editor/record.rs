@@ -8,6 +8,8 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::thread::JoinHandle;
 
 use anyhow::{Context, Result, bail};
+use duet_engine::worker::ModelSource;
+use duet_motion::output::{self, Kind};
 use duet_motion::{Clip, Pose, bvh};
 use duet_render::capture::FrameSink;
 use duet_render::gltf_io::{self, ExportCharacter};
@@ -175,6 +177,12 @@ impl EditorApp {
             self.set_error("nothing generated yet to record");
             return;
         }
+        let read = self.files_read();
+        let read: Vec<&Path> = read.iter().map(PathBuf::as_path).collect();
+        if let Err(e) = crate::commands::render::check_recording(&out, &read) {
+            self.set_error(format!("cannot record: {e}"));
+            return;
+        }
         let size = (self.record.width.max(16), self.record.height.max(16));
         let fps = self.doc.scene().fps;
         let done = Arc::new(AtomicUsize::new(0));
@@ -198,6 +206,19 @@ impl EditorApp {
         }
     }
 
+    /// The files the editor has read (the scene, the model, a data set's takes), which a
+    /// recording or an export must not replace.
+    fn files_read(&self) -> Vec<PathBuf> {
+        let mut read: Vec<PathBuf> = self.scene_path.iter().cloned().collect();
+        if let ModelSource::File(path) = &self.model_source {
+            read.push(path.clone());
+        }
+        if let Some(source) = &self.dataset {
+            read.extend(source.dataset.takes.iter().flat_map(|t| t.sources.clone()));
+        }
+        read
+    }
+
     /// The generated pair as clips on the full skeleton: the history, then the in-between.
     pub(super) fn generated_clips(&self) -> Option<[Clip; 2]> {
         let rig = self.rig.as_ref()?;
@@ -213,38 +234,65 @@ impl EditorApp {
         }))
     }
 
-    /// Writes `<stem>_a.bvh`, `<stem>_b.bvh` and `<stem>.glb`.
+    /// Writes `<stem>_a.bvh`, `<stem>_b.bvh` (the full skeleton) and `<stem>.glb` (the
+    /// mannequins as the viewport draws them, skinned to the joints they are built on). All
+    /// three are made and checked before any is written, and none may replace a file the
+    /// editor read (the scene, the model, a data set's takes) or a file of another kind.
     pub(super) fn export(&self, stem: &Path) -> Result<String> {
-        let Some(clips) = self.generated_clips() else {
+        let (Some(clips), Some(rig)) = (self.generated_clips(), &self.rig) else {
             bail!("no model yet: nothing to export");
         };
-        let Some(rig) = &self.rig else {
-            bail!("no model yet: nothing to export");
-        };
-        if let Some(dir) = stem.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)
-                .with_context(|| format!("cannot create {}", dir.display()))?;
+        if stem.as_os_str().is_empty() {
+            bail!("type a name to export to first");
         }
         let name = stem
             .file_name()
             .map_or("duet".into(), |n| n.to_string_lossy().into_owned());
         let with = |suffix: &str| stem.with_file_name(format!("{name}{suffix}"));
         let (a, b, glb) = (with("_a.bvh"), with("_b.bvh"), with(".glb"));
-        bvh::write_file(&a, &clips[0]).with_context(|| format!("cannot write {}", a.display()))?;
-        bvh::write_file(&b, &clips[1]).with_context(|| format!("cannot write {}", b.display()))?;
+        // The mannequins are built on the skeleton's moving joints (salsa's fingers and eyes
+        // are left out), so their animation is that skeleton's.
+        let body = &rig.characters[0].mesh.skin.names;
+        let bodies: Vec<Clip> = if body.len() == rig.skeleton.len() {
+            clips.to_vec()
+        } else {
+            let reduced = crate::commands::characters::mannequin_skeleton(&rig.skeleton)?;
+            clips
+                .iter()
+                .map(|clip| {
+                    let poses = clip
+                        .poses
+                        .iter()
+                        .map(|p| duet_data::cmu::subset_pose(&rig.skeleton, &reduced, p))
+                        .collect::<Result<Vec<_>, _>>()?;
+                    Ok(Clip::new(reduced.clone(), clip.fps, poses))
+                })
+                .collect::<Result<_>>()?
+        };
         let names = ["a", "b"];
         let prefixes = ["a:", "b:"];
         let characters: Vec<ExportCharacter<'_>> = (0..2)
             .map(|i| ExportCharacter {
                 name: names[i],
                 prefix: prefixes[i],
-                skeleton: &clips[i].skeleton,
+                skeleton: &bodies[i].skeleton,
                 mesh: &rig.characters[i].mesh,
                 color: colors::character(i, true),
-                poses: Some(&clips[i].poses),
+                poses: Some(&bodies[i].poses),
             })
             .collect();
         let bytes = gltf_io::to_glb(&characters, clips[0].fps)?;
+        let read = self.files_read();
+        let read: Vec<&Path> = read.iter().map(PathBuf::as_path).collect();
+        for (path, kind) in [(&a, Kind::Bvh), (&b, Kind::Bvh), (&glb, Kind::Glb)] {
+            output::check(path, kind, &read)?;
+        }
+        if let Some(dir) = stem.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+        }
+        bvh::write_file(&a, &clips[0]).with_context(|| format!("cannot write {}", a.display()))?;
+        bvh::write_file(&b, &clips[1]).with_context(|| format!("cannot write {}", b.display()))?;
         gltf_io::write_file(&glb, &bytes)?;
         Ok(format!(
             "exported {} frames to {}, {} and {}",

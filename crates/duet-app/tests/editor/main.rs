@@ -967,6 +967,104 @@ fn the_salsa_model_opens_on_a_scene_from_a_salsa_take() {
     );
     assert!(!app.status().error, "{:?}", app.status());
     assert_eq!(app.track().frames()[0].len(), 60);
+    // Its export: the BVH on the full 43-joint skeleton, the GLB on the mannequins' 21.
+    let out = std::env::temp_dir().join(format!("duet-salsa-export-{}", std::process::id()));
+    let files = export(&mut harness, &out.join("take04"));
+    let clip = duet_motion::bvh::read_file(&files[0], &Default::default()).unwrap();
+    assert_eq!(clip.skeleton.len(), a.skeleton.len());
+    assert_eq!(clip.frame_count(), 20 + 60);
+    let _ = std::fs::remove_dir_all(out);
+}
+
+/// Exports through the panel to `stem`; the two BVH files and the GLB, each checked to load.
+fn export(
+    harness: &mut Harness<'static, EditorApp>,
+    stem: &std::path::Path,
+) -> [std::path::PathBuf; 3] {
+    // The panel's export section may lie below the fold: reached through accessibility.
+    harness
+        .get_by_label("Export to")
+        .set_text_value_accesskit(&stem.display().to_string());
+    harness.step();
+    harness.get_by_label("Export BVH + GLB").click_accesskit();
+    harness.step();
+    let status = harness.state().status().clone();
+    assert!(
+        !status.error && status.text.starts_with("exported"),
+        "{status:?}"
+    );
+    let name = stem.file_name().unwrap().to_string_lossy().into_owned();
+    let files = ["_a.bvh", "_b.bvh", ".glb"].map(|s| stem.with_file_name(format!("{name}{s}")));
+    for bvh in &files[..2] {
+        duet_motion::bvh::read_file(bvh, &Default::default()).unwrap();
+    }
+    duet_render::gltf_io::load_character(&files[2]).unwrap();
+    files
+}
+
+#[test]
+fn export_writes_both_characters_and_refuses_to_replace_what_the_editor_read() {
+    let Some(mut harness) = ready_editor() else {
+        return;
+    };
+    let dir = std::env::temp_dir().join(format!("duet-export-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let files = export(&mut harness, &dir.join("bout"));
+    let frames = 20 + harness.state().track().frames()[0].len();
+    for bvh in &files[..2] {
+        let clip = duet_motion::bvh::read_file(bvh, &Default::default()).unwrap();
+        assert_eq!(clip.frame_count(), frames);
+    }
+    // A pair dropped as the data set, then an export over its files: refused, both kept.
+    let bouts = duet_data::sparring::generate(&duet_data::sparring::SparringConfig {
+        seconds: 4.0,
+        seed: 9,
+        bout_seconds: 4.0,
+    })
+    .unwrap();
+    let pair = dir.join("pair");
+    duet_data::sparring::write_bouts(&pair, &bouts).unwrap();
+    let (a, b) = (pair.join("000_a.bvh"), pair.join("000_b.bvh"));
+    let before = std::fs::read(&a).unwrap();
+    harness
+        .input_mut()
+        .dropped_files
+        .extend([a.clone(), b].map(|p| std::sync::Arc::new(Dropped(p)) as egui::DroppedFileHandle));
+    harness.step();
+    assert!(harness.state().status().text.contains("opened the pair"));
+    // The panel's export section may lie below the fold: reached through accessibility.
+    harness
+        .get_by_label("Export to")
+        .set_text_value_accesskit(&pair.join("000").display().to_string());
+    harness.step();
+    harness.get_by_label("Export BVH + GLB").click_accesskit();
+    harness.step();
+    let status = harness.state().status().clone();
+    assert!(
+        status.error && status.text.contains("000_a.bvh"),
+        "{status:?}"
+    );
+    assert_eq!(std::fs::read(&a).unwrap(), before);
+    assert!(
+        !pair.join("000.glb").exists(),
+        "nothing written when one output is refused"
+    );
+    // Nor may a recording replace it.
+    harness
+        .get_by_label("Record to")
+        .set_text_value_accesskit(&a.display().to_string());
+    harness.step();
+    harness
+        .get_by_role_and_label(egui::accesskit::Role::Button, "Record")
+        .click_accesskit();
+    harness.step();
+    let status = harness.state().status().clone();
+    assert!(
+        status.error && status.text.contains("cannot record"),
+        "{status:?}"
+    );
+    assert_eq!(std::fs::read(&a).unwrap(), before);
+    let _ = std::fs::remove_dir_all(dir);
 }
 
 /// The embedded model is a blend: the panel shows its prior share as a slider at the model's

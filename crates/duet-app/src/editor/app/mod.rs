@@ -79,7 +79,7 @@ pub struct EditorApp {
     pub(super) doc: Document,
     worker: Worker,
     /// The model in use, and one asked for that has not answered yet.
-    model_source: ModelSource,
+    pub(super) model_source: ModelSource,
     pending_source: Option<ModelSource>,
     pub(super) rig: Option<ModelRig>,
     mesh_generation: u64,
