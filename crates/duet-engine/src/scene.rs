@@ -22,6 +22,13 @@ pub const MIN_HISTORY: usize = 20;
 pub const MAX_DISTANCE_M: f32 = 20.0;
 /// At most this many frames (100 s at 30 fps) from one keypose to the next.
 pub const MAX_GAP_FRAMES: usize = 3000;
+/// At most this many frames to the last keypose (20 minutes at 30 fps): the in-between of
+/// both characters is held in memory several times over (the stream, the track, the
+/// interpolation fallback), about 4 KB a frame for the 52-joint sparring skeleton.
+pub const MAX_SCENE_FRAMES: usize = 36_000;
+/// The frame rates a scene may have: those a BVH file that duet reads can carry (a frame time
+/// from 10 s down to 10 microseconds), so that every scene exports.
+pub const FPS_RANGE: std::ops::RangeInclusive<f32> = 0.1..=100_000.0;
 /// The joint whose ground projection is a character's root origin: the network's first joint,
 /// the skeleton root (a `JointMap` always starts with it).
 pub const ROOT_JOINT: usize = 0;
@@ -151,8 +158,12 @@ pub enum SceneError {
     Format { found: u32 },
     #[error("the scene names no joints")]
     NoJoints,
-    #[error("frames per second must be a positive number, not {0}")]
+    #[error("frames per second must be a number from 0.1 to 100000, not {0}")]
     Fps(f32),
+    #[error(
+        "the last keypose is at frame {frames}; a scene may run to at most {MAX_SCENE_FRAMES} frames"
+    )]
+    TooLong { frames: usize },
     #[error("character {character} has {got} history frames, at least {MIN_HISTORY} are needed")]
     ShortHistory { character: usize, got: usize },
     #[error("{place} has {got} joints, the scene has {expected}")]
@@ -237,7 +248,7 @@ impl SceneDoc {
         if joints == 0 {
             return Err(SceneError::NoJoints);
         }
-        if !(self.fps.is_finite() && self.fps > 0.0) {
+        if !FPS_RANGE.contains(&self.fps) {
             return Err(SceneError::Fps(self.fps));
         }
         let check_frame = |place: &dyn Fn() -> String, frame: &FrameData| {
@@ -281,6 +292,9 @@ impl SceneDoc {
                     key: k,
                     gap: key.frame - previous,
                 });
+            }
+            if key.frame > MAX_SCENE_FRAMES {
+                return Err(SceneError::TooLong { frames: key.frame });
             }
             previous = key.frame;
             for c in 0..2 {
@@ -644,6 +658,36 @@ pub(crate) mod tests {
         let mut s = scene();
         s.keyposes[0].edits[0].yaw_degrees = f32::INFINITY;
         assert!(matches!(s.validate(), Err(SceneError::NonFinite(_))));
+        // Frame rates a BVH cannot carry.
+        for fps in [0.0, 0.05, 2e5, f32::NAN] {
+            let mut s = scene();
+            s.fps = fps;
+            assert!(matches!(s.validate(), Err(SceneError::Fps(_))), "{fps}");
+        }
+        // Keyposes each within the gap limit, but a scene too long to hold: refused at the
+        // first keypose past the limit.
+        let mut s = scene();
+        let last = s.keyposes[1].clone();
+        let gap = MAX_GAP_FRAMES;
+        s.keyposes.truncate(1);
+        while s
+            .keyposes
+            .last()
+            .is_some_and(|k| k.frame <= MAX_SCENE_FRAMES)
+        {
+            let mut key = last.clone();
+            key.frame = s.keyposes.last().map_or(0, |k| k.frame) + gap;
+            s.keyposes.push(key);
+        }
+        let k = s.keyposes.len() - 1;
+        assert_eq!(
+            s.validate(),
+            Err(SceneError::TooLong {
+                frames: s.keyposes[k].frame
+            })
+        );
+        s.keyposes.pop();
+        assert_eq!(s.validate(), Ok(()));
     }
 
     #[test]

@@ -59,7 +59,9 @@ pub fn reach(
     let upper_bone = upper * middle_offset;
     let lower_bone = middle * end_offset;
     let (l1, l2) = (upper_bone.length(), lower_bone.length());
-    if !finite || l1 < 1e-6 || l2 < 1e-6 {
+    // Bones so long their lengths overflow (a forged skeleton) leave the limb as it is too:
+    // `clamp` below needs finite bounds.
+    if !finite || !(l1 + l2).is_finite() || l1 < 1e-6 || l2 < 1e-6 {
         return (upper, middle);
     }
     let to_target = target - root;
@@ -144,6 +146,12 @@ mod tests {
         );
         assert_eq!(
             reach(root, upper, middle, BONES, Vec3::Y, nan),
+            (upper, middle)
+        );
+        // Bones whose lengths overflow to infinity (a forged skeleton's offsets).
+        let huge = Vec3::new(0.0, -3e38, 0.0);
+        assert_eq!(
+            reach(root, upper, middle, (huge, huge), Vec3::Y, target),
             (upper, middle)
         );
     }
