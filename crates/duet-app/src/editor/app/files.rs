@@ -162,7 +162,8 @@ impl EditorApp {
         };
         match answer {
             Answer::Cancel => return,
-            // A failed save keeps the changes, and the action waits (the error is shown).
+            // A failed save keeps the changes and drops the action; the status line says why
+            // (a scene without a file needs a path typed in the panel first).
             Answer::Save if !self.save() => return,
             Answer::Save => {}
             Answer::Discard => self.clear_autosave(),
