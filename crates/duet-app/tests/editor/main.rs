@@ -686,30 +686,40 @@ fn dropping_a_checkpoint_and_a_scene_opens_each_and_refuses_another_kind() {
     );
     assert_eq!(harness.state().document().scene(), &scene);
     // A BVH pair dropped together: the data set keyposes are picked from.
+    drop_pair(&mut harness, &dir.join("pair"));
+    let keys = harness.state().document().scene().keyposes.len();
+    harness.get_by_label("Add from data set").click();
+    harness.step();
+    assert_eq!(harness.state().document().scene().keyposes.len(), keys + 1);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Writes a short sparring bout into `dir` and drops its two BVH files on the window together,
+/// which opens them as the data set keyposes are picked from; returns the two files.
+fn drop_pair(
+    harness: &mut Harness<'static, EditorApp>,
+    dir: &std::path::Path,
+) -> [std::path::PathBuf; 2] {
     let bouts = duet_data::sparring::generate(&duet_data::sparring::SparringConfig {
         seconds: 4.0,
         seed: 9,
         bout_seconds: 4.0,
     })
     .unwrap();
-    let pair = dir.join("pair");
-    duet_data::sparring::write_bouts(&pair, &bouts).unwrap();
-    let (a, b) = (pair.join("000_a.bvh"), pair.join("000_b.bvh"));
-    harness
-        .input_mut()
-        .dropped_files
-        .extend([a, b].map(|p| std::sync::Arc::new(Dropped(p)) as egui::DroppedFileHandle));
+    duet_data::sparring::write_bouts(dir, &bouts).unwrap();
+    let files = [dir.join("000_a.bvh"), dir.join("000_b.bvh")];
+    harness.input_mut().dropped_files.extend(
+        files
+            .clone()
+            .map(|p| std::sync::Arc::new(Dropped(p)) as egui::DroppedFileHandle),
+    );
     harness.step();
     let status = harness.state().status().clone();
     assert!(
         !status.error && status.text.contains("opened the pair"),
         "{status:?}"
     );
-    let keys = harness.state().document().scene().keyposes.len();
-    harness.get_by_label("Add from data set").click();
-    harness.step();
-    assert_eq!(harness.state().document().scene().keyposes.len(), keys + 1);
-    let _ = std::fs::remove_dir_all(dir);
+    files
 }
 
 /// The camera's right and up directions (unit), from its parameters.
@@ -1016,22 +1026,9 @@ fn export_writes_both_characters_and_refuses_to_replace_what_the_editor_read() {
         assert_eq!(clip.frame_count(), frames);
     }
     // A pair dropped as the data set, then an export over its files: refused, both kept.
-    let bouts = duet_data::sparring::generate(&duet_data::sparring::SparringConfig {
-        seconds: 4.0,
-        seed: 9,
-        bout_seconds: 4.0,
-    })
-    .unwrap();
     let pair = dir.join("pair");
-    duet_data::sparring::write_bouts(&pair, &bouts).unwrap();
-    let (a, b) = (pair.join("000_a.bvh"), pair.join("000_b.bvh"));
+    let [a, _] = drop_pair(&mut harness, &pair);
     let before = std::fs::read(&a).unwrap();
-    harness
-        .input_mut()
-        .dropped_files
-        .extend([a.clone(), b].map(|p| std::sync::Arc::new(Dropped(p)) as egui::DroppedFileHandle));
-    harness.step();
-    assert!(harness.state().status().text.contains("opened the pair"));
     // The panel's export section may lie below the fold: reached through accessibility.
     harness
         .get_by_label("Export to")
