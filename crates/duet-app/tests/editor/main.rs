@@ -10,7 +10,7 @@
 
 use std::time::Duration;
 
-use duet_app::editor::{EditorApp, Pending, Startup};
+use duet_app::editor::{Answer, EditorApp, Pending, Startup};
 use duet_engine::scene::{RootEdit, SceneEdit, Who};
 use egui_kittest::kittest::Queryable;
 use egui_kittest::{Harness, SnapshotOptions};
@@ -1207,11 +1207,26 @@ fn a_recovered_autosave_opens_as_unsaved_changes() {
     assert!(startup.recovered);
     // Without the user's recent files and an autosave of its own.
     startup.autosave = false;
-    let Some(harness) = editor_with(startup) else {
+    let Some(mut harness) = editor_with(startup) else {
         return;
     };
     let doc = harness.state().document();
     assert_eq!(doc.scene(), &lost);
     assert!(doc.is_dirty(), "the recovered work is not in the file yet");
+    // Opened from the panel, a scene with a newer autosave comes back the same way (once the
+    // work above is discarded).
+    let other = dir.join("other.json");
+    duet_engine::storage::save_atomic(&other, &saved).unwrap();
+    duet_engine::storage::save_atomic(
+        &duet_engine::storage::Autosave::path_for(Some(&other)),
+        &lost,
+    )
+    .unwrap();
+    harness.state_mut().open_scene(other.clone());
+    harness.state_mut().answer(Answer::Discard);
+    let doc = harness.state().document();
+    assert_eq!(doc.scene(), &lost);
+    assert!(doc.is_dirty());
+    assert!(harness.state().status().text.contains("recovered"));
     let _ = std::fs::remove_dir_all(dir);
 }
