@@ -39,6 +39,8 @@ impl EditorApp {
         match storage::save_atomic(&path, self.doc.scene()) {
             Ok(()) => {
                 self.doc.mark_saved();
+                // The autosave of the file (or unsaved scene) it was, then any left beside the
+                // file it is now: both hold nothing the saved file does not.
                 self.clear_autosave();
                 self.remember(&path);
                 self.set_info(format!("saved {}", path.display()));
