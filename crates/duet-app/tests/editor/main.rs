@@ -653,8 +653,7 @@ fn dropping_a_checkpoint_and_a_scene_opens_each_and_refuses_another_kind() {
     let Some(mut harness) = ready_editor() else {
         return;
     };
-    let dir = std::env::temp_dir().join(format!("duet-drop-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("drop");
     let drop = |harness: &mut Harness<'static, EditorApp>, path: &std::path::Path| {
         harness
             .input_mut()
@@ -978,7 +977,7 @@ fn the_salsa_model_opens_on_a_scene_from_a_salsa_take() {
     assert!(!app.status().error, "{:?}", app.status());
     assert_eq!(app.track().frames()[0].len(), 60);
     // Its export: the BVH on the full 43-joint skeleton, the GLB on the mannequins' 21.
-    let out = std::env::temp_dir().join(format!("duet-salsa-export-{}", std::process::id()));
+    let out = scratch("salsa-export");
     let files = export(&mut harness, &out.join("take04"));
     let clip = duet_motion::bvh::read_file(&files[0], &Default::default()).unwrap();
     assert_eq!(clip.skeleton.len(), a.skeleton.len());
@@ -1017,8 +1016,7 @@ fn export_writes_both_characters_and_refuses_to_replace_what_the_editor_read() {
     let Some(mut harness) = ready_editor() else {
         return;
     };
-    let dir = std::env::temp_dir().join(format!("duet-export-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = scratch("export");
     let files = export(&mut harness, &dir.join("bout"));
     let frames = 20 + harness.state().track().frames()[0].len();
     for bvh in &files[..2] {
@@ -1095,6 +1093,14 @@ fn the_prior_share_slider_starts_at_the_models_share_and_moves_the_in_between() 
     );
 }
 
+/// An empty scratch folder for one test, `duet-NAME-PID` in the temporary folder.
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("duet-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
 /// The scene in `path` as the editor would open it.
 fn scene_on_disk(path: &std::path::Path) -> duet_engine::scene::SceneDoc {
     duet_engine::storage::load(path).unwrap()
@@ -1105,9 +1111,7 @@ fn opening_or_closing_with_unsaved_changes_asks_first_and_undo_never_crosses_fil
     let Some(mut harness) = ready_editor() else {
         return;
     };
-    let dir = std::env::temp_dir().join(format!("duet-unsaved-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("unsaved");
     let (a, b) = (dir.join("a.json"), dir.join("b.json"));
     harness.get_by_label("Scene path").click();
     harness.step();
@@ -1189,9 +1193,7 @@ fn opening_or_closing_with_unsaved_changes_asks_first_and_undo_never_crosses_fil
 
 #[test]
 fn a_recovered_autosave_opens_as_unsaved_changes() {
-    let dir = std::env::temp_dir().join(format!("duet-recover-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("recover");
     let path = dir.join("fight.json");
     let saved = duet_engine::defaults::default_scene();
     duet_engine::storage::save_atomic(&path, &saved).unwrap();
