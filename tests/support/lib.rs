@@ -50,8 +50,9 @@ pub fn dataset(name: &str) -> Option<PathBuf> {
 /// The 24 CMU salsa files, lead and follow of 12 takes, sorted by name.
 pub fn salsa_files() -> Option<Vec<PathBuf>> {
     let dir = dataset("cmu-salsa")?;
+    // The folder is there (`dataset` said so): one that cannot be listed is a failure.
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .ok()?
+        .unwrap_or_else(|e| panic!("cannot list {}: {e}", dir.display()))
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "bvh"))
         .collect();

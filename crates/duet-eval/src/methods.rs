@@ -230,12 +230,15 @@ mod tests {
         let cond = Condition {
             take: 0,
             start: 20,
-            horizon: 30,
+            horizon: 31,
             keys: vec![30],
         };
         let zero = generate(Method::ZeroVelocity, &m, &cond, 20, None).unwrap_or_default();
-        assert_eq!(zero[1].len(), 30);
-        assert!(zero[1].iter().all(|f| f == &m.frames[1][19]));
+        assert_eq!(zero[1].len(), 31);
+        // The last known frame (take frame 19) held for 30 frames, then the keypose (20 + 30).
+        assert!(zero[1][..30].iter().all(|f| f == &m.frames[1][19]));
+        assert_ne!(m.frames[1][50], m.frames[1][19]);
+        assert_eq!(zero[1][30], m.frames[1][50]);
     }
 
     #[test]

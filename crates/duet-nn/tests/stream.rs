@@ -186,7 +186,9 @@ fn a_blends_prior_share_is_set_within_0_to_1() {
     assert_eq!(model.set_prior_share(0.0), Some(0.0));
     assert_eq!(model.set_prior_share(2.0), Some(1.0));
     assert_eq!(model.set_prior_share(-1.0), Some(0.0));
-    assert_eq!(model.set_prior_share(f32::NAN), Some(0.0));
+    // A NaN leaves the share as it was (not clamped to 0).
+    assert_eq!(model.set_prior_share(0.7), Some(0.7));
+    assert_eq!(model.set_prior_share(f32::NAN), Some(0.7));
     let mut network =
         Inbetweener::load(&support::repo().join("models/experiments/sparring-network.safetensors"))
             .unwrap();

@@ -89,12 +89,21 @@ fn bad_input_is_an_error_not_a_panic() {
 
     let missing = duet(&["inspect", dir.join("nope.bvh").to_str().unwrap()]);
     assert_eq!(missing.status.code(), Some(1));
+    // A good input to an output that is not a BVH: refused by its name, nothing written.
+    let text_out = dir.join("x.txt");
     let out = duet(&[
         "convert",
-        bad.to_str().unwrap(),
-        dir.join("x.txt").to_str().unwrap(),
+        repo_root()
+            .join("assets/fixtures/two_bones.bvh")
+            .to_str()
+            .unwrap(),
+        text_out.to_str().unwrap(),
     ]);
-    assert!(String::from_utf8_lossy(&out.stderr).contains(".bvh"));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("must end in .bvh"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(!text_out.exists());
     let out = duet(&["inspect", bad.to_str().unwrap(), "--scale", "-3"]);
     assert_eq!(out.status.code(), Some(2), "clap rejects a negative scale");
     let _ = std::fs::remove_dir_all(&dir);

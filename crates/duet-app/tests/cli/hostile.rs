@@ -204,6 +204,7 @@ fn nothing_a_user_owns_is_overwritten() {
         &["render", "--motion", input_s, input_s, "--out", input_s],
         "PNG frames go to a folder",
     );
+    assert_eq!(bytes(&input), before);
     let gif = d.path("walk.gif");
     std::fs::copy(&input, &gif).unwrap();
     refused(
@@ -217,6 +218,7 @@ fn nothing_a_user_owns_is_overwritten() {
         ],
         "is not a GIF",
     );
+    assert_eq!(bytes(&gif), before);
     let glb = d.path("walk.glb");
     std::fs::copy(&input, &glb).unwrap();
     refused(

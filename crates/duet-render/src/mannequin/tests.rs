@@ -78,4 +78,16 @@ fn the_mixamo_sized_body_is_a_closed_manifold_per_piece() {
     let (lo, hi) = mesh.bounds();
     assert!(hi.x - lo.x > 0.6, "arm spans its bones");
     assert!(mesh.indices.len() / 3 > 1000);
+    // Each piece is closed on vertices of its own, so the whole mesh is too: every directed
+    // edge once, and its reverse once. (A piece indexing another's vertices doubles edges.)
+    let mut edges = std::collections::HashMap::new();
+    for t in mesh.indices.chunks_exact(3) {
+        for edge in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+            *edges.entry(edge).or_insert(0usize) += 1;
+        }
+    }
+    for (&(a, b), &n) in &edges {
+        assert_eq!(n, 1, "edge {a}-{b} is in {n} triangles");
+        assert_eq!(edges.get(&(b, a)), Some(&1), "edge {a}-{b} has no twin");
+    }
 }
