@@ -549,16 +549,37 @@ fn posing_mirror_twice_gives_the_pose_back_and_undo_restores_the_keypose_byte_fo
     assert_ne!(once.poses[0], original.poses[0]);
     assert_eq!(once.poses[1], original.poses[1], "B is not touched");
     assert_eq!(once.captured.as_ref(), Some(&original.poses));
-    // The mirrored left hand stands where the right one stood, reflected in the body's plane:
-    // the distance between the hands is kept.
+    // The mirrored left hand stands where the right one stood, reflected in the body's plane
+    // (x = 0 in the character's root frame), and the right where the left one stood: a
+    // reflection that did not swap the sides would leave each hand on its own side.
     let (l, r) = (
         joint_index(harness.state(), "LeftHand"),
         joint_index(harness.state(), "RightHand"),
     );
-    let dist = |p: &[[f32; 9]], a: usize, b: usize| {
-        glam::Vec3::from_slice(&p[a][..3]).distance(glam::Vec3::from_slice(&p[b][..3]))
+    let features = |p: &[[f32; 9]]| -> Vec<duet_motion::features::JointFeature> {
+        p.iter()
+            .map(duet_motion::features::JointFeature::from_slice)
+            .collect()
     };
-    assert!((dist(&once.poses[0], l, r) - dist(&original.poses[0], l, r)).abs() < 1e-4);
+    let to_root = duet_engine::posing::root_of(
+        &features(&original.poses[0]),
+        &embedded_model().meta().joint_map.body,
+    )
+    .inverse();
+    let local =
+        |p: &[[f32; 9]], j: usize| to_root.transform_point(glam::Vec3::from_slice(&p[j][..3]));
+    let flip = |v: glam::Vec3| glam::Vec3::new(-v.x, v.y, v.z);
+    for (a, b) in [(l, r), (r, l)] {
+        let (mirrored, source) = (local(&once.poses[0], a), flip(local(&original.poses[0], b)));
+        assert!(
+            mirrored.distance(source) < 1e-4,
+            "{mirrored} against {source}"
+        );
+    }
+    assert!(
+        local(&original.poses[0], l).x.abs() > 0.05,
+        "the hands stand off the body's plane"
+    );
     harness.get_by_label("Mirror").click();
     harness.step();
     let twice = harness.state().document().scene().keyposes[0].clone();
