@@ -85,6 +85,21 @@ fn joints_listed_children_first_are_reordered() {
     for (j, p) in back.skin.parents.iter().enumerate() {
         assert!(p.is_none_or(|p| p < j));
     }
+    // Every vertex is still bound to the joints it was, by name, with the same weights: in the
+    // file, index k now names the joint that was n - 1 - k.
+    let n = mesh.skin.names.len();
+    assert_eq!(back.vertices.len(), mesh.vertices.len());
+    for (a, b) in back.vertices.iter().zip(&mesh.vertices) {
+        for i in 0..4 {
+            if b.weights[i] > 0.0 {
+                assert_eq!(
+                    back.skin.names[usize::from(a.joints[i])],
+                    mesh.skin.names[n - 1 - usize::from(b.joints[i])]
+                );
+                assert!((a.weights[i] - b.weights[i]).abs() < 1e-6);
+            }
+        }
+    }
     let _ = Quat::IDENTITY;
 }
 
