@@ -425,6 +425,24 @@ fn a_posterior_model_trains_loads_and_runs_only_its_prior_at_inference() {
         .step([&wa[..20], &wb[..20]], [&key[0], &key[1]], 20, None)
         .unwrap();
     assert!(chunk.iter().flatten().flatten().all(|f| f.is_finite()));
+    // Every posterior weight made NaN: inference gives the very same chunk, so it never reads
+    // them.
+    let (poisoned, meta) = checkpoint::load(&out).unwrap();
+    {
+        let vars = poisoned.vars[0].data().lock().unwrap();
+        let mut hit = 0;
+        for (_, var) in vars.iter().filter(|(n, _)| n.starts_with("gen.post_")) {
+            var.set(&var.as_tensor().affine(0.0, f64::NAN).unwrap())
+                .unwrap();
+            hit += 1;
+        }
+        assert!(hit > 0);
+    }
+    let poisoned = Inbetweener::new(poisoned, meta).unwrap();
+    let again = poisoned
+        .step([&wa[..20], &wb[..20]], [&key[0], &key[1]], 20, None)
+        .unwrap();
+    assert_eq!(again, chunk);
 }
 
 /// A model that reaches its limbs is trained and validated as it is drawn: the objective's
