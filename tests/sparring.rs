@@ -243,17 +243,21 @@ fn elbows_and_knees_bend_only_the_way_they_can() {
                     flexion < 165.0,
                     "{lower} folds {flexion} degrees at frame {f}"
                 );
-                // A hinge: the lower bone's local rotation is about one axis only.
-                let (axis, angle) = clip.poses[f].rotations[l].to_axis_angle();
+                // A hinge: the lower bone's local rotation is about one axis only, and one way
+                // about it (the rest direction turned toward the side it folds to: the forearm
+                // forward from an arm along x, the shin backward from a leg along -y).
+                let q = clip.poses[f].rotations[l];
+                let q = if q.w < 0.0 { -q } else { q };
+                let (axis, angle) = q.to_axis_angle();
                 if angle > 0.2 {
-                    let hinge = if upper.ends_with("Arm") {
-                        Vec3::Y
-                    } else {
-                        Vec3::X
+                    let hinge = match lower {
+                        "LeftForeArm" => Vec3::X.cross(Vec3::Z),
+                        "RightForeArm" => Vec3::NEG_X.cross(Vec3::Z),
+                        _ => Vec3::NEG_Y.cross(Vec3::NEG_Z),
                     };
                     assert!(
-                        axis.cross(hinge).length() < 0.05,
-                        "{lower} frame {f}: axis {axis}"
+                        axis.dot(hinge) > 0.99,
+                        "{lower} frame {f}: bends about {axis}, not {hinge}"
                     );
                 }
             }
