@@ -267,7 +267,7 @@ fn the_frame_matches_the_committed_reference() {
     let f = fixture();
     let image = render(&gpu, &f, front_camera(), false);
     let path = repo_root().join("tests/reference/two_mannequins.png");
-    if std::env::var_os("UPDATE_REFERENCE").is_some() {
+    if duet_tests::wants_update("UPDATE_REFERENCE") {
         image.save(&path).unwrap();
     }
     let reference = image::open(&path)

@@ -28,6 +28,11 @@ pub fn under_ci() -> bool {
     std::env::var("CI").is_ok_and(|v| v == "true" || v == "1")
 }
 
+/// True when `var` asks a test to rewrite its reference (set, and not `0` or `false`).
+pub fn wants_update(var: &str) -> bool {
+    std::env::var(var).is_ok_and(|v| v != "0" && v != "false")
+}
+
 /// A data set folder under the data root, or `None` (with a message) when it is absent.
 ///
 /// # Panics

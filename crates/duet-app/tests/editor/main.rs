@@ -244,7 +244,7 @@ fn the_editor_matches_its_reference_image() {
         return;
     };
     harness.step();
-    let update = std::env::var("UPDATE_SNAPSHOTS").is_ok_and(|v| v != "0" && v != "false");
+    let update = duet_tests::wants_update("UPDATE_SNAPSHOTS");
     if update {
         // The README's screenshot, unmasked.
         let docs = duet_tests::repo_root().join("docs").join("editor.png");
@@ -525,7 +525,7 @@ fn posing_a_ring_drag_turns_the_joint_about_its_axis_and_moves_only_its_children
     });
     assert!(!harness.state().track().is_fallback());
     harness.step();
-    if std::env::var("UPDATE_SNAPSHOTS").is_ok_and(|v| v != "0" && v != "false") {
+    if duet_tests::wants_update("UPDATE_SNAPSHOTS") {
         // The README's posing screenshot: the elbow's rings, the in-between redrawn.
         let docs = duet_tests::repo_root().join("docs").join("posing.png");
         harness.render().unwrap().save(docs).unwrap();
