@@ -67,6 +67,12 @@ pub fn save_atomic(path: &Path, scene: &SceneDoc) -> Result<(), StorageError> {
         })
 }
 
+/// A scene file's `format` field, read before the rest.
+#[derive(Deserialize)]
+struct Peek {
+    format: Option<serde_json::Value>,
+}
+
 /// Refuses a save over a file that is not a scene: a folder, another kind of file (a model,
 /// a BVH), or JSON without a scene's `format` field (a split, a training configuration). A
 /// missing or empty file, or a scene of any version, may be replaced.
@@ -79,10 +85,6 @@ pub fn check_target(path: &Path) -> Result<(), StorageError> {
         .map_err(|e| refuse(e.to_string()))?;
     if fs::metadata(path).map_or(true, |m| m.len() == 0) {
         return Ok(());
-    }
-    #[derive(Deserialize)]
-    struct Peek {
-        format: Option<serde_json::Value>,
     }
     let text = duet_motion::budget::read_text(path, duet_motion::budget::MAX_JSON_BYTES)
         .map_err(|e| refuse(e.to_string()))?;
@@ -174,10 +176,6 @@ pub fn parse(text: &str, path: &Path) -> Result<SceneDoc, StorageError> {
     };
     // The format first, so that a file from another version says so instead of failing on the
     // first field that changed.
-    #[derive(Deserialize)]
-    struct Peek {
-        format: Option<serde_json::Value>,
-    }
     let peek: Peek = serde_json::from_str(text).map_err(|e| malformed(e.to_string()))?;
     match peek.format {
         None => return Err(malformed("it has no 'format' field".into())),

@@ -250,22 +250,20 @@ impl EditorApp {
             .map_or("duet".into(), |n| n.to_string_lossy().into_owned());
         let with = |suffix: &str| stem.with_file_name(format!("{name}{suffix}"));
         let (a, b, glb) = (with("_a.bvh"), with("_b.bvh"), with(".glb"));
-        // The mannequins are built on the skeleton's moving joints (salsa's fingers and eyes
-        // are left out), so their animation is that skeleton's.
-        let body = &rig.characters[0].mesh.skin.names;
-        let bodies: Vec<Clip> = if body.len() == rig.skeleton.len() {
+        // The mannequins are built on the skeleton's moving joints, so their animation is
+        // that skeleton's.
+        let bodies: Vec<Clip> = if rig.body.len() == rig.skeleton.len() {
             clips.to_vec()
         } else {
-            let reduced = crate::commands::characters::mannequin_skeleton(&rig.skeleton)?;
             clips
                 .iter()
                 .map(|clip| {
                     let poses = clip
                         .poses
                         .iter()
-                        .map(|p| duet_data::cmu::subset_pose(&rig.skeleton, &reduced, p))
+                        .map(|p| duet_data::cmu::subset_pose(&rig.skeleton, &rig.body, p))
                         .collect::<Result<Vec<_>, _>>()?;
-                    Ok(Clip::new(reduced.clone(), clip.fps, poses))
+                    Ok(Clip::new(rig.body.clone(), clip.fps, poses))
                 })
                 .collect::<Result<_>>()?
         };

@@ -22,6 +22,9 @@ pub struct ModelRig {
     pub label: String,
     pub map: JointMap,
     pub skeleton: Skeleton,
+    /// The skeleton the mannequins are built and skinned on: `skeleton`'s moving joints
+    /// (salsa's fingers and eyes left out).
+    pub body: Skeleton,
     /// Arms and legs drawn onto the frames' own hand and foot positions (the model's choice).
     pub reach_limbs: bool,
     pub characters: [Character; 2],
@@ -36,6 +39,7 @@ impl ModelRig {
         (map, skeleton, reach_limbs): (JointMap, Skeleton, bool),
         generation: u64,
     ) -> Result<Self> {
+        let body = crate::commands::characters::mannequin_skeleton(&skeleton)?;
         let characters = [
             crate::commands::characters::load(&skeleton, None, 0)?,
             crate::commands::characters::load(&skeleton, None, 1)?,
@@ -48,6 +52,7 @@ impl ModelRig {
             label,
             map,
             skeleton,
+            body,
             reach_limbs,
             characters,
             meshes,
