@@ -272,8 +272,7 @@ fn mutated_scenes_never_panic_and_what_loads_inbetweens() {
                 let outcome = match storage::parse(&text, Path::new("<mutated scene>")) {
                     Err(_) => "refused",
                     Ok(scene) => {
-                        let body = &model.meta().joint_map.body;
-                        let request = Request::from_scene(&scene, 1, body, true, None);
+                        let request = Request::from_scene(&scene, 1, true, None);
                         let fits = scene.joints == model.meta().joint_map.names;
                         match request.keys.first() {
                             Some((key, gap)) if fits => {

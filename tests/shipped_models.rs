@@ -3,8 +3,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
 
 use duet_motion::Transform;
+use duet_motion::features::Frame;
 use duet_motion::features::pose_features;
-use duet_nn::infer::{Frame, Inbetweener, mean_distance};
+use duet_nn::infer::{Inbetweener, mean_distance};
 use duet_tests::repo_root;
 use glam::{Quat, Vec3};
 
@@ -69,8 +70,20 @@ fn check(name: &str, joints: usize, jump_limit: f32) {
     }
 }
 
-/// The most a shipped model's frame may move from the one before in [`check`] (m).
+/// The most a shipped model's frame may move from the one before in [`check`] (m), from a held
+/// rest pose far from either data set.
 const NO_JUMP: f32 = 0.15;
+
+/// The most the shipped salsa blend's error in [`errors`] may be, as a fraction of its prior's
+/// alone (share 1): on the test take the blend at its share of 0.5 scores 0.1914 m against the
+/// prior's 0.1958 (0.978x; interpolation 0.2586). A network that added nothing would score the
+/// prior's own, 1x; this asks for about half the gain measured.
+const SALSA_NETWORK_GAIN: f64 = 0.99;
+
+/// The most the shipped sparring blend's error in [`errors`] may be, as a fraction of its
+/// prior's alone: on the unseen bouts the blend at its share of 0.3 scores 0.0706 m against the
+/// prior's 0.0747 (0.945x; interpolation 0.0986), and is held to about half that gain.
+const SPARRING_NETWORK_GAIN: f64 = 0.97;
 
 /// The most an experiment's frame with a linear prior may move in [`check`] (m).
 const OFF_DATA_JUMP: f32 = 0.25;
@@ -153,7 +166,9 @@ fn errors(
 
 /// On the salsa test takes (the split written when the model was trained), the shipped model's
 /// 30-frame in-betweens are closer to the capture than interpolation (mean joint distance of the
-/// network's joints), and every keypose is met on its frame.
+/// network's joints) and than its own linear prior alone (the blend at a share of 1: the prior
+/// alone beats interpolation too, so that alone says nothing of the network), and every keypose
+/// is met on its frame.
 #[test]
 fn salsa_model_beats_interpolation_on_the_test_takes() {
     use duet_data::split::{Part, Split};
@@ -175,17 +190,41 @@ fn salsa_model_beats_interpolation_on_the_test_takes() {
         .map(|id| PairMotion::from_take(dataset.take(id).unwrap(), &dataset.joint_map))
         .collect();
     let (m, key) = errors(Method::Model(&model), &test, false);
+    let (p, _) = errors(Method::Model(&prior_alone(&model, "salsa")), &test, false);
     let (i, _) = errors(Method::Interpolation, &test, false);
     let (z, _) = errors(Method::ZeroVelocity, &test, false);
-    println!("model {m:.4}, interpolation {i:.4}, zero velocity {z:.4}; keypose off by {key:.5}");
+    println!(
+        "model {m:.4} (prior share {:?}), its prior alone {p:.4}, interpolation {i:.4}, \
+         zero velocity {z:.4}; keypose off by {key:.5}",
+        model.prior_share()
+    );
     assert!(m < i, "model {m} vs interpolation {i}");
+    assert!(
+        m < SALSA_NETWORK_GAIN * p,
+        "model {m} vs its prior alone {p}: the network adds too little"
+    );
     assert!(i < z, "interpolation {i} vs zero velocity {z}");
     assert!(key < 1e-3, "a keypose missed by {key}");
 }
 
+/// A second copy of a shipped blend (`name`, loaded again from `models/`) at a prior share of
+/// 1: the linear prior alone, with the network's output given no weight.
+fn prior_alone(model: &Inbetweener, name: &str) -> Inbetweener {
+    let share = model.prior_share();
+    assert!(
+        share.is_some_and(|s| s > 0.0 && s < 1.0),
+        "{name} is not a blend of a network and its prior: share {share:?}"
+    );
+    let path = repo_root().join(format!("models/{name}.safetensors"));
+    let mut prior = Inbetweener::load(&path).unwrap();
+    assert_eq!(prior.set_prior_share(1.0), Some(1.0), "{name}");
+    prior
+}
+
 /// On bouts of a seed it was not trained on, the shipped sparring model's 30-frame in-betweens,
 /// drawn through the skeleton as the editor draws them, are closer to the generator's motion
-/// than interpolation, and every keypose is met on its frame.
+/// than interpolation and than its linear prior alone ([`SPARRING_NETWORK_GAIN`]), and every
+/// keypose is met on its frame.
 #[test]
 fn sparring_model_beats_interpolation_on_unseen_bouts() {
     use duet_data::sparring::{SparringConfig, generate};
@@ -213,9 +252,22 @@ fn sparring_model_beats_interpolation_on_unseen_bouts() {
         })
         .collect();
     let (m, key) = errors(Method::Model(&model), &motions, true);
+    let (p, _) = errors(
+        Method::Model(&prior_alone(&model, "sparring")),
+        &motions,
+        true,
+    );
     let (i, _) = errors(Method::Interpolation, &motions, true);
-    println!("model {m:.4} m, interpolation {i:.4} m as drawn; keypose off by {key:.5}");
+    println!(
+        "model {m:.4} m (prior share {:?}), its prior alone {p:.4} m, interpolation {i:.4} m \
+         as drawn; keypose off by {key:.5}",
+        model.prior_share()
+    );
     assert!(m < i, "model {m} vs interpolation {i}");
+    assert!(
+        m < SPARRING_NETWORK_GAIN * p,
+        "model {m} vs its prior alone {p}: the network adds too little"
+    );
     assert!(key < 1e-3, "a keypose missed by {key}");
 }
 
@@ -616,7 +668,7 @@ fn largest_step(from: &Frame, frames: &[Frame]) -> f32 {
 
 /// `model` in-betweens the longest gap the editor allows (`MAX_GAP_FRAMES`, 25 times the longest
 /// trained one) from `history` towards `key`: it lands on its frame, stays finite, and moves no
-/// frame further than [`NO_JUMP`] from the one before.
+/// frame further than [`LONGEST_GAP_JUMP`] from the one before.
 fn lands_the_longest_gap(
     name: &str,
     model: &Inbetweener,
@@ -640,19 +692,29 @@ fn lands_the_longest_gap(
         let off = mean_distance(&frames[MAX_GAP_FRAMES - 1], &key[c]);
         assert!(off < 1e-3, "{name} character {c}: {off} m off its keypose");
         let step = largest_step(&history[c][history[c].len() - 1], frames);
-        println!("{name} character {c}: {step} m in one frame at most");
+        let carried = largest_step(&history[c][0], &history[c][1..]);
+        println!("{name} character {c}: {step} m in one frame at most (its history {carried} m)");
         assert!(
-            step < NO_JUMP,
+            step < LONGEST_GAP_JUMP,
             "{name} character {c} moves {step} m in one frame"
         );
     }
 }
 
+/// The most a shipped model's frame may move from the one before over the longest gap in
+/// [`lands_the_longest_gap`] (m, mean over the joints). There the models move 2 to 4 mm a frame
+/// (median) and 1.2 to 3.1 cm at most: salsa on its second frame, carrying on from a history
+/// that moves up to 9 cm a frame, sparring on the frame that lands on its keypose. The truth's
+/// own largest move is no measure here: salsa take 04 and the generated bout move up to 8 to 14
+/// cm in one frame (median 1.2 to 5.4 cm), more than a 10 cm pop, which must fail. Twice the
+/// largest the models move.
+const LONGEST_GAP_JUMP: f32 = 0.06;
+
 /// Both shipped models, each a network blended with a linear prior, cross the editor's longest
 /// gap without a blow-up: the network reads the time to its keypose within the range it was
 /// trained on (`duet_nn::inbetween::time_input` and the per-frame timing channel are clamped),
 /// so 3000 frames look to it like the longest trained gap. With those clamps lifted, the
-/// sparring model moves 19 cm in one frame here; with them, 1 to 3 cm.
+/// sparring model moves 19 cm in one frame here; with them, 1 to 3 cm ([`LONGEST_GAP_JUMP`]).
 #[test]
 fn the_shipped_models_cross_the_longest_gap_the_editor_allows() {
     let sparring = Inbetweener::load(&repo_root().join("models/sparring.safetensors")).unwrap();

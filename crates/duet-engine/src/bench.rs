@@ -13,7 +13,6 @@
 
 use std::time::{Duration, Instant};
 
-use duet_motion::root::BodyJoints;
 use duet_nn::infer::Inbetweener;
 use serde::Serialize;
 
@@ -146,7 +145,7 @@ fn finished(worker: &mut Worker, revision: u64) -> Result<(), BenchError> {
 }
 
 /// One edit as a drag makes it, submitted; returns its revision.
-fn edit(worker: &Worker, doc: &mut Document, body: &BodyJoints, i: usize) -> u64 {
+fn edit(worker: &Worker, doc: &mut Document, i: usize) -> u64 {
     // Back and forth by 2 cm, so the scene stays where it was.
     let dx = if i.is_multiple_of(2) { 0.02 } else { -0.02 };
     // The edit is valid by construction (the default scene, a 2 cm move); a refusal would
@@ -156,13 +155,7 @@ fn edit(worker: &Worker, doc: &mut Document, body: &BodyJoints, i: usize) -> u64
         who: Who::A,
         delta: [dx, 0.0],
     });
-    worker.submit(Request::from_scene(
-        doc.scene(),
-        doc.revision(),
-        body,
-        true,
-        None,
-    ));
+    worker.submit(Request::from_scene(doc.scene(), doc.revision(), true, None));
     doc.revision()
 }
 
@@ -181,28 +174,25 @@ pub fn edit_latency(iterations: usize) -> Result<LatencyReport, BenchError> {
             ..WorkerConfig::default()
         },
     );
-    let (model, map) = loop {
+    let model = loop {
         match worker.wait_event(TIMEOUT) {
-            Some(Event::ModelReady {
-                label, joint_map, ..
-            }) => break (label, joint_map),
+            Some(Event::ModelReady { label, .. }) => break label,
             Some(Event::ModelFailed { message, .. }) => return Err(BenchError::Model(message)),
             Some(_) => {}
             None => return Err(BenchError::Timeout(TIMEOUT)),
         }
     };
-    let body = map.body;
     let mut doc = Document::new(default_scene());
 
     // Warm up: one whole request.
-    let r = edit(&worker, &mut doc, &body, 0);
+    let r = edit(&worker, &mut doc, 0);
     finished(&mut worker, r)?;
 
     // The floor: the first chunk's step alone, on one thread, here, interleaved with the idle
     // edits so that both see the same machine load.
     let net = Inbetweener::from_bytes(EMBEDDED_MODEL, std::path::Path::new("<embedded>"))
         .map_err(|e| BenchError::Model(e.to_string()))?;
-    let request = Request::from_scene(doc.scene(), doc.revision(), &body, true, None);
+    let request = Request::from_scene(doc.scene(), doc.revision(), true, None);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .thread_name(|i| format!("bench-{i}"))
@@ -233,7 +223,7 @@ pub fn edit_latency(iterations: usize) -> Result<LatencyReport, BenchError> {
     let mut step = Vec::with_capacity(iterations);
     for i in 0..iterations {
         let t = Instant::now();
-        let r = edit(&worker, &mut doc, &body, i + 1);
+        let r = edit(&worker, &mut doc, i + 1);
         overhead.push(ms(t.elapsed()));
         first_chunk(&mut worker, r)?;
         idle.push(ms(t.elapsed()));
@@ -242,11 +232,11 @@ pub fn edit_latency(iterations: usize) -> Result<LatencyReport, BenchError> {
     }
 
     let mut busy = Vec::with_capacity(iterations);
-    let mut r = edit(&worker, &mut doc, &body, 1);
+    let mut r = edit(&worker, &mut doc, 1);
     first_chunk(&mut worker, r)?;
     for i in 0..iterations {
         let t = Instant::now();
-        r = edit(&worker, &mut doc, &body, i);
+        r = edit(&worker, &mut doc, i);
         first_chunk(&mut worker, r)?;
         busy.push(ms(t.elapsed()));
     }

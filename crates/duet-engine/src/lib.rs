@@ -15,8 +15,9 @@
 //!   `cargo run -p duet-engine --example edit_latency -- [EDITS] [--json]`.
 //!
 //! A typical frame of the editor: apply the user's edits to the [`Document`]; when its
-//! revision changed, [`Track::retarget`] and [`Worker::submit`] a [`Request::from_scene`];
-//! then [`Worker::poll`] and [`Track::apply`] each event.
+//! revision changed, [`Worker::submit`] a [`Request::from_scene`] and start a new [`Track`]
+//! for it (keeping the old one on show past where the new one has reached); then
+//! [`Worker::poll`] and [`Track::apply`] each event.
 
 pub mod bench;
 pub mod defaults;

@@ -8,9 +8,9 @@
 //! neighbour search over those vectors: for the 21 sparring bouts (25 200 frames) about 25 000
 //! vectors of 160 numbers, a few milliseconds.
 
+use duet_motion::features::Frame;
 use duet_motion::features::JointFeature;
 use duet_motion::root::BodyJoints;
-use duet_nn::infer::Frame;
 use glam::Vec3;
 
 use crate::posing::root_of;

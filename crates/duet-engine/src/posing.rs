@@ -7,10 +7,10 @@
 //!
 //! A joint's local axes are its feature basis: +X = up x forward, +Y = up, +Z = forward.
 
+use duet_motion::features::Frame;
 use duet_motion::features::JointFeature;
 use duet_motion::root::{BodyJoints, character_root};
 use duet_motion::{Transform, normalize_or_identity};
-use duet_nn::infer::Frame;
 use glam::{Mat3, Quat, Vec3};
 
 /// A joint and every joint below it, parents listed before children (`parents[j] < j`).
@@ -432,11 +432,15 @@ mod tests {
         assert_close(&back, &raised, 1e-5);
     }
 
-    #[test]
-    fn two_bone_ik_reaches_the_target_with_the_root_fixed_and_the_hinge_in_its_limits() {
+    /// The documented hinge limits, written out: a test that read them from
+    /// [`HINGE_LIMITS_DEG`] would pass whatever the constant said.
+    const FOLDED_DEG: f32 = 25.0;
+    const STRAIGHT_DEG: f32 = 179.0;
+
+    /// The chain's arm (root 1, hinge 3, end 4) bent 30 degrees further than it is captured,
+    /// by turning the hinge about its local Z: it really bends (the angle changes by 30).
+    fn bent_arm() -> (Frame, Vec<Option<usize>>, Chain) {
         let (frame, parents, _) = chain();
-        // Bend the arm a little first: a straight arm has no bend plane of its own.
-        let bent = rotate_about_local_axis(&frame, &parents, 4, 2, 0.0);
         let arm = Chain::ending_at(&parents, 4).unwrap();
         assert_eq!(
             arm,
@@ -446,7 +450,20 @@ mod tests {
                 end: 4
             }
         );
-        // Hand from (0.5, 1.5, 0) towards (0.3, 1.2, 0.2): within reach.
+        let bent = rotate_about_local_axis(&frame, &parents, 3, 2, -30.0);
+        let (before, after) = (hinge_angle(&frame, arm), hinge_angle(&bent, arm));
+        assert!((before - 135.0).abs() < 0.01, "captured at {before}");
+        assert!(
+            ((before - after).abs() - 30.0).abs() < 0.01,
+            "bent from {before} to {after}"
+        );
+        (bent, parents, arm)
+    }
+
+    #[test]
+    fn two_bone_ik_reaches_the_target_with_the_root_fixed_and_the_hinge_in_its_limits() {
+        let (bent, parents, arm) = bent_arm();
+        // Hand towards (0.3, 1.2, 0.2): within reach.
         let target = Vec3::new(0.3, 1.2, 0.2);
         let solved = two_bone_ik(&bent, &parents, arm, target);
         assert!(
@@ -455,25 +472,58 @@ mod tests {
             solved[4].position
         );
         assert_eq!(solved[1].position, bent[1].position, "the root stays");
-        let (lo, hi) = HINGE_LIMITS_DEG;
         let angle = hinge_angle(&solved, arm);
-        assert!((lo - 0.01..=hi + 0.01).contains(&angle), "{angle}");
-        // Out of reach: the end goes as far as the bones go, towards the target.
-        let far = Vec3::new(3.0, 1.3, 0.0);
-        let stretched = two_bone_ik(&bent, &parents, arm, far);
-        let reach = stretched[4].position.distance(stretched[1].position);
-        let bones = bent[1].position.distance(bent[3].position)
-            + bent[3].position.distance(bent[4].position);
         assert!(
-            reach <= bones + 1e-4 && reach > 0.95 * bones,
-            "{reach} of {bones}"
+            (FOLDED_DEG - 0.01..=STRAIGHT_DEG + 0.01).contains(&angle),
+            "{angle}"
         );
-        assert!(hinge_angle(&stretched, arm) <= hi + 0.01);
-        // Too close to fold: stopped at the hinge's limit, never non-finite.
+        assert_eq!(two_bone_ik(&bent, &parents, arm, Vec3::NAN), bent);
+    }
+
+    #[test]
+    fn two_bone_ik_stops_at_the_folded_limit_with_the_target_at_the_root() {
+        let (bent, parents, arm) = bent_arm();
+        // The hand asked onto the chain's root: it would fold flat, and stops at the limit.
         let folded = two_bone_ik(&bent, &parents, arm, bent[1].position);
         assert!(folded.iter().all(JointFeature::is_finite));
-        assert!(hinge_angle(&folded, arm) >= lo - 0.01);
-        assert_eq!(two_bone_ik(&bent, &parents, arm, Vec3::NAN), bent);
+        assert_eq!(folded[1].position, bent[1].position, "the root stays");
+        let angle = hinge_angle(&folded, arm);
+        assert!(
+            (angle - FOLDED_DEG).abs() < 0.5,
+            "folded to {angle} degrees, not {FOLDED_DEG}"
+        );
+    }
+
+    #[test]
+    fn two_bone_ik_straightens_towards_a_target_out_of_reach() {
+        let (bent, parents, arm) = bent_arm();
+        let root = bent[1].position;
+        let far = Vec3::new(3.0, 1.3, 0.7);
+        let bones = root.distance(bent[3].position) + bent[3].position.distance(bent[4].position);
+        assert!(
+            root.distance(far) > 2.0 * bones,
+            "the target is out of reach"
+        );
+        let stretched = two_bone_ik(&bent, &parents, arm, far);
+        assert_eq!(stretched[1].position, root, "the root stays");
+        let angle = hinge_angle(&stretched, arm);
+        assert!(
+            (angle - STRAIGHT_DEG).abs() < 0.5,
+            "straightened to {angle} degrees, not {STRAIGHT_DEG}"
+        );
+        // As far as the bones go, on the line from the root towards the target.
+        let reach = stretched[4].position.distance(root);
+        assert!(
+            reach <= bones + 1e-4 && reach > 0.99 * bones,
+            "{reach} of {bones}"
+        );
+        let off = (stretched[4].position - root)
+            .angle_between(far - root)
+            .to_degrees();
+        assert!(
+            off < 1.0,
+            "the hand is {off} degrees off the line towards the target"
+        );
     }
 
     #[test]

@@ -3,13 +3,17 @@
 //!
 //! Every pose is stored as captured, in world space, as the network's joint features
 //! ([`JointFeature::to_array`] per joint). The user's edit of a keypose is kept apart from the
-//! captured pose: a rotation about the vertical through the character's root, then a translation
-//! on the ground. [`SceneDoc::keypose_world`] applies it.
+//! captured pose: a rotation about the vertical through the keypose's ground point, then a
+//! translation on the ground.
+//!
+//! A keypose *as shown* (drawn, posed, sent to the network) is its stored pose moved by
+//! [`Keypose::placement`]: one rigid motion per keypose and character, about one ground point
+//! (under the root joint of the pose as first captured), so that posing a joint, even the hips,
+//! never moves the point the edit turns about. [`SceneDoc::keypose_world`] gives a keypose as
+//! shown and [`SceneEdit::SetPose`] takes one back; nothing else converts between the two.
 
 use duet_motion::Transform;
-use duet_motion::features::JointFeature;
-use duet_motion::root::BodyJoints;
-use duet_nn::infer::Frame;
+use duet_motion::features::{Frame, JointFeature};
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 
@@ -29,8 +33,9 @@ pub const MAX_SCENE_FRAMES: usize = 36_000;
 /// The frame rates a scene may have: those a BVH file that duet reads can carry (a frame time
 /// from 10 s down to 10 microseconds), so that every scene exports.
 pub const FPS_RANGE: std::ops::RangeInclusive<f32> = 0.1..=100_000.0;
-/// The joint whose ground projection is a character's root origin: the network's first joint,
-/// the skeleton root (a `JointMap` always starts with it).
+/// The joint whose ground projection is a keypose's ground point (where its root edit turns
+/// and where its distance is measured): the network's first joint, the skeleton root (a
+/// `JointMap` always starts with it).
 pub const ROOT_JOINT: usize = 0;
 
 /// One frame of one character: per network joint, [`JointFeature::to_array`].
@@ -76,6 +81,32 @@ impl Keypose {
     pub fn captured_poses(&self) -> &[FrameData; 2] {
         self.captured.as_ref().unwrap_or(&self.poses)
     }
+
+    /// The ground point character `character`'s root edit turns about: under the root joint
+    /// of the pose as captured, so posing never moves it.
+    pub fn ground_point(&self, character: usize) -> Vec3 {
+        self.captured_poses()
+            .get(character)
+            .map_or(Vec3::ZERO, |p| root_origin(p, ROOT_JOINT))
+    }
+
+    /// From character `character`'s stored pose to the pose as shown: its root edit about
+    /// [`Self::ground_point`]. The identity for a character that is not 0 or 1.
+    pub fn placement(&self, character: usize) -> Transform {
+        match self.edits.get(character) {
+            Some(edit) => edit.transform(self.ground_point(character)),
+            None => Transform::IDENTITY,
+        }
+    }
+
+    /// Where character `character`'s root joint stands on the ground as shown.
+    pub fn shown_root(&self, character: usize) -> Vec3 {
+        let stored = self
+            .poses
+            .get(character)
+            .map_or(Vec3::ZERO, |p| root_origin(p, ROOT_JOINT));
+        self.placement(character).transform_point(stored)
+    }
 }
 
 /// An edit of a keypose's root: turn about the vertical through the root, then move on the
@@ -93,7 +124,8 @@ pub struct RootEdit {
 pub enum Who {
     A,
     B,
-    /// Both together; a rotation turns them about the midpoint of their two roots.
+    /// Both together; a rotation turns them about the midpoint of their two roots (one
+    /// character alone turns about its own root).
     Both,
 }
 
@@ -133,12 +165,14 @@ pub enum SceneEdit {
         key: usize,
         frame: usize,
     },
-    /// Replaces one character's pose (captured space, before its root edit): a posed joint,
-    /// a mirror, a copied pose. The first such edit keeps the captured poses for a reset.
+    /// Replaces one character's pose with `pose` as shown (world space, the keypose's root
+    /// edit applied): a posed joint, a mirror, a copied pose. The scene stores it before the
+    /// edit ([`Keypose::placement`] undone). The first such edit keeps the captured poses for a
+    /// reset.
     SetPose {
         key: usize,
         character: usize,
-        pose: FrameData,
+        pose: Frame,
     },
     /// Gives a keypose back the poses it was captured with.
     ResetPoses {
@@ -313,7 +347,7 @@ impl SceneDoc {
                 let end = self.history[c]
                     .last()
                     .map_or(Vec3::ZERO, |f| root_origin(f, ROOT_JOINT));
-                let root = self.edited_root(key, c);
+                let root = key.shown_root(c);
                 let distance = root.distance(end);
                 if !distance.is_finite() || distance > MAX_DISTANCE_M {
                     return Err(SceneError::TooFar {
@@ -327,23 +361,32 @@ impl SceneDoc {
         Ok(())
     }
 
-    /// Where a keypose's edited root lands on the ground.
-    fn edited_root(&self, key: &Keypose, character: usize) -> Vec3 {
-        let origin = root_origin(&key.poses[character], ROOT_JOINT);
-        let t = key.edits[character].translation;
-        origin + Vec3::new(t[0], 0.0, t[1])
+    /// The keypose of one character as shown, drawn and sent to the network: the stored pose
+    /// moved by [`Keypose::placement`]. An index out of range gives an empty frame.
+    pub fn keypose_world(&self, key: usize, character: usize) -> Frame {
+        self.shown(key, character, |k| &k.poses)
     }
 
-    /// The keypose of one character as the network gets it: the captured pose with the edit
-    /// applied about its character root. An index out of range gives an empty frame.
-    pub fn keypose_world(&self, key: usize, character: usize, body: &BodyJoints) -> Frame {
+    /// The keypose of one character as captured (before any posing), placed where the
+    /// keypose is shown: what Reset pose would show. An index out of range gives an empty
+    /// frame.
+    pub fn captured_world(&self, key: usize, character: usize) -> Frame {
+        self.shown(key, character, Keypose::captured_poses)
+    }
+
+    fn shown(
+        &self,
+        key: usize,
+        character: usize,
+        poses: impl Fn(&Keypose) -> &[FrameData; 2],
+    ) -> Frame {
         let Some(keypose) = self.keyposes.get(key) else {
             return Frame::new();
         };
-        let Some(data) = keypose.poses.get(character) else {
+        let Some(data) = poses(keypose).get(character) else {
             return Frame::new();
         };
-        let t = keypose.edits[character].transform(root_origin(data, body.hips));
+        let t = keypose.placement(character);
         data.iter()
             .map(|j| JointFeature::from_slice(j).transformed(&t))
             .collect()
@@ -356,7 +399,7 @@ impl SceneDoc {
 
     /// The keyposes as [`duet_nn::infer::Inbetweener::inbetween`] takes them: both
     /// characters' edited poses, and the frames since the previous keypose (or the history).
-    pub fn keys(&self, body: &BodyJoints) -> Vec<([Frame; 2], usize)> {
+    pub fn keys(&self) -> Vec<([Frame; 2], usize)> {
         let mut previous = 0;
         self.keyposes
             .iter()
@@ -364,13 +407,7 @@ impl SceneDoc {
             .map(|(k, key)| {
                 let frames = key.frame.saturating_sub(previous);
                 previous = key.frame;
-                (
-                    [
-                        self.keypose_world(k, 0, body),
-                        self.keypose_world(k, 1, body),
-                    ],
-                    frames,
-                )
+                ([self.keypose_world(k, 0), self.keypose_world(k, 1)], frames)
             })
             .collect()
     }
@@ -403,30 +440,21 @@ impl SceneDoc {
                 }
             }
             SceneEdit::Rotate { key, who, degrees } => {
-                let count = self.keyposes.len();
-                let roots = match self.keyposes.get(key) {
-                    Some(k) => [self.edited_root(k, 0), self.edited_root(k, 1)],
-                    None => return Err(SceneError::NoKeypose { key, count }),
-                };
                 let keypose = self.key_mut(key)?;
-                match who {
-                    Who::A | Who::B => {
-                        for &c in who.characters() {
-                            keypose.edits[c].yaw_degrees += degrees;
-                        }
-                    }
-                    Who::Both => {
-                        let mid = (roots[0] + roots[1]) * 0.5;
-                        let turn = Quat::from_rotation_y(degrees.to_radians());
-                        for c in 0..2 {
-                            let moved = mid + turn * (roots[c] - mid);
-                            let shift = moved - roots[c];
-                            let edit = &mut keypose.edits[c];
-                            edit.yaw_degrees += degrees;
-                            edit.translation[0] += shift.x;
-                            edit.translation[1] += shift.z;
-                        }
-                    }
+                let roots = [keypose.shown_root(0), keypose.shown_root(1)];
+                let characters = who.characters();
+                // One character turns where it stands, both about the midpoint of their roots.
+                let centre =
+                    characters.iter().map(|&c| roots[c]).sum::<Vec3>() / characters.len() as f32;
+                let turn = Quat::from_rotation_y(degrees.to_radians());
+                for &c in characters {
+                    let wanted = centre + turn * (roots[c] - centre);
+                    keypose.edits[c].yaw_degrees += degrees;
+                    // The turn is about the keypose's ground point, which posing may have left
+                    // away from the root: move the root on to where it should stand.
+                    let shift = wanted - keypose.shown_root(c);
+                    keypose.edits[c].translation[0] += shift.x;
+                    keypose.edits[c].translation[1] += shift.z;
                 }
             }
             SceneEdit::SetEdit {
@@ -479,10 +507,12 @@ impl SceneDoc {
                     return Err(SceneError::NoCharacter(character));
                 }
                 let keypose = self.key_mut(key)?;
+                let to_stored = keypose.placement(character).inverse();
+                let stored: Frame = pose.iter().map(|f| f.transformed(&to_stored)).collect();
                 if keypose.captured.is_none() {
                     keypose.captured = Some(keypose.poses.clone());
                 }
-                keypose.poses[character] = pose;
+                keypose.poses[character] = from_frame(&stored);
             }
             SceneEdit::ResetPoses { key } => {
                 let keypose = self.key_mut(key)?;
@@ -519,17 +549,6 @@ impl SceneDoc {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-
-    /// A tiny scene on a 5-joint body: hips at joint 0, hips and shoulders for the root.
-    pub(crate) fn body() -> BodyJoints {
-        BodyJoints {
-            hips: 0,
-            left_hip: 1,
-            right_hip: 2,
-            left_shoulder: 3,
-            right_shoulder: 4,
-        }
-    }
 
     fn frame_at(x: f32, z: f32) -> FrameData {
         let joints = [
@@ -584,7 +603,7 @@ pub(crate) mod tests {
         s.apply_edit(SceneEdit::SetPose {
             key: 0,
             character: 0,
-            pose: posed.clone(),
+            pose: to_frame(&posed),
         })
         .unwrap();
         assert_eq!(s.keyposes[0].poses[0], posed);
@@ -595,7 +614,7 @@ pub(crate) mod tests {
         s.apply_edit(SceneEdit::SetPose {
             key: 0,
             character: 0,
-            pose: again,
+            pose: to_frame(&again),
         })
         .unwrap();
         assert_eq!(s.keyposes[0].captured_poses(), &original.poses);
@@ -614,7 +633,7 @@ pub(crate) mod tests {
             s.apply_edit(SceneEdit::SetPose {
                 key: 0,
                 character: 2,
-                pose: posed,
+                pose: to_frame(&posed),
             }),
             Err(SceneError::NoCharacter(2))
         );
@@ -705,7 +724,7 @@ pub(crate) mod tests {
             delta: [1.0, 0.0],
         })
         .unwrap();
-        let out = s.keypose_world(0, 0, &body());
+        let out = s.keypose_world(0, 0);
         // The root (hips) moves by the translation only.
         assert!(out[0].position.distance(Vec3::new(0.6, 1.0, 0.5)) < 1e-5);
         // The left hip, 0.1 m to +X of the hips, turns 90 degrees about +Y to -Z.
@@ -718,10 +737,59 @@ pub(crate) mod tests {
         assert!(out[0].forward.distance(Vec3::X) < 1e-5);
         // Character B is untouched.
         assert_eq!(
-            s.keypose_world(0, 1, &body()),
+            s.keypose_world(0, 1),
             to_frame(&scene().keyposes[0].poses[1])
         );
-        assert!(s.keypose_world(5, 0, &body()).is_empty());
+        assert!(s.keypose_world(5, 0).is_empty());
+    }
+
+    /// A pose as shown, changed and handed back, is what is shown afterwards: on a keypose that
+    /// was moved and turned, a new root position (the hips handle) moves only the root, and
+    /// every other joint stays where it was shown. (With the turn about the current root, every
+    /// joint moved by (I - R) times the root's move.)
+    #[test]
+    fn a_pose_set_as_shown_is_shown_as_set_on_a_moved_and_turned_keypose() {
+        for (yaw, t) in [
+            (0.0, [0.0, 0.0]),
+            (90.0, [0.0, 0.0]),
+            (180.0, [0.0, 0.0]),
+            (45.0, [0.6, -0.8]),
+        ] {
+            let mut s = scene();
+            s.keyposes[0].edits[0] = RootEdit {
+                translation: t,
+                yaw_degrees: yaw,
+            };
+            let shown = s.keypose_world(0, 0);
+            let mut moved = shown.clone();
+            moved[0].position += Vec3::new(0.18, -0.05, 0.07);
+            s.apply_edit(SceneEdit::SetPose {
+                key: 0,
+                character: 0,
+                pose: moved.clone(),
+            })
+            .unwrap();
+            let again = s.keypose_world(0, 0);
+            for (j, (a, b)) in again.iter().zip(&moved).enumerate() {
+                assert!(
+                    a.position.distance(b.position) < 1e-5,
+                    "yaw {yaw}, moved {t:?}: joint {j} shown at {} not {}",
+                    a.position,
+                    b.position
+                );
+            }
+            // A turn of the one character is about where its root stands now.
+            let root = s.keyposes[0].shown_root(0);
+            s.apply_edit(SceneEdit::Rotate {
+                key: 0,
+                who: Who::A,
+                degrees: 30.0,
+            })
+            .unwrap();
+            let turned = s.keyposes[0].shown_root(0);
+            assert!(turned.distance(root) < 1e-5, "{turned} vs {root}");
+            s.validate().unwrap();
+        }
     }
 
     #[test]
@@ -733,8 +801,8 @@ pub(crate) mod tests {
             degrees: 180.0,
         })
         .unwrap();
-        let a = s.keypose_world(0, 0, &body());
-        let b = s.keypose_world(0, 1, &body());
+        let a = s.keypose_world(0, 0);
+        let b = s.keypose_world(0, 1);
         // A at x -0.4 and B at 0.6 swap places about x = 0.1.
         assert!(
             a[0].position.distance(Vec3::new(0.6, 1.0, 0.5)) < 1e-5,
@@ -779,7 +847,7 @@ pub(crate) mod tests {
     #[test]
     fn keys_count_frames_between_keyposes() {
         let s = scene();
-        let keys = s.keys(&body());
+        let keys = s.keys();
         assert_eq!(keys.iter().map(|k| k.1).collect::<Vec<_>>(), [30, 30]);
         assert_eq!(keys[0].0[0].len(), 5);
         assert_eq!(s.history_frames()[1].len(), 20);

@@ -1,7 +1,7 @@
 //! The generated motion of one scene revision, put together from the worker's events as they
 //! arrive; events of other revisions (requests that were superseded) are ignored.
 
-use duet_nn::infer::Frame;
+use duet_motion::features::Frame;
 
 use crate::worker::Event;
 
@@ -25,9 +25,6 @@ pub struct Track {
     complete: bool,
     fallback: bool,
     error: Option<String>,
-    /// The frames are those of an earlier revision, kept on show until the first chunk of
-    /// this one arrives.
-    stale: bool,
 }
 
 impl Track {
@@ -43,22 +40,6 @@ impl Track {
         self.revision
     }
 
-    /// Waits for the events of `revision` from now on, keeping the current frames on show
-    /// (stale) until its first chunk replaces them, so that a drag does not flash an empty
-    /// scene between edits.
-    pub fn retarget(&mut self, revision: u64) {
-        if revision != self.revision {
-            self.revision = revision;
-            self.stale = true;
-            self.complete = false;
-        }
-    }
-
-    /// The frames shown are an earlier revision's (see [`Self::retarget`]).
-    pub fn is_stale(&self) -> bool {
-        self.stale
-    }
-
     /// Takes in an event; events of other revisions, and events that are not about a request,
     /// are ignored. True when the track changed.
     pub fn apply(&mut self, event: &Event) -> bool {
@@ -68,9 +49,6 @@ impl Track {
                 start,
                 frames,
             } if *revision == self.revision => {
-                if self.stale {
-                    *self = Self::new(self.revision);
-                }
                 let len = self.frames[0].len();
                 if *start > len {
                     // A gap: a chunk before this one is missing. Keep what is contiguous.
@@ -113,7 +91,6 @@ impl Track {
                 message,
                 fallback,
             } if *revision == self.revision => {
-                self.stale = false;
                 self.frames = fallback.clone();
                 self.chunk_starts = vec![0];
                 self.reached.clear();
@@ -209,26 +186,6 @@ mod tests {
         assert!(t.apply(&Event::Finished { revision: 5 }));
         assert!(t.is_complete() && !t.is_fallback() && t.error().is_none());
         assert_eq!(t.reached()[0].frame, 20);
-    }
-
-    #[test]
-    fn retarget_keeps_the_old_frames_until_the_new_ones_come() {
-        let mut t = Track::new(1);
-        t.apply(&chunk(1, 0, 1.0));
-        t.apply(&chunk(1, 10, 1.0));
-        t.apply(&Event::Finished { revision: 1 });
-        t.retarget(2);
-        assert!(t.is_stale() && !t.is_complete());
-        assert_eq!(t.len(), 20);
-        assert!(
-            !t.apply(&chunk(1, 20, 5.0)),
-            "the old revision is done with"
-        );
-        assert!(t.apply(&chunk(2, 0, 9.0)));
-        assert!(!t.is_stale());
-        assert_eq!(t.len(), 10);
-        assert_eq!(t.chunk_starts(), [0]);
-        assert_eq!(t.frames()[0][0][0].position.x, 9.0);
     }
 
     #[test]

@@ -24,9 +24,9 @@ use std::time::{Duration, Instant};
 use duet_data::JointMap;
 use duet_motion::Skeleton;
 use duet_motion::baselines::interpolate_features;
-use duet_motion::root::BodyJoints;
+use duet_motion::features::Frame;
 use duet_nn::checkpoint;
-use duet_nn::infer::{Frame, Inbetweener, Noise, ReachOptions};
+use duet_nn::infer::{Inbetweener, Noise, ReachOptions};
 
 use crate::scene::SceneDoc;
 
@@ -84,19 +84,18 @@ pub struct Request {
 }
 
 impl Request {
-    /// The request for a scene: its history and its edited keyposes. `body` names the
-    /// root-defining joints (the model's `JointMap::body`).
+    /// The request for a scene: its history and its keyposes as shown
+    /// ([`SceneDoc::keypose_world`]), with the checkpoint's own prior share.
     pub fn from_scene(
         scene: &SceneDoc,
         revision: u64,
-        body: &BodyJoints,
         use_refiner: bool,
         noise_seed: Option<u64>,
     ) -> Self {
         Self {
             revision,
             history: scene.history_frames(),
-            keys: scene.keys(body),
+            keys: scene.keys(),
             use_refiner,
             noise_seed,
             prior_share: None,
@@ -688,21 +687,15 @@ mod tests {
 
     const WAIT: Duration = Duration::from_secs(120);
 
-    fn ready(worker: &mut Worker) -> JointMap {
+    fn ready(worker: &mut Worker) {
         match worker.wait_event(WAIT) {
-            Some(Event::ModelReady { joint_map, .. }) => joint_map,
+            Some(Event::ModelReady { .. }) => {}
             other => panic!("expected the model, got {other:?}"),
         }
     }
 
-    fn request(revision: u64, map: &JointMap) -> Request {
-        Request::from_scene(
-            &crate::defaults::default_scene(),
-            revision,
-            &map.body,
-            true,
-            None,
-        )
+    fn request(revision: u64) -> Request {
+        Request::from_scene(&crate::defaults::default_scene(), revision, true, None)
     }
 
     /// Waits for the end of a revision, skipping its chunks.
@@ -722,8 +715,8 @@ mod tests {
     #[test]
     fn a_panic_in_the_network_code_falls_back_and_the_worker_goes_on() {
         let mut worker = Worker::spawn(ModelSource::Embedded);
-        let map = ready(&mut worker);
-        let mut short = request(1, &map);
+        ready(&mut worker);
+        let mut short = request(1);
         short.keys.truncate(1);
         worker.send_test(Command::PanicDuring(short.clone()));
         match outcome(&mut worker, 1) {
@@ -748,8 +741,8 @@ mod tests {
     #[test]
     fn a_dead_worker_is_restarted() {
         let mut worker = Worker::spawn(ModelSource::Embedded);
-        let map = ready(&mut worker);
-        let mut r = request(3, &map);
+        ready(&mut worker);
+        let mut r = request(3);
         r.keys.truncate(1);
         *lock(&worker.running) = Some(r.clone());
         worker.kill_for_test();
@@ -789,8 +782,7 @@ mod tests {
     #[test]
     fn the_fallback_is_the_interpolation_of_each_segment() {
         let scene = crate::scene::tests::scene();
-        let body = crate::scene::tests::body();
-        let mut r = Request::from_scene(&scene, 1, &body, true, None);
+        let mut r = Request::from_scene(&scene, 1, true, None);
         let f = fallback(&r);
         assert_eq!(f[0].len(), 60);
         // The keypose frames are the keyposes themselves.

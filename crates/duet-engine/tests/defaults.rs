@@ -98,8 +98,7 @@ fn default_scene_fits_the_embedded_model() {
         &scene.joints,
     )
     .unwrap();
-    let body = model.joint_map().body;
-    let mut keys = scene.keys(&body);
+    let mut keys = scene.keys();
     keys.truncate(1);
     let out = model
         .inbetween(scene.history_frames(), &keys, &ReachOptions::default())

@@ -7,7 +7,6 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use duet_data::JointMap;
 use duet_engine::defaults::{EMBEDDED_MODEL, default_scene};
 use duet_engine::{Event, ModelSource, Request, Track, Worker};
 use duet_nn::infer::{Inbetweener, ReachOptions};
@@ -35,15 +34,15 @@ fn next(worker: &mut Worker) -> Event {
         .unwrap_or_else(|| panic!("no event within {WAIT:?}"))
 }
 
-fn ready(worker: &mut Worker) -> JointMap {
+fn ready(worker: &mut Worker) {
     match next(worker) {
-        Event::ModelReady { joint_map, .. } => joint_map,
+        Event::ModelReady { .. } => {}
         other => panic!("expected the model, got {other:?}"),
     }
 }
 
-fn request(revision: u64, map: &JointMap) -> Request {
-    Request::from_scene(&default_scene(), revision, &map.body, true, None)
+fn request(revision: u64) -> Request {
+    Request::from_scene(&default_scene(), revision, true, None)
 }
 
 /// Collects the events of `revision` until it finishes or fails.
@@ -64,8 +63,8 @@ fn run_to_end(worker: &mut Worker, revision: u64) -> (Track, Vec<Event>) {
 #[test]
 fn chunks_stream_back_and_match_the_network() {
     let mut worker = Worker::spawn(ModelSource::Embedded);
-    let map = ready(&mut worker);
-    let r = request(7, &map);
+    ready(&mut worker);
+    let r = request(7);
     worker.submit(r.clone());
     let (track, events) = run_to_end(&mut worker, 7);
     assert!(
@@ -116,8 +115,8 @@ fn chunks_stream_back_and_match_the_network() {
 #[test]
 fn a_newer_request_supersedes_the_running_one() {
     let mut worker = Worker::spawn(ModelSource::Embedded);
-    let map = ready(&mut worker);
-    let first = request(1, &map);
+    ready(&mut worker);
+    let first = request(1);
     let needed_chunks = first.frames().div_ceil(10);
     worker.submit(first);
     // Wait for the first request to be under way.
@@ -126,7 +125,7 @@ fn a_newer_request_supersedes_the_running_one() {
             break;
         }
     }
-    let mut second = request(2, &map);
+    let mut second = request(2);
     second.keys.truncate(1);
     worker.submit(second);
     // A track for the newest revision takes only its own events.
@@ -158,7 +157,7 @@ fn a_newer_request_supersedes_the_running_one() {
 #[test]
 fn bad_checkpoints_are_refused_and_the_model_stays() {
     let mut worker = Worker::spawn(ModelSource::Embedded);
-    let map = ready(&mut worker);
+    ready(&mut worker);
     let dir = temp("bad");
     let junk = dir.join("junk.safetensors");
     std::fs::write(&junk, b"not a checkpoint at all").unwrap();
@@ -189,7 +188,7 @@ fn bad_checkpoints_are_refused_and_the_model_stays() {
         }
     }
     // The embedded model is still in use.
-    let mut r = request(3, &map);
+    let mut r = request(3);
     r.keys.truncate(1);
     worker.submit(r);
     let (track, _) = run_to_end(&mut worker, 3);
@@ -215,8 +214,8 @@ fn bad_checkpoints_are_refused_and_the_model_stays() {
 #[test]
 fn a_failed_request_falls_back_to_interpolation_and_the_next_one_works() {
     let mut worker = Worker::spawn(ModelSource::Embedded);
-    let map = ready(&mut worker);
-    let mut bad = request(5, &map);
+    ready(&mut worker);
+    let mut bad = request(5);
     bad.history[0][19][3].position.y = f32::NAN;
     let frames = bad.frames();
     worker.submit(bad);
@@ -238,7 +237,7 @@ fn a_failed_request_falls_back_to_interpolation_and_the_next_one_works() {
     );
 
     // Wrong joint counts fail the same way.
-    let mut wrong = request(6, &map);
+    let mut wrong = request(6);
     wrong.keys[0].0[1].truncate(10);
     worker.submit(wrong);
     let (track, _) = run_to_end(&mut worker, 6);
@@ -249,7 +248,7 @@ fn a_failed_request_falls_back_to_interpolation_and_the_next_one_works() {
         track.error()
     );
 
-    let mut good = request(8, &map);
+    let mut good = request(8);
     good.keys.truncate(1);
     worker.submit(good);
     let (track, _) = run_to_end(&mut worker, 8);
@@ -259,10 +258,10 @@ fn a_failed_request_falls_back_to_interpolation_and_the_next_one_works() {
 #[test]
 fn a_noise_seed_samples_another_interaction() {
     let mut worker = Worker::spawn(ModelSource::Embedded);
-    let map = ready(&mut worker);
+    ready(&mut worker);
     let mut runs = Vec::new();
     for (revision, seed) in [(1, Some(11)), (2, Some(11)), (3, Some(12)), (4, None)] {
-        let mut r = request(revision, &map);
+        let mut r = request(revision);
         r.keys.truncate(1);
         r.noise_seed = seed;
         worker.submit(r);
@@ -299,8 +298,8 @@ fn a_model_that_outputs_nan_falls_back_and_a_good_model_recovers() {
     duet_nn::checkpoint::save(&path, &model, &meta).unwrap();
 
     let mut worker = Worker::spawn(ModelSource::File(path));
-    let map = ready(&mut worker);
-    let mut r = request(1, &map);
+    ready(&mut worker);
+    let mut r = request(1);
     r.keys.truncate(2);
     let frames = r.frames();
     worker.submit(r);
@@ -324,7 +323,7 @@ fn a_model_that_outputs_nan_falls_back_and_a_good_model_recovers() {
     // Back to the embedded model: motion again.
     worker.open_checkpoint(ModelSource::Embedded);
     assert!(matches!(next(&mut worker), Event::ModelReady { .. }));
-    let mut r = request(2, &map);
+    let mut r = request(2);
     r.keys.truncate(1);
     worker.submit(r);
     let (track, _) = run_to_end(&mut worker, 2);
@@ -337,17 +336,13 @@ fn a_model_that_outputs_nan_falls_back_and_a_good_model_recovers() {
 #[test]
 fn a_request_sets_the_blends_prior_share_and_one_without_gets_the_models_own() {
     let mut worker = Worker::spawn(ModelSource::Embedded);
-    let (map, share) = match next(&mut worker) {
-        Event::ModelReady {
-            joint_map,
-            prior_share,
-            ..
-        } => (joint_map, prior_share),
+    let share = match next(&mut worker) {
+        Event::ModelReady { prior_share, .. } => prior_share,
         other => panic!("expected the model, got {other:?}"),
     };
     assert_eq!(share, Some(0.3), "the embedded model is a blend at 0.3");
     let mut run = |revision: u64, share: Option<f32>| {
-        let mut r = request(revision, &map);
+        let mut r = request(revision);
         r.prior_share = share;
         worker.submit(r.clone());
         let (track, _) = run_to_end(&mut worker, revision);

@@ -6,11 +6,12 @@ use candle_core::{Device, Tensor};
 use duet_data::JointMap;
 use duet_data::rng::SplitMix64;
 use duet_data::stats::planted_heights;
+use duet_motion::features::Frame;
 use duet_motion::metrics::{
     FOOT_CONTACT_HEIGHT, PositionStats, diversity, foot_sliding, frechet_distance, l2p, l2q, npss,
     quaternion_features,
 };
-use duet_nn::infer::{Frame, ReachOptions};
+use duet_nn::infer::ReachOptions;
 use glam::{Quat, Vec3};
 
 use crate::EvalError;

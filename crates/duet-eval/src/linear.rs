@@ -17,10 +17,10 @@ use candle_core::{DType, Device, Tensor};
 use candle_nn::Optimizer;
 use duet_data::rng::SplitMix64;
 use duet_motion::Transform;
+use duet_motion::features::Frame;
 use duet_motion::features::{CHANNELS, JointFeature, change_frame};
 use duet_motion::root::BodyJoints;
 use duet_motion::root::character_root;
-use duet_nn::infer::Frame;
 use duet_nn::linear_prior::{BASIS, GAPS, LinearPriorWeights, basis, input_count, inputs};
 
 use crate::EvalError;

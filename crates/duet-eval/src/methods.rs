@@ -4,7 +4,8 @@ use std::ops::ControlFlow;
 
 use candle_core::Tensor;
 use duet_motion::baselines::interpolate_features;
-use duet_nn::infer::{Frame, Inbetweener, ReachOptions};
+use duet_motion::features::Frame;
+use duet_nn::infer::{Inbetweener, ReachOptions};
 
 use crate::EvalError;
 use crate::conditions::Condition;

@@ -3,11 +3,11 @@
 
 use duet_data::split::{Part, Split};
 use duet_data::{JointMap, PairDataset, Take};
+use duet_motion::features::Frame;
 use duet_motion::features::{features_to_pose_reaching, pose_features};
 use duet_motion::metrics::{MetricError, PositionStats};
 use duet_motion::reach::Limb;
 use duet_motion::{Skeleton, Transform};
-use duet_nn::infer::Frame;
 use glam::{Quat, Vec3};
 
 /// Both characters of one take, frame by frame.

@@ -20,9 +20,9 @@ use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use duet_data::rng::SplitMix64;
 use duet_motion::baselines::interpolate_features;
+use duet_motion::features::Frame;
 use duet_motion::pairwise_distance::pjd_deltas;
 use duet_motion::root::{BodyJoints, character_root};
-use duet_nn::infer::Frame;
 use duet_nn::losses::bce_with_logits;
 use glam::Vec3;
 

@@ -22,6 +22,9 @@ use crate::transform::Transform;
 /// Channels per joint: position, forward, up.
 pub const CHANNELS: usize = 9;
 
+/// A frame of one character: world-space features of its joints, in the skeleton's order.
+pub type Frame = Vec<JointFeature>;
+
 /// One joint's feature: where it is and how it is turned.
 #[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
 pub struct JointFeature {

@@ -8,7 +8,7 @@ use candle_core::{Device, Tensor};
 use duet_data::JointMap;
 use duet_data::rng::SplitMix64;
 use duet_motion::Transform;
-use duet_motion::features::{JointFeature, change_frame};
+use duet_motion::features::{Frame, JointFeature, change_frame};
 use duet_motion::root::character_root;
 
 use crate::checkpoint::{self, CheckpointError, CheckpointMeta};
@@ -38,9 +38,6 @@ pub enum InferenceError {
     #[error("the network produced a non-finite value; the chunk is discarded")]
     NonFiniteOutput,
 }
-
-/// A frame of one character: world-space features of the network's joints.
-pub type Frame = Vec<JointFeature>;
 
 /// A loaded model ready to in-between.
 #[derive(Debug)]

@@ -11,8 +11,9 @@ use std::ops::ControlFlow;
 use std::path::PathBuf;
 
 use duet_data::sparring::{self, SparringConfig};
+use duet_motion::features::Frame;
 use duet_nn::checkpoint;
-use duet_nn::infer::{Frame, Inbetweener, Noise, ReachOptions};
+use duet_nn::infer::{Inbetweener, Noise, ReachOptions};
 
 fn model_path() -> PathBuf {
     support::repo().join("models/sparring.safetensors")

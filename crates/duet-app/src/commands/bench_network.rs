@@ -8,8 +8,9 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use duet_motion::Transform;
+use duet_motion::features::Frame;
 use duet_motion::features::{JointFeature, pose_features};
-use duet_nn::infer::{Frame, Inbetweener};
+use duet_nn::infer::Inbetweener;
 use glam::{Quat, Vec3};
 use serde::Serialize;
 

@@ -12,9 +12,10 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use duet_data::PairDataset;
+use duet_motion::features::Frame;
 use duet_motion::{Clip, Pose, bvh};
 use duet_nn::checkpoint;
-use duet_nn::infer::{Frame, Inbetweener, ReachOptions};
+use duet_nn::infer::{Inbetweener, ReachOptions};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -191,7 +192,7 @@ fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
     checkpoint::check_joint_names(std::path::Path::new(&label), &map.names, &scene.joints)?;
     let request = Request {
         prior_share: args.prior_share,
-        ..Request::from_scene(&scene, 1, &map.body, !args.no_refiner, args.seed)
+        ..Request::from_scene(&scene, 1, !args.no_refiner, args.seed)
     };
     let wanted = request.frames();
     worker.submit(request);

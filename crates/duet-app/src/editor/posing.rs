@@ -1,13 +1,17 @@
 //! Posing the selected keypose joint by joint: a joint list, three rings about the selected
 //! joint's local axes in the viewport (see [`super::gizmo::JointRings`]), numeric turns about
 //! each axis, and pose tools (mirror, copy to the other character, swap, reset a joint, reset
-//! the keypose). Every change goes through [`SceneEdit::SetPose`] on the captured pose, so each
-//! gesture is one undo step and one new in-betweening request.
+//! the keypose). Every gesture works on the keypose as shown ([`SceneDoc::keypose_world`]) and
+//! hands the result back through [`SceneEdit::SetPose`], which stores it before the keypose's
+//! root edit: the editor never converts between the two itself. Each gesture is one undo step
+//! and one new in-betweening request.
+//!
+//! [`SceneDoc::keypose_world`]: duet_engine::scene::SceneDoc::keypose_world
 
 use duet_engine::partner::{PartnerIndex, Suggestion};
 use duet_engine::posing;
-use duet_engine::scene::{SceneEdit, Who, from_frame, to_frame};
-use duet_nn::infer::Frame;
+use duet_engine::scene::{SceneEdit, Who};
+use duet_motion::features::{Frame, JointFeature};
 use egui::{DragValue, Ui};
 
 use super::app::EditorApp;
@@ -26,9 +30,8 @@ pub struct PosingFields {
 struct IkStart {
     key: usize,
     character: usize,
+    /// The pose as shown when the drag started.
     pose: Frame,
-    /// From the world (as drawn) to the stored pose's space: the inverse of the root edit.
-    to_captured: duet_motion::Transform,
 }
 
 /// How close (in points) a click must come to a joint to pick it.
@@ -64,13 +67,13 @@ impl EditorApp {
 
     /// The selected joint's rings, in the world as the keypose is drawn.
     pub(super) fn joint_rings(&self) -> Option<JointRings> {
-        let rig = self.rig.as_ref()?;
+        self.rig.as_ref()?;
         let (key, joint, c) = (
             self.selection.key?,
             self.selection.joint?,
             self.posed_character()?,
         );
-        let world = self.doc.scene().keypose_world(key, c, &rig.map.body);
+        let world = self.doc.scene().keypose_world(key, c);
         let feature = world.get(joint)?;
         let axes = posing::local_axes(feature);
         let rings = JointRings {
@@ -87,7 +90,7 @@ impl EditorApp {
             return Vec::new();
         };
         let map = &rig.map;
-        let world = self.doc.scene().keypose_world(key, c, &map.body);
+        let world = self.doc.scene().keypose_world(key, c);
         map.parts
             .hands
             .iter()
@@ -102,10 +105,10 @@ impl EditorApp {
     /// Selects the posed character's joint nearest `pixel` on the selected keypose (within
     /// [`PICK_POINTS`]), or clears the joint when none is near.
     pub(super) fn pick_joint(&mut self, pixel: glam::Vec2, size: glam::Vec2) {
-        let Some((rig, key, c)) = self.posed() else {
+        let Some((_, key, c)) = self.posed() else {
             return;
         };
-        let world = self.doc.scene().keypose_world(key, c, &rig.map.body);
+        let world = self.doc.scene().keypose_world(key, c);
         let nearest = world
             .iter()
             .enumerate()
@@ -123,16 +126,14 @@ impl EditorApp {
         let (Some(key), Some(c)) = (self.selection.key, self.posed_character()) else {
             return;
         };
-        let (Some(to_captured), Some(keypose)) =
-            (self.to_captured(key, c), self.doc.scene().keyposes.get(key))
-        else {
+        let pose = self.doc.scene().keypose_world(key, c);
+        if pose.is_empty() {
             return;
-        };
+        }
         self.posing.ik = Some(IkStart {
             key,
             character: c,
-            pose: to_frame(&keypose.poses[c]),
-            to_captured,
+            pose,
         });
     }
 
@@ -146,7 +147,6 @@ impl EditorApp {
             return;
         };
         let map = &rig.map;
-        let target = start.to_captured.transform_point(target);
         let head = map.parts.head.first().copied();
         let posed = if Some(joint) == head {
             // The head is aimed by its neck: the neck turns so the head points at the mouse.
@@ -169,41 +169,26 @@ impl EditorApp {
         self.set_pose(start.key, start.character, &posed);
     }
 
-    /// The selected keypose's pose of character `c` as stored (captured space, before the root
-    /// edit).
-    fn stored_pose(&self, key: usize, c: usize) -> Option<Frame> {
-        let keypose = self.doc.scene().keyposes.get(key)?;
-        Some(to_frame(&keypose.poses[c]))
+    /// Keypose `key`'s pose of character `c` as shown; `None` when there is no such keypose.
+    fn shown_pose(&self, key: usize, c: usize) -> Option<Frame> {
+        let pose = self.doc.scene().keypose_world(key, c);
+        (!pose.is_empty()).then_some(pose)
     }
 
-    fn set_pose(&mut self, key: usize, c: usize, pose: &[duet_motion::features::JointFeature]) {
+    /// Gives character `c` of keypose `key` the pose `pose`, as shown: one edit.
+    fn set_pose(&mut self, key: usize, c: usize, pose: &[JointFeature]) {
         self.edit(SceneEdit::SetPose {
             key,
             character: c,
-            pose: from_frame(pose),
+            pose: pose.to_vec(),
         });
     }
 
-    /// From the world (as drawn) to character `c`'s stored pose on keypose `key`: the inverse
-    /// of its root edit, which turns about the hips' ground point.
-    fn to_captured(&self, key: usize, c: usize) -> Option<duet_motion::Transform> {
-        let rig = self.rig.as_ref()?;
-        let keypose = self.doc.scene().keyposes.get(key)?;
-        let hips = keypose.poses[c].get(rig.map.body.hips)?;
-        let origin = glam::Vec3::new(hips[0], 0.0, hips[2]);
-        Some(keypose.edits[c].transform(origin).inverse())
-    }
-
-    /// Changes the selected joint's stored pose with `change` (pose, parents, joint, the root
-    /// edit's turn) and keeps the result when it differs: one edit.
+    /// Changes the selected joint of the pose as shown with `change` (pose, parents, joint) and
+    /// keeps the result when it differs: one edit.
     fn change_selected_joint(
         &mut self,
-        change: impl FnOnce(
-            &[duet_motion::features::JointFeature],
-            &[Option<usize>],
-            usize,
-            glam::Quat,
-        ) -> Frame,
+        change: impl FnOnce(&[JointFeature], &[Option<usize>], usize) -> Frame,
     ) {
         let (Some(key), Some(joint), Some(c)) = (
             self.selection.key,
@@ -212,34 +197,30 @@ impl EditorApp {
         ) else {
             return;
         };
-        let (Some(parents), Some(pose), Some(keypose)) = (
+        let (Some(parents), Some(pose)) = (
             self.rig.as_ref().map(|r| r.map.parents.clone()),
-            self.stored_pose(key, c),
-            self.doc.scene().keyposes.get(key),
+            self.shown_pose(key, c),
         ) else {
             return;
         };
-        let yaw = glam::Quat::from_rotation_y(keypose.edits[c].yaw_degrees.to_radians());
-        let posed = change(&pose, &parents, joint, yaw);
+        let posed = change(&pose, &parents, joint);
         if posed != pose {
             self.set_pose(key, c, &posed);
         }
     }
 
-    /// Turns the selected joint by `degrees` about its local axis (0 X, 1 Y, 2 Z). A rotation
-    /// about a local axis is the same in the captured pose as in the edited one, so it is
-    /// applied to the stored pose directly.
+    /// Turns the selected joint by `degrees` about its local axis (0 X, 1 Y, 2 Z).
     pub(super) fn turn_joint(&mut self, axis: usize, degrees: f32) {
-        self.change_selected_joint(|pose, parents, joint, _| {
+        self.change_selected_joint(|pose, parents, joint| {
             posing::rotate_about_local_axis(pose, parents, joint, axis, degrees)
         });
     }
 
     /// Turns the selected joint freely by the world rotation `rotation` (the ball between the
-    /// rings); applied to the stored pose as the same rotation undone by the root edit's turn.
+    /// rings).
     pub(super) fn turn_joint_freely(&mut self, rotation: glam::Quat) {
-        self.change_selected_joint(|pose, parents, joint, yaw| {
-            posing::rotate_subtree(pose, parents, joint, yaw.inverse() * rotation * yaw)
+        self.change_selected_joint(|pose, parents, joint| {
+            posing::rotate_subtree(pose, parents, joint, rotation)
         });
     }
 
@@ -249,7 +230,7 @@ impl EditorApp {
             return;
         };
         let (map, body) = (posing::mirror_map(&self.doc.scene().joints), rig.map.body);
-        if let Some(pose) = self.stored_pose(key, c) {
+        if let Some(pose) = self.shown_pose(key, c) {
             let mirrored = posing::mirror(&pose, &map, &body);
             self.set_pose(key, c, &mirrored);
         }
@@ -263,21 +244,11 @@ impl EditorApp {
         };
         let body = rig.map.body;
         let scene = self.doc.scene();
-        // In the world, where both characters' root edits apply.
-        let world = [0, 1].map(|i| scene.keypose_world(key, i, &body));
+        let shown = [0, 1].map(|i| scene.keypose_world(key, i));
         let other = 1 - c;
-        let mut targets = vec![(other, posing::place_on(&world[c], &world[other], &body))];
+        let mut poses = vec![(other, posing::place_on(&shown[c], &shown[other], &body))];
         if swap {
-            targets.push((c, posing::place_on(&world[other], &world[c], &body)));
-        }
-        // Back to each character's captured space: undo its root edit.
-        let mut poses = Vec::new();
-        for (i, pose) in targets {
-            let Some(to_captured) = self.to_captured(key, i) else {
-                return;
-            };
-            let captured: Frame = pose.iter().map(|f| f.transformed(&to_captured)).collect();
-            poses.push((i, captured));
+            poses.push((c, posing::place_on(&shown[other], &shown[c], &body)));
         }
         self.doc.begin_gesture();
         for (i, pose) in poses {
@@ -292,11 +263,8 @@ impl EditorApp {
             return;
         };
         let parents = rig.map.parents.clone();
-        let Some(keypose) = self.doc.scene().keyposes.get(key) else {
-            return;
-        };
-        let reference = to_frame(&keypose.captured_poses()[c]);
-        if let Some(pose) = self.stored_pose(key, c) {
+        let reference = self.doc.scene().captured_world(key, c);
+        if let Some(pose) = self.shown_pose(key, c) {
             let reset = posing::reset_joint(&pose, &reference, &parents, joint);
             if reset != pose {
                 self.set_pose(key, c, &reset);
@@ -520,7 +488,7 @@ impl EditorApp {
 
     /// Asks the index for partners of the selected character on the selected keypose.
     pub fn suggest_partners(&mut self) {
-        let (Some(index), Some((rig, key, c))) = (self.partners.index.clone(), self.posed()) else {
+        let (Some(index), Some((_, key, c))) = (self.partners.index.clone(), self.posed()) else {
             return;
         };
         if index.joints != self.doc.scene().joints {
@@ -528,8 +496,8 @@ impl EditorApp {
             return;
         }
         let scene = self.doc.scene();
-        let posed = scene.keypose_world(key, c, &rig.map.body);
-        let partner = scene.keypose_world(key, 1 - c, &rig.map.body);
+        let posed = scene.keypose_world(key, c);
+        let partner = scene.keypose_world(key, 1 - c);
         self.partners.suggestions = index.query(&posed, &partner, SUGGESTIONS);
         self.partners.asked_for = Some((key, c));
     }
@@ -544,16 +512,7 @@ impl EditorApp {
         ) else {
             return;
         };
-        let other = 1 - c;
-        let Some(to_captured) = self.to_captured(key, other) else {
-            return;
-        };
-        let pose: Frame = suggestion
-            .partner
-            .iter()
-            .map(|f| f.transformed(&to_captured))
-            .collect();
-        self.set_pose(key, other, &pose);
+        self.set_pose(key, 1 - c, &suggestion.partner);
     }
 
     /// The suggestion to draw as a ghost: the first one listed.

@@ -491,7 +491,7 @@ fn inbetween_a_scene_lands_every_keypose_in_the_bvh() {
             for k in 0..scene.keyposes.len() {
                 let frame = h - 1 + scene.keyposes[k].frame;
                 let drawn = map.select(&clip.world_positions(frame));
-                let key = scene.keypose_world(k, c, &map.body);
+                let key = scene.keypose_world(k, c);
                 let wanted =
                     map.select(&skeleton.world_positions(&map.full_pose(skeleton, &key, false)));
                 let worst = drawn
@@ -694,4 +694,71 @@ fn a_scene_from_a_salsa_take_runs_the_salsa_model() {
         assert!(!refused_path.exists());
     }
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// The hips handle on a turned keypose, as the editor applies it (the engine's posing on the
+/// keypose as shown, handed back through `SceneEdit::SetPose`): `duet inbetween --scene` on the
+/// scene before and after the drag puts both feet within a centimetre of each other at the
+/// keypose's frame, and the hips where they were dragged.
+#[test]
+fn inbetween_a_scene_whose_turned_keypose_had_its_hips_dragged_keeps_the_feet() {
+    use duet_engine::defaults::default_scene;
+    use duet_engine::posing::{Chain, move_hips_with_feet_pinned};
+    use duet_engine::scene::SceneEdit;
+    let dir = scratch("hips-scene");
+    let model = duet_nn::infer::Inbetweener::from_bytes(
+        duet_engine::defaults::EMBEDDED_MODEL,
+        Path::new("embedded"),
+    )
+    .unwrap();
+    let map = model.joint_map();
+    let mut scene = default_scene();
+    scene.keyposes[1].edits[0] = duet_engine::RootEdit {
+        translation: [0.0, 0.0],
+        yaw_degrees: 90.0,
+    };
+    let turned = dir.join("turned.json");
+    duet_engine::storage::save_atomic(&turned, &scene).unwrap();
+    // The ankles: feet joints whose parent is not a foot joint.
+    let legs: Vec<Chain> = map
+        .parts
+        .feet
+        .iter()
+        .copied()
+        .filter(|&f| map.parents[f].is_none_or(|p| !map.parts.feet.contains(&p)))
+        .map(|f| Chain::ending_at(&map.parents, f).unwrap())
+        .collect();
+    assert_eq!(legs.len(), 2);
+    let shown = scene.keypose_world(1, 0);
+    let delta = glam::Vec3::new(0.12, -0.04, 0.05);
+    let posed = move_hips_with_feet_pinned(&shown, &map.parents, &legs, delta);
+    scene
+        .apply_edit(SceneEdit::SetPose {
+            key: 1,
+            character: 0,
+            pose: posed,
+        })
+        .unwrap();
+    let dragged = dir.join("dragged.json");
+    duet_engine::storage::save_atomic(&dragged, &scene).unwrap();
+    let positions = |path: &Path, name: &str| {
+        let out = dir.join(name);
+        ok(&duet(&["inbetween", "--scene", s(path), "--out", s(&out)]));
+        let clip = duet_motion::bvh::read_file(out.join("a.bvh"), &Default::default()).unwrap();
+        let frame = scene.history[0].len() - 1 + scene.keyposes[1].frame;
+        (clip.world_positions(frame), clip.skeleton)
+    };
+    let (before, skeleton) = positions(&turned, "turned");
+    let (after, _) = positions(&dragged, "dragged");
+    let at = |name: &str| skeleton.find(name).unwrap();
+    let hips = after[at("Hips")] - before[at("Hips")];
+    assert!(
+        hips.distance(delta) < 0.01,
+        "the hips moved {hips}, {delta} was dragged"
+    );
+    for foot in ["LeftFoot", "RightFoot", "LeftToeBase", "RightToeBase"] {
+        let d = after[at(foot)].distance(before[at(foot)]);
+        assert!(d < 0.01, "{foot} moved {d} m at the keypose's frame");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -129,9 +129,9 @@ impl EditorApp {
 
     /// Sends a request when the scene or the settings changed since the last one.
     pub fn sync_request(&mut self) {
-        let Some(rig) = &self.rig else {
+        if self.rig.is_none() {
             return;
-        };
+        }
         let wanted = (self.doc.revision(), self.settings);
         if self.requested == Some(wanted) {
             return;
@@ -139,12 +139,13 @@ impl EditorApp {
         let scene = self.doc.scene();
         self.request_serial += 1;
         let request = Request {
-            revision: self.request_serial,
-            history: scene.history_frames(),
-            keys: scene.keys(&rig.map.body),
-            use_refiner: self.settings.use_refiner,
-            noise_seed: self.settings.sample_z.then_some(self.settings.seed),
             prior_share: self.settings.prior_share,
+            ..Request::from_scene(
+                scene,
+                self.request_serial,
+                self.settings.use_refiner,
+                self.settings.sample_z.then_some(self.settings.seed),
+            )
         };
         self.worker.submit(request);
         let old = std::mem::replace(&mut self.track, Track::new(self.request_serial));

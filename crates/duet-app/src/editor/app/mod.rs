@@ -373,6 +373,11 @@ impl EditorApp {
         self.selection.joint = joint;
     }
 
+    /// Chooses which character the gizmo and posing act on (the panel's Who does this).
+    pub fn select_who(&mut self, who: Who) {
+        self.selection.who = who;
+    }
+
     /// The selected joint's rings (world centre and local axes), when a joint is selected.
     pub fn joint_gizmo(&self) -> Option<super::gizmo::JointRings> {
         self.joint_rings()
@@ -453,7 +458,7 @@ impl EditorApp {
                 .keyposes
                 .iter()
                 .map(|k| k.frame)
-                .zip(self.keypose_frames(rig))
+                .zip(self.keypose_frames())
                 .collect();
             self.plots = PlotData {
                 computed_for: Some(computed_for),

@@ -7,7 +7,7 @@ use glam::Vec3;
 
 use super::EditorApp;
 use crate::editor::gizmo::{self, Drag, Handle};
-use crate::editor::rig::{self, FrameContent, ModelRig};
+use crate::editor::rig::{self, FrameContent};
 use crate::editor::viewport;
 
 impl EditorApp {
@@ -22,7 +22,7 @@ impl EditorApp {
         let content = FrameContent {
             current: current.as_ref().map(|[a, b]| [a.as_slice(), b.as_slice()]),
             keyposes: self
-                .keypose_frames(rig)
+                .keypose_frames()
                 .into_iter()
                 .enumerate()
                 .map(|(k, poses)| (poses, self.selection.key == Some(k)))
@@ -48,15 +48,10 @@ impl EditorApp {
     }
 
     /// The keyposes' edited poses.
-    pub(in crate::editor) fn keypose_frames(&self, rig: &ModelRig) -> Vec<[Vec<JointFeature>; 2]> {
+    pub(in crate::editor) fn keypose_frames(&self) -> Vec<[Vec<JointFeature>; 2]> {
         let scene = self.doc.scene();
         (0..scene.keyposes.len())
-            .map(|k| {
-                [
-                    scene.keypose_world(k, 0, &rig.map.body),
-                    scene.keypose_world(k, 1, &rig.map.body),
-                ]
-            })
+            .map(|k| [scene.keypose_world(k, 0), scene.keypose_world(k, 1)])
             .collect()
     }
 
@@ -75,10 +70,11 @@ impl EditorApp {
 
     /// The gizmo's centre: the selected keypose's root of the character(s) it acts on.
     pub fn gizmo_centre(&self) -> Option<Vec3> {
-        let rig = self.rig.as_ref()?;
+        // Nothing is posed before a model (and its joints) is loaded.
+        self.rig.as_ref()?;
         let key = self.selection.key?;
         let scene = self.doc.scene();
-        let root = |c| rig::ground_root(&scene.keypose_world(key, c, &rig.map.body));
+        let root = |c| rig::ground_root(&scene.keypose_world(key, c));
         match self.selection.who {
             Who::A => root(0),
             Who::B => root(1),
@@ -88,9 +84,9 @@ impl EditorApp {
 
     /// Fits the camera around both characters' history and keyposes once a model is loaded.
     pub(super) fn fit_camera(&mut self, aspect: f32) {
-        let Some(rig) = &self.rig else {
+        if self.rig.is_none() {
             return;
-        };
+        }
         let mut lo = Vec3::splat(f32::INFINITY);
         let mut hi = Vec3::splat(f32::NEG_INFINITY);
         let scene = self.doc.scene();
@@ -107,7 +103,7 @@ impl EditorApp {
                 add(&duet_engine::scene::to_frame(f));
             }
         }
-        for poses in self.keypose_frames(rig) {
+        for poses in self.keypose_frames() {
             add(&poses[0]);
             add(&poses[1]);
         }
