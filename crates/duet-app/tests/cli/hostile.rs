@@ -37,9 +37,10 @@ fn refused(args: &[&str], needle: &str) -> String {
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
     assert!(stderr.starts_with("error: "), "{args:?}: {stderr}");
-    assert!(
-        stderr.contains(needle),
-        "{args:?}: expected '{needle}' in {stderr}"
+    assert_eq!(
+        stderr.matches(needle).count(),
+        1,
+        "{args:?}: expected '{needle}' once in {stderr}"
     );
     assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
     stderr
@@ -61,13 +62,26 @@ fn bytes(path: &Path) -> Vec<u8> {
     std::fs::read(path).unwrap()
 }
 
+/// The names in a folder, sorted, hidden ones (a temporary file left behind) included.
+fn entries(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
 #[test]
 fn readers_refuse_devices_and_sizes_past_the_budget() {
     refused(&["inspect", "/dev/zero"], "/dev/zero is not a regular file");
+    let d = Dir::new("readers");
     refused(
-        &["convert", "/dev/urandom", "/tmp/never.bvh"],
+        &["convert", "/dev/urandom", &d.s("never.bvh")],
         "not a regular file",
     );
+    let written = entries(&d.0);
+    assert!(written.is_empty(), "convert wrote {written:?}");
     refused(&["bench", "--editor", "--width", "0"], "--width is 0");
     refused(
         &[
@@ -86,7 +100,6 @@ fn readers_refuse_devices_and_sizes_past_the_budget() {
         ],
         "at most 33554432 are allowed",
     );
-    let d = Dir::new("readers");
     refused(
         &[
             "eval",
@@ -186,19 +199,29 @@ fn nothing_a_user_owns_is_overwritten() {
         "pass --resume to continue its run or --force",
     );
     assert_eq!(bytes(&trained), model_bytes);
+    // A BVH given as the training log: refused before anything is written, the checkpoint,
+    // its split and any temporary file included (in a folder of its own, to see that).
+    let csv = Dir::new("csv");
+    let log = csv.path("walk.bvh");
+    std::fs::copy(bvh_fixture(), &log).unwrap();
     refused(
         &[
             "train",
             "--data",
-            &d.s("none"),
+            &csv.s("none"),
             "--out",
-            &d.s("new.safetensors"),
+            &csv.s("new.safetensors"),
             "--csv",
-            input_s,
+            log.to_str().unwrap(),
         ],
         "is not a CSV file",
     );
-    assert_eq!(bytes(&input), before);
+    assert_eq!(bytes(&log), before);
+    assert!(
+        !csv.path("new.safetensors").exists(),
+        "a checkpoint was written"
+    );
+    assert_eq!(entries(&csv.0), ["walk.bvh"], "train wrote something");
     // render onto its own input; mannequin onto a BVH.
     refused(
         &["render", "--motion", input_s, input_s, "--out", input_s],

@@ -780,7 +780,7 @@ fn posing_the_ball_rolls_the_joint_the_way_the_mouse_goes_and_the_head_handle_ai
             drag_handle(harness, pivot, pivot + 0.04 * right);
             let after = shown(harness.state(), posed);
             let normal = (camera.eye() - camera.target).normalize_or_zero();
-            let turn = Quat::from_axis_angle(normal.cross(right).normalize(), 0.2);
+            let turn = Quat::from_axis_angle(normal.cross(right).normalize_or_zero(), 0.2);
             assert_turned(name, &before, &after, elbow, pivot, turn);
             harness.get_by_label("Undo").click();
             harness.step();
