@@ -1,5 +1,6 @@
 // The ground: a square at y = 0 under the camera with a grid, the characters' shadows (3x3 PCF
-// on the shadow map) and a fade into the sky colour towards the horizon.
+// on the shadow map, or one tap when params.y is 2) and a fade into the sky colour towards the
+// horizon.
 
 struct Globals {
     view_proj: mat4x4<f32>,
@@ -47,6 +48,13 @@ fn lit_fraction(world: vec3<f32>) -> f32 {
     let p = globals.light_view_proj * vec4<f32>(world, 1.0);
     let ndc = p.xyz / p.w;
     let uv = vec2<f32>(ndc.x * 0.5 + 0.5, 0.5 - ndc.y * 0.5);
+    let inside = all(uv >= vec2<f32>(0.0)) && all(uv <= vec2<f32>(1.0)) && ndc.z <= 1.0;
+    if !(inside && globals.params.y > 0.5) {
+        return 1.0;
+    }
+    if globals.params.y > 1.5 {
+        return textureSampleCompareLevel(shadow_map, shadow_sampler, uv, ndc.z - 0.002);
+    }
     let texel = globals.params.z;
     var sum = 0.0;
     for (var dy = -1; dy <= 1; dy++) {
@@ -55,8 +63,7 @@ fn lit_fraction(world: vec3<f32>) -> f32 {
             sum += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + offset, ndc.z - 0.002);
         }
     }
-    let inside = all(uv >= vec2<f32>(0.0)) && all(uv <= vec2<f32>(1.0)) && ndc.z <= 1.0;
-    return select(1.0, sum / 9.0, inside && globals.params.y > 0.5);
+    return sum / 9.0;
 }
 
 @fragment

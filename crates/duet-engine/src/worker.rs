@@ -160,6 +160,48 @@ pub struct WorkerConfig {
     /// Threads for the network's maths (None: candle's default, all cores).
     pub threads: Option<usize>,
     pub reach: ReachOptions,
+    /// Called on the inference thread after every event it sends: a window's repaint, so that
+    /// a chunk is drawn as soon as it exists instead of at the next frame the window happened
+    /// to draw.
+    pub waker: Option<Waker>,
+}
+
+/// Wakes whoever reads the worker's events.
+#[derive(Clone)]
+pub struct Waker(Arc<dyn Fn() + Send + Sync>);
+
+impl Waker {
+    pub fn new(wake: impl Fn() + Send + Sync + 'static) -> Self {
+        Self(Arc::new(wake))
+    }
+
+    fn wake(&self) {
+        (self.0)();
+    }
+}
+
+impl std::fmt::Debug for Waker {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Waker")
+    }
+}
+
+/// The sending side of the event channel: every send wakes the reader.
+struct Events {
+    tx: SyncSender<Event>,
+    waker: Option<Waker>,
+}
+
+impl Events {
+    fn send(&self, event: Event) -> Result<(), std::sync::mpsc::SendError<Event>> {
+        let sent = self.tx.send(event);
+        if sent.is_ok()
+            && let Some(waker) = &self.waker
+        {
+            waker.wake();
+        }
+        sent
+    }
 }
 
 enum Command {
@@ -421,7 +463,10 @@ fn start(source: ModelSource, shared: &Arc<Mutex<ModelSource>>, config: &WorkerC
                 model: None,
                 refiner_default: true,
                 commands: command_rx,
-                events: event_tx,
+                events: Events {
+                    tx: event_tx,
+                    waker: config.waker.clone(),
+                },
                 source: shared,
                 reach: config.reach,
             };
@@ -484,7 +529,7 @@ struct State {
     model: Option<Inbetweener>,
     refiner_default: bool,
     commands: Receiver<Command>,
-    events: SyncSender<Event>,
+    events: Events,
     source: Arc<Mutex<ModelSource>>,
     reach: ReachOptions,
 }

@@ -378,3 +378,37 @@ fn a_request_sets_the_blends_prior_share_and_one_without_gets_the_models_own() {
     // The prior's share does move the motion.
     assert!(apart > 0.01, "{apart}");
 }
+
+/// The waker is called after every event the worker sends, so a window asleep between frames
+/// draws each chunk as soon as it exists.
+#[test]
+fn the_waker_is_called_for_every_event() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let woken = std::sync::Arc::new(AtomicUsize::new(0));
+    let counter = woken.clone();
+    let mut worker = Worker::spawn_with(
+        ModelSource::Embedded,
+        duet_engine::worker::WorkerConfig {
+            threads: Some(1),
+            waker: Some(duet_engine::worker::Waker::new(move || {
+                counter.fetch_add(1, Ordering::SeqCst);
+            })),
+            ..Default::default()
+        },
+    );
+    ready(&mut worker);
+    worker.submit(request(1));
+    let mut events = 1; // ModelReady
+    loop {
+        let event = next(&mut worker);
+        events += 1;
+        if matches!(event, Event::Finished { .. } | Event::Failed { .. }) {
+            break;
+        }
+    }
+    assert!(
+        woken.load(Ordering::SeqCst) >= events,
+        "woken {} times for {events} events",
+        woken.load(Ordering::SeqCst)
+    );
+}

@@ -11,7 +11,7 @@ pub type CharacterId = usize;
 
 /// A character to draw: its palette (from [`crate::Character::joint_matrices`]) and an sRGB
 /// colour; an alpha below one draws it as a translucent ghost after everything opaque.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct DrawCharacter {
     pub character: CharacterId,
     pub joint_matrices: Vec<Mat4>,
@@ -19,13 +19,13 @@ pub struct DrawCharacter {
 }
 
 /// A line through points, e.g. a root trajectory on the ground.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Polyline {
     pub points: Vec<Vec3>,
     pub color: [f32; 4],
 }
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Scene {
     pub camera: OrbitCamera,
     pub characters: Vec<DrawCharacter>,

@@ -14,7 +14,7 @@ use duet_engine::scene::{SceneEdit, Who};
 use duet_render::offscreen::{OffscreenOptions, OffscreenRenderer};
 
 use crate::editor::headless::Headless;
-use crate::editor::{EditorApp, Startup};
+use crate::editor::{EditorApp, QualityChoice, Startup};
 
 #[derive(Debug, clap::Args)]
 pub struct EditorArgs {
@@ -71,6 +71,131 @@ fn through_editor(
     Ok(duet_engine::bench::Stats::of(times))
 }
 
+/// How the window is driven while a request streams.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Drive {
+    /// As the window does now: asleep until the worker wakes it, then one frame.
+    Woken,
+    /// As it did before the worker could wake it: frames back to back while generating.
+    Steady,
+}
+
+/// Milliseconds from each of `edits` root edits to the end of the first frame that draws its
+/// first chunk, frames drawn (and waited for on the GPU) as `drive` says.
+fn edit_to_screen(
+    app: &mut EditorApp,
+    headless: &mut Headless,
+    edits: usize,
+    drive: Drive,
+) -> Result<duet_engine::bench::Stats> {
+    let mut times = Vec::with_capacity(edits);
+    for k in 0..edits {
+        let delta = if k % 2 == 0 { 0.05 } else { -0.05 };
+        let start = Instant::now();
+        app.apply_edit(SceneEdit::Translate {
+            key: 0,
+            who: Who::A,
+            delta: [delta, 0.0],
+        });
+        // The frame of the edit itself: its ghost moves and its request goes out.
+        headless.frame(app, 1.0 / 60.0)?;
+        // A frame polls the worker before it draws: once the first chunk is in after a frame,
+        // that frame drew it.
+        while app.first_chunk_latency().is_none() {
+            if drive == Drive::Woken {
+                app.wait_for_event(Duration::from_secs(1));
+            }
+            headless.frame(app, 1.0 / 60.0)?;
+            if start.elapsed() > Duration::from_secs(30) {
+                bail!("no chunk on screen within 30 s of an edit");
+            }
+        }
+        times.push(start.elapsed().as_secs_f64() * 1e3);
+        settle(app, headless)?;
+    }
+    Ok(duet_engine::bench::Stats::of(times))
+}
+
+/// Frames per second of the window over `frames` frames while a keypose is dragged: each frame
+/// one more small move of the keypose (one new request), as a mouse drag makes.
+fn dragging_fps(app: &mut EditorApp, headless: &mut Headless, frames: usize) -> Result<f64> {
+    let start = Instant::now();
+    for k in 0..frames {
+        let delta = if (k / 10) % 2 == 0 { 0.01 } else { -0.01 };
+        app.apply_edit(SceneEdit::Translate {
+            key: 0,
+            who: Who::A,
+            delta: [delta, 0.0],
+        });
+        app.poll_worker();
+        headless.frame(app, 1.0 / 30.0)?;
+    }
+    let fps = frames as f64 / start.elapsed().as_secs_f64().max(1e-9);
+    settle(app, headless)?;
+    Ok(fps)
+}
+
+/// Frames per second of the window while the motion plays.
+fn playing_fps(app: &mut EditorApp, headless: &mut Headless, frames: usize) -> Result<f64> {
+    app.set_playback(0.0, true);
+    for _ in 0..3 {
+        headless.frame(app, 1.0 / 30.0)?;
+    }
+    let start = Instant::now();
+    for _ in 0..frames {
+        headless.frame(app, 1.0 / 30.0)?;
+    }
+    let fps = frames as f64 / start.elapsed().as_secs_f64().max(1e-9);
+    app.set_playback(0.0, false);
+    Ok(fps)
+}
+
+/// What a user sees, at the adapter's own quality and at the full one, in one run.
+fn what_the_user_sees(
+    app: &mut EditorApp,
+    headless: &mut Headless,
+    edits: usize,
+    frames: usize,
+    engine_ms: f64,
+) -> Result<()> {
+    println!(
+        "what reaches the screen at {}x{} on {} (the engine's own first chunk: {engine_ms:.2} ms):",
+        headless.size()[0],
+        headless.size()[1],
+        headless.adapter_name()
+    );
+    let auto = app.quality();
+    for (choice, name) in [
+        (QualityChoice::Auto, format!("auto ({auto:?})")),
+        (QualityChoice::Full, "full".to_owned()),
+    ] {
+        app.set_quality(choice);
+        settle(app, headless)?;
+        let woken = edit_to_screen(app, headless, edits, Drive::Woken)?;
+        let steady = edit_to_screen(app, headless, edits, Drive::Steady)?;
+        let drag = dragging_fps(app, headless, frames)?;
+        let play = playing_fps(app, headless, frames)?;
+        println!("  quality {name}:");
+        println!(
+            "    edit to the frame showing its chunk, window woken by the worker: median {:6.1} ms  p90 {:6.1} ms  ({:.1}x the engine)",
+            woken.median_ms,
+            woken.p90_ms,
+            woken.median_ms / engine_ms.max(1e-9)
+        );
+        println!(
+            "    the same, frames drawn back to back while generating:          median {:6.1} ms  p90 {:6.1} ms  ({:.1}x the engine)",
+            steady.median_ms,
+            steady.p90_ms,
+            steady.median_ms / engine_ms.max(1e-9)
+        );
+        println!(
+            "    frames/s while a keypose is dragged: {drag:6.1}   while it plays: {play:6.1}"
+        );
+    }
+    app.set_quality(QualityChoice::Auto);
+    Ok(())
+}
+
 pub fn run(args: &EditorArgs, width: u32, height: u32, frames: usize) -> Result<()> {
     if frames == 0 || args.edits == 0 {
         bail!("--frames and --edits must be at least 1");
@@ -78,10 +203,21 @@ pub fn run(args: &EditorArgs, width: u32, height: u32, frames: usize) -> Result<
     let report = duet_engine::bench::edit_latency(args.edits)
         .map_err(|e| anyhow::anyhow!("the latency benchmark failed: {e}"))?;
     print!("{report}");
+    let engine_ms = report.idle.median_ms;
 
     let mut headless = Headless::new(width, height)?;
     let mut app = EditorApp::with_surface(Some(headless.surface()), Startup::default_scene());
     settle(&mut app, &mut headless)?;
+    // The partner index is built on a thread of its own when the editor opens: let it finish,
+    // so that it does not take a core from what is measured.
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while !app.partners_ready() {
+        headless.frame(&mut app, 1.0 / 60.0)?;
+        if Instant::now() > deadline {
+            bail!("the partner index was not built within 120 s");
+        }
+    }
+    what_the_user_sees(&mut app, &mut headless, args.edits, frames, engine_ms)?;
 
     // Through the editor: an edit, the next frame's request, polling until the first chunk;
     // first the root drag's edit, then the joint ring's (the elbow turned about its local Z,
@@ -121,13 +257,6 @@ pub fn run(args: &EditorArgs, width: u32, height: u32, frames: usize) -> Result<
     );
 
     // A partner-suggestion query on the index of the sparring bouts, against a frame at 60 Hz.
-    let deadline = Instant::now() + Duration::from_secs(120);
-    while !app.partners_ready() {
-        headless.frame(&mut app, 1.0 / 60.0)?;
-        if Instant::now() > deadline {
-            bail!("the partner index was not built within 120 s");
-        }
-    }
     let mut queries = Vec::new();
     for _ in 0..args.edits {
         let start = Instant::now();

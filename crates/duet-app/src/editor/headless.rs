@@ -76,6 +76,11 @@ impl Headless {
         SurfaceInfo::from_render_state(&self.state)
     }
 
+    /// The frame's size in pixels.
+    pub fn size(&self) -> [u32; 2] {
+        self.size
+    }
+
     pub fn adapter_name(&self) -> String {
         self.state.adapter.get_info().name
     }

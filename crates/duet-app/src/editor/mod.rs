@@ -24,7 +24,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use duet_engine::scene::SceneDoc;
 
-pub use app::{Answer, EditorApp, Pending, Selection};
+pub use app::{Answer, EditorApp, Pending, QualityChoice, Selection};
 pub use viewport::SurfaceInfo;
 
 /// `duet edit [--scene F] [--checkpoint F] [--data DIR]`.

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use duet_engine::scene::{Keypose, RootEdit, SceneEdit, Who, from_frame};
 use egui::{DragValue, Ui};
 
-use super::app::EditorApp;
+use super::app::{EditorApp, QualityChoice};
 use super::playback::SPEEDS;
 
 /// Frames a new keypose is placed after the playhead when the playhead's frame is taken.
@@ -312,6 +312,29 @@ impl EditorApp {
                     }
                 });
         });
+        ui.horizontal(|ui| {
+            let auto = format!("Auto ({})", quality_name(self.auto_quality()));
+            let shown = match self.view.quality {
+                QualityChoice::Auto => auto.clone(),
+                QualityChoice::Full => "Full".to_owned(),
+                QualityChoice::Light => "Light".to_owned(),
+            };
+            egui::ComboBox::from_label("Quality")
+                .selected_text(shown)
+                .width(90.0)
+                .show_ui(ui, |ui| {
+                    ui.selectable_value(&mut self.view.quality, QualityChoice::Auto, auto);
+                    ui.selectable_value(&mut self.view.quality, QualityChoice::Full, "Full");
+                    ui.selectable_value(&mut self.view.quality, QualityChoice::Light, "Light");
+                })
+                .response
+                .on_hover_text(
+                    "How much the 3D view draws. Full: 4x antialiasing, a fine shadow and \
+                     every keypose's ghost. Light: no antialiasing, a coarser shadow and the \
+                     selected keypose's ghost only, for software rendering. Auto picks Light \
+                     on a software rasteriser such as llvmpipe.",
+                );
+        });
         let end = self.timeline_end() as f32;
         ui.horizontal(|ui| {
             let label = ui.label(format!("Playhead {}", self.playback.frame()));
@@ -486,5 +509,12 @@ impl EditorApp {
                 path.display()
             )),
         }
+    }
+}
+
+fn quality_name(quality: duet_render::gpu::Quality) -> &'static str {
+    match quality {
+        duet_render::gpu::Quality::Full => "full",
+        duet_render::gpu::Quality::Light => "light",
     }
 }

@@ -12,7 +12,7 @@ mod posing;
 
 use std::time::Duration;
 
-use duet_app::editor::{Answer, EditorApp, Pending, Startup};
+use duet_app::editor::{Answer, EditorApp, Pending, QualityChoice, Startup};
 use duet_engine::scene::{RootEdit, SceneEdit, Who};
 use egui_kittest::kittest::Queryable;
 use egui_kittest::{Harness, SnapshotOptions};
@@ -242,14 +242,52 @@ fn a_start_up_refusal_stays_on_screen_while_the_background_finishes() {
 
 #[test]
 fn the_editor_matches_its_reference_image() {
+    // The full look, whatever the adapter would pick.
+    matches_reference(QualityChoice::Full, "editor", Some("editor.png"));
+}
+
+/// The light look a software rasteriser gets by default: no antialiasing, a coarser shadow, the
+/// selected keypose's ghosts only. It must differ from the full look (a quality choice that
+/// was ignored would draw the full one and fail here), and match its own reference.
+#[test]
+fn the_light_look_matches_its_reference_image_and_is_not_the_full_one() {
     let Some(mut harness) = ready_editor() else {
         return;
     };
+    harness.state_mut().set_quality(QualityChoice::Full);
+    harness.step();
+    harness.step();
+    let full = harness.render().unwrap();
+    harness.state_mut().set_quality(QualityChoice::Light);
+    harness.step();
+    harness.step();
+    let light = harness.render().unwrap();
+    let differing = full
+        .pixels()
+        .zip(light.pixels())
+        .filter(|(a, b)| a.0.iter().zip(b.0).any(|(x, y)| x.abs_diff(y) > 8))
+        .count();
+    assert!(
+        differing > 2000,
+        "the light look differs from the full one in only {differing} pixels"
+    );
+    drop(harness);
+    matches_reference(QualityChoice::Light, "editor_light", None);
+}
+
+/// The editor at `quality` against `tests/reference/NAME.png`; `docs`: the README screenshot
+/// written beside it when the references are updated.
+fn matches_reference(quality: QualityChoice, name: &str, docs: Option<&str>) {
+    let Some(mut harness) = ready_editor() else {
+        return;
+    };
+    harness.state_mut().set_quality(quality);
+    harness.step();
     harness.step();
     let update = duet_tests::wants_update("UPDATE_SNAPSHOTS");
-    if update {
+    if update && let Some(docs) = docs {
         // The README's screenshot, unmasked.
-        let docs = duet_tests::repo_root().join("docs").join("editor.png");
+        let docs = duet_tests::repo_root().join("docs").join(docs);
         harness.render().unwrap().save(docs).unwrap();
     }
     // The status bar carries timings; everything else is deterministic.
@@ -268,7 +306,7 @@ fn the_editor_matches_its_reference_image() {
         .output_path(&reference)
         .threshold(2.0)
         .max_failed_pixels(40);
-    harness.snapshot_options("editor", &options);
+    harness.snapshot_options(name, &options);
 }
 
 /// Where a world point shows in the viewport `rect` (points), worked out here from the orbit
@@ -850,4 +888,41 @@ fn a_recovered_autosave_opens_as_unsaved_changes() {
     assert!(doc.is_dirty());
     assert!(harness.state().status().text.contains("recovered"));
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// The 3D view is redrawn when what it shows changes (the playhead, an edit, a new chunk), not
+/// when the pointer moves over the panels.
+#[test]
+fn the_3d_view_is_redrawn_only_when_what_it_shows_changes() {
+    let Some(mut harness) = ready_editor() else {
+        return;
+    };
+    harness.step();
+    harness.step();
+    let before = harness.state().viewport_redraws();
+    let undo = harness.get_by_label("Undo").rect().center();
+    for dy in [0.0, 20.0, 40.0, 60.0, 80.0, 100.0] {
+        harness.hover_at(undo + egui::vec2(0.0, dy));
+        harness.step();
+    }
+    assert_eq!(
+        harness.state().viewport_redraws(),
+        before,
+        "hovering the panel redrew the 3D view"
+    );
+    harness.state_mut().set_playback(7.0, false);
+    harness.step();
+    let moved = harness.state().viewport_redraws();
+    assert!(moved > before, "moving the playhead did not redraw");
+    // An edit: its chunks redraw the view as they arrive.
+    harness.state_mut().apply_edit(SceneEdit::Translate {
+        key: 0,
+        who: Who::A,
+        delta: [0.1, 0.0],
+    });
+    let revision = harness.state().requested_revision().unwrap_or(0);
+    step_until(&mut harness, "the edit's in-between", |app| {
+        app.requested_revision().is_some_and(|r| r > revision) && app.track().is_complete()
+    });
+    assert!(harness.state().viewport_redraws() > moved + 1);
 }

@@ -15,6 +15,54 @@ use crate::scene::{CharacterId, Scene};
 use pipelines::{Layouts, Pipelines, SHADOW_FORMAT};
 use uniforms::{Globals, Instance, LineVertex, light_view_projection};
 
+/// How much the 3D view draws. Software rasterisers (llvmpipe, lavapipe) spend most of a frame
+/// on multisampling and the shadow map, so they get the light look by default.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Quality {
+    /// 4x MSAA where the adapter allows it and a 2048-texel shadow map.
+    #[default]
+    Full,
+    /// No multisampling, a 1024-texel shadow map looked up once a pixel, the scene drawn at
+    /// [`Self::render_scale`] of the view's size; callers draw fewer ghosts.
+    Light,
+}
+
+impl Quality {
+    /// The quality an adapter gets unless the user chooses: light on a CPU adapter, full on
+    /// any GPU.
+    pub fn for_adapter(device_type: wgpu::DeviceType) -> Self {
+        match device_type {
+            wgpu::DeviceType::Cpu => Self::Light,
+            _ => Self::Full,
+        }
+    }
+
+    /// The share of the view's pixels (per side) the scene is drawn at, then stretched to the
+    /// view: a software rasteriser's time goes with the number of pixels it shades.
+    pub fn render_scale(self) -> f32 {
+        match self {
+            Self::Full => 1.0,
+            Self::Light => 0.6,
+        }
+    }
+
+    /// The renderer's configuration at this quality; `adapter_msaa`: whether the adapter can
+    /// multisample the colour format 4x.
+    pub fn config(self, color_format: wgpu::TextureFormat, adapter_msaa: bool) -> RendererConfig {
+        let samples = if self == Self::Full && adapter_msaa {
+            4
+        } else {
+            1
+        };
+        let mut config = RendererConfig::new(color_format, samples);
+        if self == Self::Light {
+            config.shadow_map_size = 1024;
+            config.soft_shadows = false;
+        }
+        config
+    }
+}
+
 /// How the renderer's pipelines are built. The colour format, depth format and sample count must
 /// match the render pass `paint` is given.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -24,6 +72,9 @@ pub struct RendererConfig {
     pub sample_count: u32,
     pub shadows: bool,
     pub shadow_map_size: u32,
+    /// Soften the shadows' edges with 3x3 percentage-closer filtering (else one tap: nine
+    /// times fewer shadow lookups on every pixel of the ground).
+    pub soft_shadows: bool,
     /// Diagnostic: upload identity palettes, drawing every character in its bind pose. The
     /// image tests turn it on to prove they notice broken skinning.
     pub identity_palettes: bool,
@@ -37,6 +88,7 @@ impl RendererConfig {
             sample_count,
             shadows: true,
             shadow_map_size: 2048,
+            soft_shadows: true,
             identity_palettes: false,
         }
     }
@@ -292,7 +344,11 @@ impl SceneRenderer {
                 } else {
                     1.0
                 },
-                if self.config.shadows { 1.0 } else { 0.0 },
+                match (self.config.shadows, self.config.soft_shadows) {
+                    (false, _) => 0.0,
+                    (true, true) => 1.0,
+                    (true, false) => 2.0,
+                },
                 1.0 / self.config.shadow_map_size.clamp(16, 8192) as f32,
                 grid_spacing(radius),
             ],

@@ -10,7 +10,7 @@ use duet_engine::document::Document;
 use duet_engine::scene::{SceneEdit, Who};
 use duet_engine::storage::Autosave;
 use duet_engine::track::Track;
-use duet_engine::worker::{ModelSource, Worker};
+use duet_engine::worker::{ModelSource, Waker, Worker, WorkerConfig};
 use duet_motion::features::JointFeature;
 use duet_render::OrbitCamera;
 
@@ -118,6 +118,36 @@ pub struct EditorApp {
     plots: PlotData,
     pub(super) record: RecordPanel,
     last_time: Option<f64>,
+    pub(super) view: ViewState,
+}
+
+/// The 3D view's quality, as the user chose it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum QualityChoice {
+    /// The adapter's own: light on a software rasteriser, full on a GPU.
+    #[default]
+    Auto,
+    Full,
+    Light,
+}
+
+/// What the 3D view drew and how: the quality chosen, the scene handed to the viewport last
+/// frame, and how often that scene changed (the viewport redraws only then).
+#[derive(Debug, Default)]
+pub struct ViewState {
+    pub(super) quality: QualityChoice,
+    pub(super) last_scene: Option<duet_render::Scene>,
+    pub(super) redraws: u64,
+    /// The worker wakes the window when it has news, so generating needs no steady repaint.
+    pub(super) worker_wakes: bool,
+}
+
+/// Threads for the network's maths in the editor: all cores but one, and one on two cores or
+/// fewer, so that the window and its rasteriser (a software one uses every core it is given)
+/// always have a core while the in-between streams.
+pub fn inference_threads() -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+    cores.saturating_sub(1).max(1)
 }
 
 impl EditorApp {
@@ -128,16 +158,31 @@ impl EditorApp {
             .wgpu_render_state
             .as_ref()
             .map(SurfaceInfo::from_render_state);
-        Self::with_surface(surface, startup)
+        let ctx = cc.egui_ctx.clone();
+        let waker = Waker::new(move || ctx.request_repaint());
+        Self::build(surface, startup, Some(waker))
     }
 
     /// The editor without a window (`surface` None draws no 3D view).
     pub fn with_surface(surface: Option<SurfaceInfo>, startup: Startup) -> Self {
+        Self::build(surface, startup, None)
+    }
+
+    /// `waker`: called by the inference thread after each event it sends (the window's
+    /// repaint), so a chunk is on screen the frame after it is made.
+    fn build(surface: Option<SurfaceInfo>, startup: Startup, waker: Option<Waker>) -> Self {
         let model_source = match &startup.checkpoint {
             Some(path) => ModelSource::File(path.clone()),
             None => ModelSource::Embedded,
         };
-        let worker = Worker::spawn(model_source.clone());
+        let worker = Worker::spawn_with(
+            model_source.clone(),
+            WorkerConfig {
+                threads: Some(inference_threads()),
+                waker: waker.clone(),
+                ..WorkerConfig::default()
+            },
+        );
         let autosave = startup
             .autosave
             .then(|| Autosave::new(startup.scene_path.as_deref(), AUTOSAVE_INTERVAL));
@@ -222,6 +267,10 @@ impl EditorApp {
             plots: PlotData::default(),
             record: RecordPanel::default(),
             last_time: None,
+            view: ViewState {
+                worker_wakes: waker.is_some(),
+                ..ViewState::default()
+            },
         }
     }
 
@@ -542,7 +591,8 @@ impl EditorApp {
                 error: true,
             };
         }
-        if self.playback.playing || self.is_generating() || self.record.is_busy() {
+        let waiting_unwoken = self.is_generating() && !self.view.worker_wakes;
+        if self.playback.playing || waiting_unwoken || self.record.is_busy() {
             ctx.request_repaint();
         } else if self.rig.is_none() || self.pending_source.is_some() {
             ctx.request_repaint_after(Duration::from_millis(30));

@@ -5,7 +5,9 @@ use duet_engine::scene::{SceneEdit, Who};
 use duet_motion::features::JointFeature;
 use glam::Vec3;
 
-use super::EditorApp;
+use duet_render::gpu::Quality;
+
+use super::{EditorApp, QualityChoice};
 use crate::editor::gizmo::{self, Drag, Handle};
 use crate::editor::rig::{self, FrameContent};
 use crate::editor::viewport;
@@ -15,6 +17,8 @@ impl EditorApp {
     /// as ghosts (the selected one more solid), the trajectories. `None` before a model loads.
     pub(in crate::editor) fn viewport_scene(&self, t: usize) -> Option<duet_render::Scene> {
         let rig = self.rig.as_ref()?;
+        // The light look draws the selected keypose's ghosts only.
+        let light = self.quality() == Quality::Light;
         let current = match (self.frame_at(0, t), self.frame_at(1, t)) {
             (Some(a), Some(b)) => Some([a, b]),
             _ => None,
@@ -26,12 +30,38 @@ impl EditorApp {
                 .into_iter()
                 .enumerate()
                 .map(|(k, poses)| (poses, self.selection.key == Some(k)))
+                .filter(|(_, selected)| *selected || !light)
                 .collect(),
             trajectories: self.trajectories(),
             at_keypose: self.doc.scene().keyposes.iter().any(|k| k.frame == t),
             suggestion: self.partner_ghost(),
         };
         Some(rig::build_scene(rig, self.camera, &content))
+    }
+
+    /// The quality the 3D view draws at: the user's choice, else the adapter's own.
+    pub fn quality(&self) -> Quality {
+        match self.view.quality {
+            QualityChoice::Full => Quality::Full,
+            QualityChoice::Light => Quality::Light,
+            QualityChoice::Auto => self.auto_quality(),
+        }
+    }
+
+    /// The adapter's own quality (what Auto means here).
+    pub(in crate::editor) fn auto_quality(&self) -> Quality {
+        self.surface.map_or(Quality::Full, |s| s.quality)
+    }
+
+    /// Chooses the 3D view's quality (the panel's Quality does this).
+    pub fn set_quality(&mut self, choice: QualityChoice) {
+        self.view.quality = choice;
+    }
+
+    /// How many frames so far handed the viewport a scene other than the one before: the
+    /// frames on which the 3D view was redrawn, not only copied.
+    pub fn viewport_redraws(&self) -> u64 {
+        self.view.redraws
     }
 
     /// `count` viewport scenes stepping through the timeline as playback does (benchmarks).
@@ -172,14 +202,22 @@ impl EditorApp {
                     meshes: Vec::new(),
                 })
             });
+        let quality = self.quality();
+        let mut shown = scene.clone();
         let response = viewport::show(
             ui,
             &mut self.camera,
             scene,
             &meshes,
             self.surface,
+            quality,
             gizmo_has_mouse,
         );
+        shown.camera = self.camera;
+        if self.view.last_scene.as_ref() != Some(&shown) {
+            self.view.redraws += 1;
+            self.view.last_scene = Some(shown);
+        }
         self.viewport_rect = Some(response.rect);
         self.gizmo_input(&response, centre, hovered);
         // A click (not a drag) off the handles picks the joint under it on the keypose.

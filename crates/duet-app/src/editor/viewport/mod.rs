@@ -6,6 +6,7 @@ mod target;
 
 use std::sync::Arc;
 
+use duet_render::gpu::Quality;
 use duet_render::{OrbitCamera, Scene, SkinnedMesh, wgpu};
 use egui_wgpu::{CallbackResources, CallbackTrait, ScreenDescriptor};
 use glam::Vec2;
@@ -26,6 +27,8 @@ pub struct SurfaceInfo {
     pub target_format: wgpu::TextureFormat,
     /// Whether the adapter can multisample the scene 4x.
     pub msaa: bool,
+    /// The quality the adapter gets unless the user chooses ([`Quality::for_adapter`]).
+    pub quality: Quality,
 }
 
 impl SurfaceInfo {
@@ -36,6 +39,7 @@ impl SurfaceInfo {
         Self {
             target_format: state.target_format,
             msaa: features.flags.sample_count_supported(4),
+            quality: Quality::for_adapter(state.adapter.get_info().device_type),
         }
     }
 }
@@ -46,6 +50,7 @@ struct ViewportCallback {
     size: [u32; 2],
     meshes: Arc<MeshSet>,
     surface: SurfaceInfo,
+    quality: Quality,
 }
 
 impl CallbackTrait for ViewportCallback {
@@ -57,11 +62,15 @@ impl CallbackTrait for ViewportCallback {
         encoder: &mut wgpu::CommandEncoder,
         resources: &mut CallbackResources,
     ) -> Vec<wgpu::CommandBuffer> {
-        if resources.get::<ViewportGpu>().is_none() {
+        if resources
+            .get::<ViewportGpu>()
+            .is_none_or(|gpu| gpu.quality != self.quality)
+        {
             resources.insert(ViewportGpu::new(
                 device,
                 self.surface.msaa,
                 self.surface.target_format,
+                self.quality,
             ));
         }
         if let Some(gpu) = resources.get_mut::<ViewportGpu>() {
@@ -90,14 +99,16 @@ impl CallbackTrait for ViewportCallback {
 }
 
 /// Allocates the viewport in the remaining space of `ui`, applies the camera's mouse input (unless
-/// the gizmo holds the mouse) and queues the scene's paint callback. The scene's camera is
-/// replaced by `camera` after the input is applied.
+/// the gizmo holds the mouse) and queues the scene's paint callback at `quality`. The scene's
+/// camera is replaced by `camera` after the input is applied. The callback draws the scene only
+/// when it differs from the one it drew last (else it copies the last image again).
 pub fn show(
     ui: &mut egui::Ui,
     camera: &mut OrbitCamera,
     mut scene: Scene,
     meshes: &Arc<MeshSet>,
     surface: Option<SurfaceInfo>,
+    quality: Quality,
     gizmo_has_mouse: bool,
 ) -> egui::Response {
     let (rect, response) =
@@ -110,7 +121,7 @@ pub fn show(
     scene.camera = *camera;
     match surface {
         Some(surface) => {
-            let ppp = ui.ctx().pixels_per_point();
+            let ppp = ui.ctx().pixels_per_point() * quality.render_scale();
             let size = [
                 (rect.width() * ppp).round().max(1.0) as u32,
                 (rect.height() * ppp).round().max(1.0) as u32,
@@ -122,6 +133,7 @@ pub fn show(
                     size,
                     meshes: meshes.clone(),
                     surface,
+                    quality,
                 },
             ));
         }

@@ -3,7 +3,7 @@
 //! into textures of its own during the callback's `prepare` and copied into egui's pass by a
 //! one-triangle blit during `paint`.
 
-use duet_render::gpu::{RendererConfig, SceneRenderer};
+use duet_render::gpu::{Quality, RendererConfig, SceneRenderer};
 use duet_render::wgpu;
 
 /// The colour format the scene is drawn in; the blit reads it through a view of the same bytes
@@ -52,7 +52,13 @@ pub struct ViewportGpu {
     pub renderer: SceneRenderer,
     /// Which set of character meshes the renderer holds (see `ViewportCallback::meshes`).
     pub meshes_generation: u64,
+    /// The quality the renderer and the targets were built for.
+    pub quality: Quality,
+    config: RendererConfig,
     samples: u32,
+    /// What the colour target holds now: the scene and size last drawn. A frame that would
+    /// draw the same again only blits (a hover over the panel repaints egui, not the scene).
+    drawn: Option<(duet_render::Scene, [u32; 2])>,
     blit: wgpu::RenderPipeline,
     blit_layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
@@ -62,14 +68,17 @@ pub struct ViewportGpu {
 }
 
 impl ViewportGpu {
-    /// Builds the pipelines for egui's target format (`target_format`, one sample per pixel).
+    /// Builds the pipelines for egui's target format (`target_format`, one sample per pixel)
+    /// at `quality`.
     pub fn new(
         device: &wgpu::Device,
         adapter_msaa: bool,
         target_format: wgpu::TextureFormat,
+        quality: Quality,
     ) -> Self {
-        let samples = if adapter_msaa { 4 } else { 1 };
-        let renderer = SceneRenderer::new(device, RendererConfig::new(SCENE_FORMAT, samples));
+        let config = quality.config(SCENE_FORMAT, adapter_msaa);
+        let samples = config.sample_count;
+        let renderer = SceneRenderer::new(device, config);
         let blit_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("duet viewport blit"),
             entries: &[
@@ -133,8 +142,11 @@ impl ViewportGpu {
         });
         Self {
             renderer,
-            meshes_generation: 0,
+            meshes_generation: u64::MAX,
+            quality,
+            config,
             samples,
+            drawn: None,
             blit,
             blit_layout,
             sampler,
@@ -145,7 +157,8 @@ impl ViewportGpu {
 
     /// Replaces the renderer (dropping its meshes), keeping the target and blit.
     pub fn reset_renderer(&mut self, device: &wgpu::Device) {
-        self.renderer = SceneRenderer::new(device, RendererConfig::new(SCENE_FORMAT, self.samples));
+        self.renderer = SceneRenderer::new(device, self.config);
+        self.drawn = None;
     }
 
     fn ensure_size(&mut self, device: &wgpu::Device, size: [u32; 2]) {
@@ -225,7 +238,8 @@ impl ViewportGpu {
         });
     }
 
-    /// Uploads `scene` and draws it into the viewport's textures (shadow pass and main pass).
+    /// Uploads `scene` and draws it into the viewport's textures (shadow pass and main pass),
+    /// unless they hold that scene at that size already. True when it drew.
     pub fn draw(
         &mut self,
         device: &wgpu::Device,
@@ -233,13 +247,21 @@ impl ViewportGpu {
         encoder: &mut wgpu::CommandEncoder,
         scene: &duet_render::Scene,
         size: [u32; 2],
-    ) {
+    ) -> bool {
         let size = [size[0].max(1), size[1].max(1)];
+        if self
+            .drawn
+            .as_ref()
+            .is_some_and(|(s, at)| *at == size && s == scene)
+        {
+            return false;
+        }
         self.ensure_size(device, size);
+        self.drawn = Some((scene.clone(), size));
         let aspect = size[0] as f32 / size[1] as f32;
         self.renderer.prepare(device, queue, encoder, scene, aspect);
         let Some(textures) = &self.textures else {
-            return;
+            return false;
         };
         let (view, resolve_target) = match &textures.msaa {
             Some(msaa) => (msaa, Some(&textures.color)),
@@ -275,6 +297,7 @@ impl ViewportGpu {
             multiview_mask: None,
         });
         self.renderer.paint(&mut pass);
+        true
     }
 
     /// Copies the drawn scene into egui's pass (whose viewport egui set to the widget's rect).
