@@ -159,6 +159,13 @@ pub fn run(args: &Args) -> Result<()> {
         model_config =
             serde_json::from_value(merged).context("the model section does not fit ModelConfig")?;
     }
+    // Checked as a checkpoint's configuration is, before anything is sized from it: the
+    // ablations' budget matching builds a model.
+    if let Some(path) = &args.config {
+        model_config
+            .validate()
+            .with_context(|| format!("the model section of {} is out of range", path.display()))?;
+    }
     model_config.ablation = match args.ablation {
         AblationArg::None => Ablation::None,
         AblationArg::NoInteraction => Ablation::NoInteraction,

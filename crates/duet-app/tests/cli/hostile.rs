@@ -298,6 +298,17 @@ fn nonsense_is_refused_not_run() {
             "batch is 100000; it must be from 1 to 1024",
         ),
         (r#"{"model": {"context": 0}}"#, "context is 0"),
+        // Checked before anything is sized from them: these aborted on a 160 GB allocation
+        // and were blamed on the random-number generator.
+        (
+            r#"{"model": {"hidden": 200000}}"#,
+            "config.json is out of range: hidden is 200000; it must be from 1 to 2048",
+        ),
+        (
+            r#"{"model": {"hidden": 0}}"#,
+            "config.json is out of range: hidden is 0; it must be from 1 to 2048",
+        ),
+        (r#"{"model": {"latent": 0}}"#, "latent is 0"),
         (r#"{"model": {"hiden": 8}}"#, "no field 'hiden'"),
         (r#"{"train": {"learning_rate": -1}}"#, "learning_rate is -1"),
     ] {
