@@ -27,6 +27,10 @@ pub const MAX_DEPTH: usize = 256;
 pub const MAX_FRAMES: usize = 1_000_000;
 /// Frames times joints of one clip, read or resampled: about 1 GB of poses.
 pub const MAX_JOINT_FRAMES: usize = 40_000_000;
+/// How many frames resampling may make of each frame a file declares (30 to 480 fps is 16):
+/// a BVH whose frame time says 10 s would otherwise turn a few megabytes into gigabytes when
+/// a data set brings it to 30 fps.
+pub const MAX_RESAMPLE_GROWTH: usize = 16;
 /// Elements of one tensor in a checkpoint, and of the largest layer a checkpoint's
 /// configuration may ask for.
 pub const MAX_TENSOR_ELEMENTS: usize = 64 << 20;

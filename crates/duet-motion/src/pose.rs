@@ -183,10 +183,20 @@ impl Clip {
     }
 
     /// [`Clip::resampled`], refused before anything is allocated when the result would pass the
-    /// budget's frames or frames-times-joints limits.
+    /// budget's frames or frames-times-joints limits, or make more than
+    /// [`MAX_RESAMPLE_GROWTH`](crate::budget::MAX_RESAMPLE_GROWTH) frames of each source frame.
     pub fn try_resampled(&self, fps: f32) -> Result<Clip, crate::budget::BudgetError> {
-        use crate::budget::{MAX_FRAMES, MAX_JOINT_FRAMES, check_count};
+        use crate::budget::{MAX_FRAMES, MAX_JOINT_FRAMES, MAX_RESAMPLE_GROWTH, check_count};
         let count = self.resampled_len(fps);
+        let source = self.poses.len().max(1);
+        check_count(
+            format!(
+                "resampling {} fps to {fps} fps: the frames made of each source frame",
+                self.fps
+            ),
+            count.div_ceil(source),
+            MAX_RESAMPLE_GROWTH,
+        )?;
         let what = |s: &str| format!("{s} at {fps} fps");
         check_count(what("the resampled frame count"), count, MAX_FRAMES)?;
         check_count(

@@ -369,3 +369,70 @@ fn each_cause_is_said_once() {
     );
     assert!(stderr.contains("m.safetensors"), "{stderr}");
 }
+
+/// A BVH whose frame time says 10 s is refused before it is resampled, by the data set (it made
+/// `duet train` pass 6 GB in 14 s: 300 frames of every frame at 30 fps) and by convert.
+#[test]
+fn a_frame_time_that_would_multiply_the_frames_is_refused_before_resampling() {
+    let d = Dir::new("frame-time");
+    let data = d.path("slow");
+    let out = duet(&[
+        "synth",
+        "--out",
+        data.to_str().unwrap(),
+        "--seconds",
+        "8",
+        "--bout-seconds",
+        "4",
+    ]);
+    assert!(out.status.success());
+    let slow = |path: &std::path::Path| {
+        let text = std::fs::read_to_string(path).unwrap();
+        let text: Vec<String> = text
+            .lines()
+            .map(|l| {
+                if l.starts_with("Frame Time:") {
+                    "Frame Time: 10".to_owned()
+                } else {
+                    l.to_owned()
+                }
+            })
+            .collect();
+        std::fs::write(path, text.join("\n") + "\n").unwrap();
+    };
+    for entry in std::fs::read_dir(&data).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "bvh") {
+            slow(&path);
+        }
+    }
+    let model = d.s("m.safetensors");
+    refused(
+        &[
+            "train",
+            "--data",
+            data.to_str().unwrap(),
+            "--out",
+            &model,
+            "--steps",
+            "1",
+        ],
+        "000_a.bvh: resampling 0.1 fps to 30 fps: the frames made of each source frame is 298, at most 16 is allowed",
+    );
+    assert!(!d.path("m.safetensors").exists());
+    assert!(!d.path("m.split.json").exists());
+    let bvh = d.path("slow.bvh");
+    std::fs::copy(bvh_fixture(), &bvh).unwrap();
+    slow(&bvh);
+    refused(
+        &[
+            "convert",
+            bvh.to_str().unwrap(),
+            &d.s("o.bvh"),
+            "--fps",
+            "30",
+        ],
+        "at most 16 is allowed",
+    );
+    assert!(!d.path("o.bvh").exists());
+}
