@@ -124,7 +124,7 @@ fn check_args(args: &Args) -> Result<()> {
     super::check_flag(
         "--diversity-conditions",
         args.diversity_conditions,
-        0,
+        1,
         10_000,
     )?;
     super::check_flag("--net-steps", args.net_steps, 1, 1_000_000)?;

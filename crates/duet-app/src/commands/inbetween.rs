@@ -53,7 +53,12 @@ pub struct Args {
     threshold: f32,
 }
 
+/// The largest reach threshold (mean joint distance, m): past it every pose counts as reached.
+const MAX_THRESHOLD_M: f32 = 10.0;
+
 pub fn run(args: &Args) -> Result<()> {
+    // NaN fails both comparisons and is refused with the range.
+    super::check_flag("--threshold", args.threshold, 0.0001, MAX_THRESHOLD_M)?;
     if let Some(scene) = &args.scene {
         return run_scene(args, scene);
     }

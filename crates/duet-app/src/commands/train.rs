@@ -73,6 +73,14 @@ fn check_outputs(args: &Args, csv: &Path) -> Result<()> {
             args.out.display()
         );
     }
+    let latest = duet_nn::train::last_checkpoint(&args.out);
+    if args.resume && !args.out.exists() && !latest.exists() {
+        bail!(
+            "--resume: there is no run to resume, neither {} nor {}; leave --resume out to train afresh",
+            args.out.display(),
+            latest.display()
+        );
+    }
     let inputs: Vec<&Path> = args
         .config
         .iter()

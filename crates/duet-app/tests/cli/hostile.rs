@@ -112,6 +112,35 @@ fn readers_refuse_devices_and_sizes_past_the_budget() {
         ],
         "--stride is 0",
     );
+    // Accepted in silence before: no condition for diversity printed a diversity of nothing.
+    refused(
+        &[
+            "eval",
+            "--data",
+            &d.s("none"),
+            "--checkpoint",
+            &checkpoint(),
+            "--diversity-conditions",
+            "0",
+        ],
+        "--diversity-conditions is 0; it must be from 1 to 10000",
+    );
+    // A reach threshold that is not a distance: NaN and infinity reached nothing or
+    // everything, 0 and below nothing.
+    for threshold in ["NaN", "inf", "-1", "0"] {
+        refused(
+            &[
+                "inbetween",
+                "--scene",
+                &d.s("scene.json"),
+                "--out",
+                &d.s("out"),
+                &format!("--threshold={threshold}"),
+            ],
+            &format!("--threshold is {threshold}; it must be from 0.0001 to 10"),
+        );
+    }
+    assert!(!d.path("out").exists());
 }
 
 /// `duet blend` refuses a share, rank or penalty out of range before it reads anything: a NaN
@@ -328,6 +357,14 @@ fn nonsense_is_refused_not_run() {
         );
     }
     assert!(!d.path("m.safetensors").exists(), "nothing was trained");
+    // --resume with no run to resume started afresh in silence.
+    refused(
+        &[
+            "train", "--data", data_s, "--out", &out_s, "--resume", "--steps", "1",
+        ],
+        "--resume: there is no run to resume",
+    );
+    assert!(!d.path("m.safetensors").exists() && !d.path("m.split.json").exists());
     let input = bvh_fixture();
     refused(
         &[
