@@ -41,6 +41,14 @@ fn shown(app: &EditorApp, c: usize) -> Vec<JointFeature> {
     app.document().scene().keypose_world(0, c)
 }
 
+/// Runs `check` (harness, posed character, case name) posing A, then B, each on every
+/// [`ROOT_EDITS`] entry.
+fn on_every_case(harness: &mut H, mut check: impl FnMut(&mut H, usize, &str)) {
+    for posed in [0, 1] {
+        on_each_root_edit(harness, posed, |harness, name| check(harness, posed, name));
+    }
+}
+
 /// Runs `check` with posing on character `posed` of keypose 0, once per [`ROOT_EDITS`] entry,
 /// and gives the keypose back exactly as it was after each.
 fn on_each_root_edit(harness: &mut H, posed: usize, mut check: impl FnMut(&mut H, &str)) {
@@ -132,92 +140,90 @@ fn posing_a_ring_drag_turns_the_joint_about_its_axis_and_moves_only_its_children
         return;
     };
     let elbow = joint_index(harness.state(), "LeftForeArm");
-    for posed in [0, 1] {
-        on_each_root_edit(&mut harness, posed, |harness, name| {
-            harness.state_mut().select_joint(Some(elbow));
-            harness.step();
-            harness.step();
-            let app = harness.state();
-            let (camera, rect) = (app.camera(), app.viewport_rect().unwrap());
-            let rings = app.joint_gizmo().expect("the elbow's rings");
-            let before = shown(app, posed);
-            let partner = shown(app, 1 - posed);
-            assert!(
-                rings.centre.distance(before[elbow].position) < 1e-5,
-                "{name}: the rings sit on the elbow as shown"
-            );
-            // The ring most face-on to the camera, dragged 30 degrees round in 6 steps.
-            let view = (camera.target - rings.centre).normalize_or_zero();
-            let axis = (0..3)
-                .max_by(|&a, &b| {
-                    rings.axes[a]
-                        .dot(view)
-                        .abs()
-                        .total_cmp(&rings.axes[b].dot(view).abs())
-                })
-                .unwrap();
-            let n = rings.axes[axis];
-            let u = rings.axes[(axis + 1) % 3];
-            let v = n.cross(u);
-            let on_ring = |degrees: f32| {
-                let a = degrees.to_radians();
-                rings.centre + 0.2 * (u * a.cos() + v * a.sin())
-            };
-            // Drag where nothing else could take the press or the path: as far on screen as
-            // can be from the other two rings, the ball and the IK handles.
-            let ring_at = |axis: usize, degrees: f32| {
-                let (u, v) = (rings.axes[(axis + 1) % 3], rings.axes[(axis + 2) % 3]);
-                let a = degrees.to_radians();
-                rings.centre + 0.2 * (u * a.cos() + v * a.sin())
-            };
-            let handles = [
-                "LeftHand",
-                "RightHand",
-                "LeftFoot",
-                "RightFoot",
-                "Head",
-                "Hips",
-            ];
-            let obstacles: Vec<egui::Pos2> = (0..3)
-                .filter(|&a| a != axis)
-                .flat_map(|a| (0..72).map(move |i| (a, i as f32 * 5.0)))
-                .map(|(a, d)| ring_at(a, d))
-                .chain([rings.centre])
-                .chain(handles.iter().map(|h| before[joint_index(app, h)].position))
-                .map(|p| pinhole(&camera, rect, p))
-                .collect();
-            let clearance = |start: f32| {
-                (0..=6)
-                    .map(|i| pinhole(&camera, rect, on_ring(start + 5.0 * i as f32)))
-                    .flat_map(|p| obstacles.iter().map(move |o| p.distance(*o)))
-                    .fold(f32::INFINITY, f32::min)
-            };
-            let start = (0..36)
-                .map(|i| i as f32 * 10.0)
-                .max_by(|&a, &b| clearance(a).total_cmp(&clearance(b)))
-                .unwrap();
-            let path: Vec<egui::Pos2> = (0..=6)
+    on_every_case(&mut harness, |harness, posed, name| {
+        harness.state_mut().select_joint(Some(elbow));
+        harness.step();
+        harness.step();
+        let app = harness.state();
+        let (camera, rect) = (app.camera(), app.viewport_rect().unwrap());
+        let rings = app.joint_gizmo().expect("the elbow's rings");
+        let before = shown(app, posed);
+        let partner = shown(app, 1 - posed);
+        assert!(
+            rings.centre.distance(before[elbow].position) < 1e-5,
+            "{name}: the rings sit on the elbow as shown"
+        );
+        // The ring most face-on to the camera, dragged 30 degrees round in 6 steps.
+        let view = (camera.target - rings.centre).normalize_or_zero();
+        let axis = (0..3)
+            .max_by(|&a, &b| {
+                rings.axes[a]
+                    .dot(view)
+                    .abs()
+                    .total_cmp(&rings.axes[b].dot(view).abs())
+            })
+            .unwrap();
+        let n = rings.axes[axis];
+        let u = rings.axes[(axis + 1) % 3];
+        let v = n.cross(u);
+        let on_ring = |degrees: f32| {
+            let a = degrees.to_radians();
+            rings.centre + 0.2 * (u * a.cos() + v * a.sin())
+        };
+        // Drag where nothing else could take the press or the path: as far on screen as
+        // can be from the other two rings, the ball and the IK handles.
+        let ring_at = |axis: usize, degrees: f32| {
+            let (u, v) = (rings.axes[(axis + 1) % 3], rings.axes[(axis + 2) % 3]);
+            let a = degrees.to_radians();
+            rings.centre + 0.2 * (u * a.cos() + v * a.sin())
+        };
+        let handles = [
+            "LeftHand",
+            "RightHand",
+            "LeftFoot",
+            "RightFoot",
+            "Head",
+            "Hips",
+        ];
+        let obstacles: Vec<egui::Pos2> = (0..3)
+            .filter(|&a| a != axis)
+            .flat_map(|a| (0..72).map(move |i| (a, i as f32 * 5.0)))
+            .map(|(a, d)| ring_at(a, d))
+            .chain([rings.centre])
+            .chain(handles.iter().map(|h| before[joint_index(app, h)].position))
+            .map(|p| pinhole(&camera, rect, p))
+            .collect();
+        let clearance = |start: f32| {
+            (0..=6)
                 .map(|i| pinhole(&camera, rect, on_ring(start + 5.0 * i as f32)))
-                .collect();
-            let revision = harness.state().requested_revision().unwrap();
-            drag_along(harness, &path);
-            let after = shown(harness.state(), posed);
-            let turn = Quat::from_axis_angle(n, 30f32.to_radians());
-            assert_turned(name, &before, &after, elbow, rings.centre, turn);
-            assert_eq!(
-                shown(harness.state(), 1 - posed),
-                partner,
-                "{name}: the partner is left alone"
-            );
-            assert!(
-                harness.state().requested_revision().unwrap() > revision,
-                "{name}: the drag sent no request"
-            );
-            harness.get_by_label("Undo").click();
-            harness.step();
-            assert_eq!(shown(harness.state(), posed), before, "{name}: undo");
-        });
-    }
+                .flat_map(|p| obstacles.iter().map(move |o| p.distance(*o)))
+                .fold(f32::INFINITY, f32::min)
+        };
+        let start = (0..36)
+            .map(|i| i as f32 * 10.0)
+            .max_by(|&a, &b| clearance(a).total_cmp(&clearance(b)))
+            .unwrap();
+        let path: Vec<egui::Pos2> = (0..=6)
+            .map(|i| pinhole(&camera, rect, on_ring(start + 5.0 * i as f32)))
+            .collect();
+        let revision = harness.state().requested_revision().unwrap();
+        drag_along(harness, &path);
+        let after = shown(harness.state(), posed);
+        let turn = Quat::from_axis_angle(n, 30f32.to_radians());
+        assert_turned(name, &before, &after, elbow, rings.centre, turn);
+        assert_eq!(
+            shown(harness.state(), 1 - posed),
+            partner,
+            "{name}: the partner is left alone"
+        );
+        assert!(
+            harness.state().requested_revision().unwrap() > revision,
+            "{name}: the drag sent no request"
+        );
+        harness.get_by_label("Undo").click();
+        harness.step();
+        assert_eq!(shown(harness.state(), posed), before, "{name}: undo");
+    });
     // The last gesture's in-between arrives from the network.
     step_until(&mut harness, "the posed in-between", |app| {
         app.track().is_complete()
@@ -251,74 +257,72 @@ fn posing_mirror_reflects_positions_and_orientations_and_undo_restores_the_keypo
         joint_index(harness.state(), "LeftHand"),
         joint_index(harness.state(), "RightHand"),
     );
-    for posed in [0, 1] {
-        on_each_root_edit(&mut harness, posed, |harness, name| {
-            let original = harness.state().document().scene().keyposes[0].clone();
-            let before = shown(harness.state(), posed);
-            let partner = shown(harness.state(), 1 - posed);
-            let revision = harness.state().requested_revision().unwrap();
-            harness.get_by_label("Mirror").click();
-            harness.step();
-            let once = shown(harness.state(), posed);
-            assert_eq!(
-                shown(harness.state(), 1 - posed),
-                partner,
-                "{name}: the partner is not touched"
-            );
-            // In the character's own root frame, each joint stands, faces and is upright as
-            // its mirror joint did, reflected (x -> -x): positions and orientations, so that
-            // the network gets no twisted hands or feet.
-            let to_root = root(&before).inverse();
-            let flip = |v: Vec3| Vec3::new(-v.x, v.y, v.z);
-            for j in 0..before.len() {
-                let (m, was) = (mirror[j], &before[mirror[j]]);
-                let got = once[j].transformed(&to_root);
-                let want = was.transformed(&to_root);
-                assert!(
-                    got.position.distance(flip(want.position)) < 1e-3,
-                    "{name}: joint {} stands at {} not {} (mirror of {})",
-                    names[j],
-                    got.position,
-                    flip(want.position),
-                    names[m]
-                );
-                assert!(
-                    got.forward.distance(flip(want.forward)) < 1e-3
-                        && got.up.distance(flip(want.up)) < 1e-3,
-                    "{name}: joint {} is turned wrong: forward {} up {}, want {} {}",
-                    names[j],
-                    got.forward,
-                    got.up,
-                    flip(want.forward),
-                    flip(want.up)
-                );
-            }
+    on_every_case(&mut harness, |harness, posed, name| {
+        let original = harness.state().document().scene().keyposes[0].clone();
+        let before = shown(harness.state(), posed);
+        let partner = shown(harness.state(), 1 - posed);
+        let revision = harness.state().requested_revision().unwrap();
+        harness.get_by_label("Mirror").click();
+        harness.step();
+        let once = shown(harness.state(), posed);
+        assert_eq!(
+            shown(harness.state(), 1 - posed),
+            partner,
+            "{name}: the partner is not touched"
+        );
+        // In the character's own root frame, each joint stands, faces and is upright as
+        // its mirror joint did, reflected (x -> -x): positions and orientations, so that
+        // the network gets no twisted hands or feet.
+        let to_root = root(&before).inverse();
+        let flip = |v: Vec3| Vec3::new(-v.x, v.y, v.z);
+        for j in 0..before.len() {
+            let (m, was) = (mirror[j], &before[mirror[j]]);
+            let got = once[j].transformed(&to_root);
+            let want = was.transformed(&to_root);
             assert!(
-                before[l].transformed(&to_root).position.x.abs() > 0.05
-                    && before[r].transformed(&to_root).position.x.abs() > 0.05,
-                "{name}: the hands stand off the body's plane"
+                got.position.distance(flip(want.position)) < 1e-3,
+                "{name}: joint {} stands at {} not {} (mirror of {})",
+                names[j],
+                got.position,
+                flip(want.position),
+                names[m]
             );
-            harness.get_by_label("Mirror").click();
-            harness.step();
-            let twice = shown(harness.state(), posed);
-            for (a, b) in twice.iter().zip(&before) {
-                assert!(
-                    a.position.distance(b.position) < 1e-4,
-                    "{name}: mirrored twice"
-                );
-            }
-            assert!(harness.state().requested_revision().unwrap() >= revision + 2);
-            harness.get_by_label("Undo").click();
-            harness.step();
-            harness.get_by_label("Undo").click();
-            harness.step();
-            assert_eq!(
-                harness.state().document().scene().keyposes[0],
-                original,
-                "{name}: undo twice, byte for byte"
+            assert!(
+                got.forward.distance(flip(want.forward)) < 1e-3
+                    && got.up.distance(flip(want.up)) < 1e-3,
+                "{name}: joint {} is turned wrong: forward {} up {}, want {} {}",
+                names[j],
+                got.forward,
+                got.up,
+                flip(want.forward),
+                flip(want.up)
             );
-        });
-    }
+        }
+        assert!(
+            before[l].transformed(&to_root).position.x.abs() > 0.05
+                && before[r].transformed(&to_root).position.x.abs() > 0.05,
+            "{name}: the hands stand off the body's plane"
+        );
+        harness.get_by_label("Mirror").click();
+        harness.step();
+        let twice = shown(harness.state(), posed);
+        for (a, b) in twice.iter().zip(&before) {
+            assert!(
+                a.position.distance(b.position) < 1e-4,
+                "{name}: mirrored twice"
+            );
+        }
+        assert!(harness.state().requested_revision().unwrap() >= revision + 2);
+        harness.get_by_label("Undo").click();
+        harness.step();
+        harness.get_by_label("Undo").click();
+        harness.step();
+        assert_eq!(
+            harness.state().document().scene().keyposes[0],
+            original,
+            "{name}: undo twice, byte for byte"
+        );
+    });
 }
 
 #[test]
@@ -327,49 +331,47 @@ fn posing_the_turn_field_turns_about_the_local_axis_by_the_dragged_amount() {
         return;
     };
     let elbow = joint_index(harness.state(), "LeftForeArm");
-    for posed in [0, 1] {
-        on_each_root_edit(&mut harness, posed, |harness, name| {
-            harness.state_mut().select_joint(Some(elbow));
+    on_every_case(&mut harness, |harness, posed, name| {
+        harness.state_mut().select_joint(Some(elbow));
+        harness.step();
+        let before = shown(harness.state(), posed);
+        let x_axis = duet_engine::posing::local_axes(&before[elbow]).x_axis;
+        let revision = harness.state().requested_revision().unwrap();
+        // "Turn X" dragged 30 points to the right: half a degree a point, so about +15
+        // degrees about the elbow's own X axis.
+        let field = harness.get_by_label("Turn X").rect().center();
+        harness.drag_at(field);
+        harness.step();
+        for dx in [10.0, 20.0, 30.0] {
+            harness.hover_at(field + egui::vec2(dx, 0.0));
             harness.step();
-            let before = shown(harness.state(), posed);
-            let x_axis = duet_engine::posing::local_axes(&before[elbow]).x_axis;
-            let revision = harness.state().requested_revision().unwrap();
-            // "Turn X" dragged 30 points to the right: half a degree a point, so about +15
-            // degrees about the elbow's own X axis.
-            let field = harness.get_by_label("Turn X").rect().center();
-            harness.drag_at(field);
-            harness.step();
-            for dx in [10.0, 20.0, 30.0] {
-                harness.hover_at(field + egui::vec2(dx, 0.0));
-                harness.step();
-            }
-            harness.drop_at(field + egui::vec2(30.0, 0.0));
-            harness.step();
-            let after = shown(harness.state(), posed);
-            let pivot = before[elbow].position;
-            // The turn the elbow took, from its own orientation: about its X axis, by about +15.
-            let (axis, angle) =
-                (after[elbow].rotation() * before[elbow].rotation().inverse()).to_axis_angle();
-            let degrees = angle.to_degrees() * axis.dot(x_axis).signum();
-            let off = axis
-                .angle_between(x_axis * axis.dot(x_axis).signum())
-                .to_degrees();
-            assert!(
-                off < 2.0,
-                "{name}: turned about an axis {off} degrees off the local X"
-            );
-            assert!(
-                (7.5..=22.5).contains(&degrees),
-                "{name}: the drag turned the elbow {degrees} degrees about X (about +15 wanted)"
-            );
-            let turn = Quat::from_axis_angle(x_axis, degrees.to_radians());
-            assert_turned(name, &before, &after, elbow, pivot, turn);
-            assert!(harness.state().requested_revision().unwrap() > revision);
-            harness.get_by_label("Undo").click();
-            harness.step();
-            assert_eq!(shown(harness.state(), posed), before, "{name}: undo");
-        });
-    }
+        }
+        harness.drop_at(field + egui::vec2(30.0, 0.0));
+        harness.step();
+        let after = shown(harness.state(), posed);
+        let pivot = before[elbow].position;
+        // The turn the elbow took, from its own orientation: about its X axis, by about +15.
+        let (axis, angle) =
+            (after[elbow].rotation() * before[elbow].rotation().inverse()).to_axis_angle();
+        let degrees = angle.to_degrees() * axis.dot(x_axis).signum();
+        let off = axis
+            .angle_between(x_axis * axis.dot(x_axis).signum())
+            .to_degrees();
+        assert!(
+            off < 2.0,
+            "{name}: turned about an axis {off} degrees off the local X"
+        );
+        assert!(
+            (7.5..=22.5).contains(&degrees),
+            "{name}: the drag turned the elbow {degrees} degrees about X (about +15 wanted)"
+        );
+        let turn = Quat::from_axis_angle(x_axis, degrees.to_radians());
+        assert_turned(name, &before, &after, elbow, pivot, turn);
+        assert!(harness.state().requested_revision().unwrap() > revision);
+        harness.get_by_label("Undo").click();
+        harness.step();
+        assert_eq!(shown(harness.state(), posed), before, "{name}: undo");
+    });
 }
 
 #[test]
@@ -381,48 +383,46 @@ fn posing_reset_joint_resets_only_that_joint_and_reset_pose_the_keypose() {
         joint_index(harness.state(), "LeftArm"),
         joint_index(harness.state(), "LeftForeArm"),
     );
-    for posed in [0, 1] {
-        on_each_root_edit(&mut harness, posed, |harness, name| {
-            let original = harness.state().document().scene().keyposes[0].clone();
-            let before = shown(harness.state(), posed);
-            // Two joints turned: the shoulder 20 degrees about Y, the elbow 30 about X.
-            for (joint, axis, degrees) in [(shoulder, 1, 20.0), (elbow, 0, 30.0)] {
-                harness.state_mut().select_joint(Some(joint));
-                harness.state_mut().turn_selected_joint(axis, degrees);
-                harness.step();
-            }
-            let revision = harness.state().requested_revision().unwrap();
-            harness.state_mut().select_joint(Some(elbow));
+    on_every_case(&mut harness, |harness, posed, name| {
+        let original = harness.state().document().scene().keyposes[0].clone();
+        let before = shown(harness.state(), posed);
+        // Two joints turned: the shoulder 20 degrees about Y, the elbow 30 about X.
+        for (joint, axis, degrees) in [(shoulder, 1, 20.0), (elbow, 0, 30.0)] {
+            harness.state_mut().select_joint(Some(joint));
+            harness.state_mut().turn_selected_joint(axis, degrees);
             harness.step();
-            harness.get_by_label("Reset joint").click();
-            harness.step();
-            assert!(harness.state().requested_revision().unwrap() > revision);
-            let after = shown(harness.state(), posed);
-            // The elbow has its captured turn relative to the shoulder back...
-            let local = |f: &[JointFeature]| f[shoulder].rotation().inverse() * f[elbow].rotation();
-            let off = local(&after).angle_between(local(&before)).to_degrees();
-            assert!(
-                off < 0.1,
-                "{name}: the elbow is {off} degrees off its capture"
-            );
-            // ...and the shoulder keeps its turn: Reset joint is not Reset pose.
-            let kept = after[shoulder]
-                .rotation()
-                .angle_between(before[shoulder].rotation())
-                .to_degrees();
-            assert!(
-                (kept - 20.0).abs() < 0.5,
-                "{name}: the shoulder is turned {kept} degrees, 20 wanted"
-            );
-            harness.get_by_label("Reset pose").click();
-            harness.step();
-            assert_eq!(
-                harness.state().document().scene().keyposes[0],
-                original,
-                "{name}: Reset pose gives the keypose back as captured"
-            );
-        });
-    }
+        }
+        let revision = harness.state().requested_revision().unwrap();
+        harness.state_mut().select_joint(Some(elbow));
+        harness.step();
+        harness.get_by_label("Reset joint").click();
+        harness.step();
+        assert!(harness.state().requested_revision().unwrap() > revision);
+        let after = shown(harness.state(), posed);
+        // The elbow has its captured turn relative to the shoulder back...
+        let local = |f: &[JointFeature]| f[shoulder].rotation().inverse() * f[elbow].rotation();
+        let off = local(&after).angle_between(local(&before)).to_degrees();
+        assert!(
+            off < 0.1,
+            "{name}: the elbow is {off} degrees off its capture"
+        );
+        // ...and the shoulder keeps its turn: Reset joint is not Reset pose.
+        let kept = after[shoulder]
+            .rotation()
+            .angle_between(before[shoulder].rotation())
+            .to_degrees();
+        assert!(
+            (kept - 20.0).abs() < 0.5,
+            "{name}: the shoulder is turned {kept} degrees, 20 wanted"
+        );
+        harness.get_by_label("Reset pose").click();
+        harness.step();
+        assert_eq!(
+            harness.state().document().scene().keyposes[0],
+            original,
+            "{name}: Reset pose gives the keypose back as captured"
+        );
+    });
 }
 
 /// `pose` moved rigidly from the root frame `from` to the root frame `to`: the expected result
@@ -451,45 +451,43 @@ fn posing_copy_and_swap_put_each_pose_on_the_other_characters_root() {
     let Some(mut harness) = ready_editor() else {
         return;
     };
-    for posed in [0, 1] {
-        on_each_root_edit(&mut harness, posed, |harness, name| {
-            let other = 1 - posed;
-            let (a, b) = (shown(harness.state(), posed), shown(harness.state(), other));
-            let (ra, rb) = (root(&a), root(&b));
-            let copy = ["Copy to B", "Copy to A"][posed];
-            let revision = harness.state().requested_revision().unwrap();
-            harness.get_by_label(copy).click();
-            harness.step();
-            assert!(harness.state().requested_revision().unwrap() > revision);
-            let app = harness.state();
-            assert_eq!(
-                shown(app, posed),
-                a,
-                "{name}: {copy} leaves the posed one alone"
-            );
-            let copied = shown(app, other);
-            assert_near(name, copy, &copied, &moved(&a, ra, rb));
-            // It stands where the panel shows the partner: its root did not move.
-            let (was, now) = (rb.translation, root(&copied).translation);
-            assert!(
-                now.distance(was) < 0.01,
-                "{name}: {copy} moved the root {was} -> {now}"
-            );
-            harness.get_by_label("Undo").click();
-            harness.step();
-            assert_eq!(shown(harness.state(), other), b, "{name}: undo {copy}");
-            // Swap: each takes the other's pose where it stands; one undo step.
-            harness.get_by_label("Swap A and B").click();
-            harness.step();
-            let app = harness.state();
-            assert_near(name, "swap", &shown(app, other), &moved(&a, ra, rb));
-            assert_near(name, "swap", &shown(app, posed), &moved(&b, rb, ra));
-            harness.get_by_label("Undo").click();
-            harness.step();
-            assert_eq!(shown(harness.state(), posed), a, "{name}: undo swap");
-            assert_eq!(shown(harness.state(), other), b, "{name}: undo swap");
-        });
-    }
+    on_every_case(&mut harness, |harness, posed, name| {
+        let other = 1 - posed;
+        let (a, b) = (shown(harness.state(), posed), shown(harness.state(), other));
+        let (ra, rb) = (root(&a), root(&b));
+        let copy = ["Copy to B", "Copy to A"][posed];
+        let revision = harness.state().requested_revision().unwrap();
+        harness.get_by_label(copy).click();
+        harness.step();
+        assert!(harness.state().requested_revision().unwrap() > revision);
+        let app = harness.state();
+        assert_eq!(
+            shown(app, posed),
+            a,
+            "{name}: {copy} leaves the posed one alone"
+        );
+        let copied = shown(app, other);
+        assert_near(name, copy, &copied, &moved(&a, ra, rb));
+        // It stands where the panel shows the partner: its root did not move.
+        let (was, now) = (rb.translation, root(&copied).translation);
+        assert!(
+            now.distance(was) < 0.01,
+            "{name}: {copy} moved the root {was} -> {now}"
+        );
+        harness.get_by_label("Undo").click();
+        harness.step();
+        assert_eq!(shown(harness.state(), other), b, "{name}: undo {copy}");
+        // Swap: each takes the other's pose where it stands; one undo step.
+        harness.get_by_label("Swap A and B").click();
+        harness.step();
+        let app = harness.state();
+        assert_near(name, "swap", &shown(app, other), &moved(&a, ra, rb));
+        assert_near(name, "swap", &shown(app, posed), &moved(&b, rb, ra));
+        harness.get_by_label("Undo").click();
+        harness.step();
+        assert_eq!(shown(harness.state(), posed), a, "{name}: undo swap");
+        assert_eq!(shown(harness.state(), other), b, "{name}: undo swap");
+    });
 }
 
 #[test]
@@ -508,56 +506,54 @@ fn posing_an_ik_drag_brings_the_wrist_to_the_target_within_the_hinge_limits() {
             .angle_between(f[wrist].position - f[elbow].position)
             .to_degrees()
     };
-    for posed in [0, 1] {
-        on_each_root_edit(&mut harness, posed, |harness, name| {
-            let camera = harness.state().camera();
-            let before = shown(harness.state(), posed);
-            let (right, up) = camera_basis(&camera);
-            // A reachable target: the wrist follows within a centimetre.
-            let target = before[wrist].position + 0.08 * right - 0.05 * up;
-            drag_handle(harness, before[wrist].position, target);
-            let after = shown(harness.state(), posed);
-            let reached = after[wrist].position.distance(target);
-            assert!(
-                reached < 0.01,
-                "{name}: the wrist is {reached} m from the target"
-            );
-            assert!(
-                after[shoulder].position.distance(before[shoulder].position) < 1e-4,
-                "{name}: the shoulder moved"
-            );
-            let angle = hinge(&after);
-            assert!(
-                (25.0 - 0.1..=179.0 + 0.1).contains(&angle),
-                "{name}: elbow at {angle} degrees, outside 25 to 179"
-            );
-            harness.get_by_label("Undo").click();
-            harness.step();
-            // Out of reach, 80 cm on from the wrist away from the shoulder (in the plane the
-            // handle moves in): the arm straightens to its limit, pointing at the target.
-            let normal = (camera.eye() - camera.target).normalize_or_zero();
-            let out = before[wrist].position - before[shoulder].position;
-            let away = (out - normal * out.dot(normal)).normalize_or_zero();
-            let target = before[wrist].position + 0.8 * away;
-            drag_handle(harness, before[wrist].position, target);
-            let after = shown(harness.state(), posed);
-            let angle = hinge(&after);
-            assert!(
-                (angle - 179.0).abs() < 0.5,
-                "{name}: out of reach, the elbow is at {angle} degrees, 179 wanted"
-            );
-            let aim = (after[wrist].position - after[shoulder].position)
-                .angle_between(target - after[shoulder].position)
-                .to_degrees();
-            assert!(
-                aim < 1.0,
-                "{name}: the arm points {aim} degrees off the target"
-            );
-            harness.get_by_label("Undo").click();
-            harness.step();
-            assert_eq!(shown(harness.state(), posed), before, "{name}: undo");
-        });
-    }
+    on_every_case(&mut harness, |harness, posed, name| {
+        let camera = harness.state().camera();
+        let before = shown(harness.state(), posed);
+        let (right, up) = camera_basis(&camera);
+        // A reachable target: the wrist follows within a centimetre.
+        let target = before[wrist].position + 0.08 * right - 0.05 * up;
+        drag_handle(harness, before[wrist].position, target);
+        let after = shown(harness.state(), posed);
+        let reached = after[wrist].position.distance(target);
+        assert!(
+            reached < 0.01,
+            "{name}: the wrist is {reached} m from the target"
+        );
+        assert!(
+            after[shoulder].position.distance(before[shoulder].position) < 1e-4,
+            "{name}: the shoulder moved"
+        );
+        let angle = hinge(&after);
+        assert!(
+            (25.0 - 0.1..=179.0 + 0.1).contains(&angle),
+            "{name}: elbow at {angle} degrees, outside 25 to 179"
+        );
+        harness.get_by_label("Undo").click();
+        harness.step();
+        // Out of reach, 80 cm on from the wrist away from the shoulder (in the plane the
+        // handle moves in): the arm straightens to its limit, pointing at the target.
+        let normal = (camera.eye() - camera.target).normalize_or_zero();
+        let out = before[wrist].position - before[shoulder].position;
+        let away = (out - normal * out.dot(normal)).normalize_or_zero();
+        let target = before[wrist].position + 0.8 * away;
+        drag_handle(harness, before[wrist].position, target);
+        let after = shown(harness.state(), posed);
+        let angle = hinge(&after);
+        assert!(
+            (angle - 179.0).abs() < 0.5,
+            "{name}: out of reach, the elbow is at {angle} degrees, 179 wanted"
+        );
+        let aim = (after[wrist].position - after[shoulder].position)
+            .angle_between(target - after[shoulder].position)
+            .to_degrees();
+        assert!(
+            aim < 1.0,
+            "{name}: the arm points {aim} degrees off the target"
+        );
+        harness.get_by_label("Undo").click();
+        harness.step();
+        assert_eq!(shown(harness.state(), posed), before, "{name}: undo");
+    });
 }
 
 /// The feet joints that must stay put when the hips are dragged.
@@ -575,27 +571,25 @@ fn posing_a_hips_drag_keeps_both_feet_within_a_centimetre() {
     };
     let hips = joint_index(harness.state(), "Hips");
     let feet = feet(harness.state());
-    for posed in [0, 1] {
-        on_each_root_edit(&mut harness, posed, |harness, name| {
-            let before = shown(harness.state(), posed);
-            let (right, up) = camera_basis(&harness.state().camera());
-            let target = before[hips].position + 0.05 * right - 0.06 * up;
-            drag_handle(harness, before[hips].position, target);
-            let after = shown(harness.state(), posed);
-            let followed = after[hips].position.distance(target);
-            assert!(
-                followed < 0.01,
-                "{name}: the hips are {followed} m off the target"
-            );
-            for &f in &feet {
-                let moved = after[f].position.distance(before[f].position);
-                assert!(moved < 0.01, "{name}: foot joint {f} moved {moved} m");
-            }
-            harness.get_by_label("Undo").click();
-            harness.step();
-            assert_eq!(shown(harness.state(), posed), before, "{name}: undo");
-        });
-    }
+    on_every_case(&mut harness, |harness, posed, name| {
+        let before = shown(harness.state(), posed);
+        let (right, up) = camera_basis(&harness.state().camera());
+        let target = before[hips].position + 0.05 * right - 0.06 * up;
+        drag_handle(harness, before[hips].position, target);
+        let after = shown(harness.state(), posed);
+        let followed = after[hips].position.distance(target);
+        assert!(
+            followed < 0.01,
+            "{name}: the hips are {followed} m off the target"
+        );
+        for &f in &feet {
+            let moved = after[f].position.distance(before[f].position);
+            assert!(moved < 0.01, "{name}: foot joint {f} moved {moved} m");
+        }
+        harness.get_by_label("Undo").click();
+        harness.step();
+        assert_eq!(shown(harness.state(), posed), before, "{name}: undo");
+    });
 }
 
 /// The issue's own steps, through the real window: turn keypose 1's A by 90 degrees, export,
@@ -657,25 +651,23 @@ fn posing_clicking_a_joint_on_the_keypose_selects_it() {
         return;
     };
     let elbow = joint_index(harness.state(), "LeftForeArm");
-    for posed in [0, 1] {
-        on_each_root_edit(&mut harness, posed, |harness, name| {
-            let app = harness.state();
-            let at = pinhole(
-                &app.camera(),
-                app.viewport_rect().unwrap(),
-                shown(app, posed)[elbow].position,
-            );
-            assert_eq!(app.selection().joint, None, "{name}");
-            harness.hover_at(at);
-            harness.step();
-            harness.drag_at(at);
-            harness.step();
-            harness.drop_at(at);
-            harness.step();
-            assert_eq!(harness.state().selection().joint, Some(elbow), "{name}");
-            assert!(harness.state().joint_gizmo().is_some(), "{name}");
-        });
-    }
+    on_every_case(&mut harness, |harness, posed, name| {
+        let app = harness.state();
+        let at = pinhole(
+            &app.camera(),
+            app.viewport_rect().unwrap(),
+            shown(app, posed)[elbow].position,
+        );
+        assert_eq!(app.selection().joint, None, "{name}");
+        harness.hover_at(at);
+        harness.step();
+        harness.drag_at(at);
+        harness.step();
+        harness.drop_at(at);
+        harness.step();
+        assert_eq!(harness.state().selection().joint, Some(elbow), "{name}");
+        assert!(harness.state().joint_gizmo().is_some(), "{name}");
+    });
 }
 
 #[test]
@@ -684,45 +676,43 @@ fn posing_a_partner_suggestion_lands_the_partner_where_the_data_placed_it() {
         return;
     };
     step_until(&mut harness, "the partner index", EditorApp::partners_ready);
-    for posed in [0, 1] {
-        on_each_root_edit(&mut harness, posed, |harness, name| {
-            let before = harness.state().document().scene().keyposes[0].clone();
-            let revision = harness.state().requested_revision().unwrap();
-            harness.get_by_label("Suggest partner").click();
-            harness.step();
-            let suggestions = harness.state().partner_suggestions().to_vec();
-            assert_eq!(suggestions.len(), 5, "{name}");
-            assert!(
-                suggestions
-                    .windows(2)
-                    .all(|w| w[0].distance <= w[1].distance),
-                "{name}: not nearest first"
-            );
-            harness.get_by_label("Take 2").click();
-            harness.step();
-            let app = harness.state();
-            let after = &app.document().scene().keyposes[0];
-            assert_eq!(
-                after.poses[posed], before.poses[posed],
-                "{name}: posed one moved"
-            );
-            assert_eq!(
-                after.edits, before.edits,
-                "{name}: the panel's fields changed"
-            );
-            assert_near(
-                name,
-                "Take 2",
-                &shown(app, 1 - posed),
-                &suggestions[1]
-                    .partner
-                    .iter()
-                    .map(|f| f.position)
-                    .collect::<Vec<_>>(),
-            );
-            assert!(app.requested_revision().unwrap() > revision, "{name}");
-        });
-    }
+    on_every_case(&mut harness, |harness, posed, name| {
+        let before = harness.state().document().scene().keyposes[0].clone();
+        let revision = harness.state().requested_revision().unwrap();
+        harness.get_by_label("Suggest partner").click();
+        harness.step();
+        let suggestions = harness.state().partner_suggestions().to_vec();
+        assert_eq!(suggestions.len(), 5, "{name}");
+        assert!(
+            suggestions
+                .windows(2)
+                .all(|w| w[0].distance <= w[1].distance),
+            "{name}: not nearest first"
+        );
+        harness.get_by_label("Take 2").click();
+        harness.step();
+        let app = harness.state();
+        let after = &app.document().scene().keyposes[0];
+        assert_eq!(
+            after.poses[posed], before.poses[posed],
+            "{name}: posed one moved"
+        );
+        assert_eq!(
+            after.edits, before.edits,
+            "{name}: the panel's fields changed"
+        );
+        assert_near(
+            name,
+            "Take 2",
+            &shown(app, 1 - posed),
+            &suggestions[1]
+                .partner
+                .iter()
+                .map(|f| f.position)
+                .collect::<Vec<_>>(),
+        );
+        assert!(app.requested_revision().unwrap() > revision, "{name}");
+    });
     // Both characters moved and turned together keep the pair as the data has it: the nearest
     // frame is the keypose's own, and taking it leaves the partner where it stands. (A query
     // that swapped the two characters would hand B the posed character's pose.)
@@ -766,41 +756,39 @@ fn posing_the_ball_rolls_the_joint_the_way_the_mouse_goes_and_the_head_handle_ai
         joint_index(app, "Neck"),
         joint_index(app, "Head"),
     );
-    for posed in [0, 1] {
-        on_each_root_edit(&mut harness, posed, |harness, name| {
-            harness.state_mut().select_joint(Some(elbow));
-            harness.step();
-            let camera = harness.state().camera();
-            let before = shown(harness.state(), posed);
-            // The ball: from the elbow 4 cm to the right across the plane facing the camera,
-            // which rolls the joint about the axis in that plane perpendicular to the drag, a
-            // radian per ring radius (0.2 m): 0.2 radians here.
-            let (right, _) = camera_basis(&camera);
-            let pivot = before[elbow].position;
-            drag_handle(harness, pivot, pivot + 0.04 * right);
-            let after = shown(harness.state(), posed);
-            let normal = (camera.eye() - camera.target).normalize_or_zero();
-            let turn = Quat::from_axis_angle(normal.cross(right).normalize_or_zero(), 0.2);
-            assert_turned(name, &before, &after, elbow, pivot, turn);
-            harness.get_by_label("Undo").click();
-            harness.step();
-            // The head handle: dragged 6 cm to the right, the neck turns to aim it there.
-            harness.state_mut().select_joint(None);
-            harness.step();
-            let before = shown(harness.state(), posed);
-            let target = before[head].position + 0.06 * right;
-            drag_handle(harness, before[head].position, target);
-            let after = shown(harness.state(), posed);
-            assert!(
-                after[neck].position.distance(before[neck].position) < 1e-5,
-                "{name}: the neck moved"
-            );
-            let aimed = (after[head].position - after[neck].position).normalize_or_zero();
-            let wanted = (target - after[neck].position).normalize_or_zero();
-            let off = aimed.angle_between(wanted).to_degrees();
-            assert!(off < 1.0, "{name}: the head points {off} degrees off");
-            harness.get_by_label("Undo").click();
-            harness.step();
-        });
-    }
+    on_every_case(&mut harness, |harness, posed, name| {
+        harness.state_mut().select_joint(Some(elbow));
+        harness.step();
+        let camera = harness.state().camera();
+        let before = shown(harness.state(), posed);
+        // The ball: from the elbow 4 cm to the right across the plane facing the camera,
+        // which rolls the joint about the axis in that plane perpendicular to the drag, a
+        // radian per ring radius (0.2 m): 0.2 radians here.
+        let (right, _) = camera_basis(&camera);
+        let pivot = before[elbow].position;
+        drag_handle(harness, pivot, pivot + 0.04 * right);
+        let after = shown(harness.state(), posed);
+        let normal = (camera.eye() - camera.target).normalize_or_zero();
+        let turn = Quat::from_axis_angle(normal.cross(right).normalize_or_zero(), 0.2);
+        assert_turned(name, &before, &after, elbow, pivot, turn);
+        harness.get_by_label("Undo").click();
+        harness.step();
+        // The head handle: dragged 6 cm to the right, the neck turns to aim it there.
+        harness.state_mut().select_joint(None);
+        harness.step();
+        let before = shown(harness.state(), posed);
+        let target = before[head].position + 0.06 * right;
+        drag_handle(harness, before[head].position, target);
+        let after = shown(harness.state(), posed);
+        assert!(
+            after[neck].position.distance(before[neck].position) < 1e-5,
+            "{name}: the neck moved"
+        );
+        let aimed = (after[head].position - after[neck].position).normalize_or_zero();
+        let wanted = (target - after[neck].position).normalize_or_zero();
+        let off = aimed.angle_between(wanted).to_degrees();
+        assert!(off < 1.0, "{name}: the head points {off} degrees off");
+        harness.get_by_label("Undo").click();
+        harness.step();
+    });
 }
