@@ -193,14 +193,13 @@ struct Events {
 }
 
 impl Events {
-    fn send(&self, event: Event) -> Result<(), std::sync::mpsc::SendError<Event>> {
-        let sent = self.tx.send(event);
-        if sent.is_ok()
-            && let Some(waker) = &self.waker
-        {
+    /// Sends `event` and wakes the reader; `Gone` when the reader has dropped its end.
+    fn send(&self, event: Event) -> Result<(), Gone> {
+        self.tx.send(event).map_err(|_| Gone)?;
+        if let Some(waker) = &self.waker {
             waker.wake();
         }
-        sent
+        Ok(())
     }
 }
 
@@ -539,7 +538,7 @@ struct Gone;
 
 impl State {
     fn emit(&self, event: Event) -> Result<(), Gone> {
-        self.events.send(event).map_err(|_| Gone)
+        self.events.send(event)
     }
 
     fn run(&mut self, source: ModelSource) {
