@@ -423,7 +423,7 @@ fn a_frame_time_that_would_multiply_the_frames_is_refused_before_resampling() {
         "4",
     ]);
     assert!(out.status.success());
-    let slow = |path: &std::path::Path| {
+    let slow = |path: &Path| {
         let text = std::fs::read_to_string(path).unwrap();
         let text: Vec<String> = text
             .lines()
