@@ -39,6 +39,9 @@ pub fn run(args: &Args) -> Result<()> {
         bail!("the output {} must end in .glb", args.out.display());
     }
     duet_motion::output::check(&args.out, duet_motion::output::Kind::Glb, &[])?;
+    if let Some(still) = &args.still {
+        duet_motion::output::check(still, duet_motion::output::Kind::Png, &[&args.out])?;
+    }
     let (skeleton, name) = if args.skeleton.eq_ignore_ascii_case("mixamo") {
         (duet_data::mixamo::skeleton(), "mannequin_mixamo".to_owned())
     } else {
@@ -55,13 +58,31 @@ pub fn run(args: &Args) -> Result<()> {
         )
     };
     let bytes = super::characters::mannequin_glb(&skeleton, &name, colors::KEY_A)?;
-    duet_render::gltf_io::write_file(&args.out, &bytes)?;
-    // Read it back the way any character is loaded, so a file that would not load is never left
-    // behind silently.
-    let mesh = duet_render::gltf_io::load_character(&args.out)?;
-    if let Some(still) = &args.still {
-        render_still(&skeleton, mesh.clone(), still)?;
-        println!("wrote {}", still.display());
+    // Read back the way any character is loaded, so a file that would not load is never
+    // written; the still is made before anything is written, and the two files are written
+    // together: a still that cannot be written leaves no GLB behind, and the other way round.
+    let mesh = duet_render::gltf_io::from_slice(&bytes, &name, None).with_context(|| {
+        format!(
+            "the mannequin for {} does not load back",
+            args.out.display()
+        )
+    })?;
+    let still = match &args.still {
+        Some(path) => Some((path, render_still(&skeleton, mesh.clone())?)),
+        None => None,
+    };
+    if let Some((path, png)) = &still {
+        duet_motion::output::write_atomic(path, png)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if let Err(e) = duet_render::gltf_io::write_file(&args.out, &bytes) {
+        if let Some((path, _)) = &still {
+            let _ = std::fs::remove_file(path);
+        }
+        return Err(e.into());
+    }
+    if let Some((path, _)) = &still {
+        println!("wrote {}", path.display());
     }
     println!(
         "wrote {}: {} joints, {} vertices, {} triangles, {} bytes",
@@ -74,12 +95,11 @@ pub fn run(args: &Args) -> Result<()> {
     Ok(())
 }
 
-/// The mannequin standing in its rest pose, seen from the front three-quarter.
+/// The mannequin standing in its rest pose, seen from the front three-quarter, as PNG bytes.
 fn render_still(
     skeleton: &duet_motion::Skeleton,
     mesh: duet_render::SkinnedMesh,
-    path: &std::path::Path,
-) -> Result<()> {
+) -> Result<Vec<u8>> {
     use duet_render::offscreen::{OffscreenOptions, OffscreenRenderer};
     use duet_render::{Character, DrawCharacter, OrbitCamera, Scene};
     let character = Character::new(mesh, skeleton)?;
@@ -104,9 +124,10 @@ fn render_still(
         joint_matrices,
         color: colors::KEY_A,
     });
+    let mut png = Vec::new();
     renderer
         .render(&scene)?
-        .save(path)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .context("cannot encode the still as PNG")?;
+    Ok(png)
 }

@@ -284,6 +284,22 @@ fn nothing_a_user_owns_is_overwritten() {
         "is not a glTF binary",
     );
     assert_eq!(bytes(&glb), before);
+    // A still that cannot be written (its folder does not exist) used to leave the GLB behind
+    // after exit 1: now neither is written.
+    let fresh = d.path("fresh.glb");
+    refused(
+        &[
+            "mannequin",
+            "--skeleton",
+            "mixamo",
+            "--out",
+            fresh.to_str().unwrap(),
+            "--still",
+            d.path("no-such-folder/still.png").to_str().unwrap(),
+        ],
+        "still.png",
+    );
+    assert!(!fresh.exists(), "the GLB was left behind");
     // synth into a folder that holds another data set: no manifest is added.
     let data = Dir::new("dataset");
     std::fs::copy(bvh_fixture(), data.path("60_01.bvh")).unwrap();
