@@ -134,7 +134,26 @@ pub(crate) fn fit_linear_prior(
     Ok(())
 }
 
+/// Where the run's split is kept: `--split`, else beside the checkpoint.
+fn split_path(args: &Args) -> PathBuf {
+    args.split
+        .clone()
+        .unwrap_or_else(|| args.out.with_extension("split.json"))
+}
+
+/// Trains; a run that fails removes the split it created (a split that was there before, the
+/// user's or an earlier run's, stays).
 pub fn run(args: &Args) -> Result<()> {
+    let split = split_path(args);
+    let existed = split.exists();
+    let result = run_training(args);
+    if result.is_err() && !existed && split.exists() {
+        let _ = std::fs::remove_file(&split);
+    }
+    result
+}
+
+fn run_training(args: &Args) -> Result<()> {
     let csv = args
         .csv
         .clone()
@@ -202,10 +221,7 @@ pub fn run(args: &Args) -> Result<()> {
         ..file.windows.unwrap_or_default()
     };
 
-    let split_path = args
-        .split
-        .clone()
-        .unwrap_or_else(|| args.out.with_extension("split.json"));
+    let split_path = split_path(args);
     let split = Split::load_or_create(&split_path, &dataset.take_ids(), train_config.seed)
         .context("cannot set up the split")?;
     let train_windows = windows::sample(&dataset, split.part(Part::Train), &window_config)

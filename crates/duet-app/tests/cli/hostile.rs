@@ -489,3 +489,49 @@ fn a_frame_time_that_would_multiply_the_frames_is_refused_before_resampling() {
     );
     assert!(!d.path("o.bvh").exists());
 }
+
+/// A training run that fails after it made its split (takes too short for a window) leaves no
+/// split behind; a split the user gave stays as it was.
+#[test]
+fn a_failing_train_leaves_no_split_behind() {
+    let d = Dir::new("failing-train");
+    let data = d.path("short");
+    let out = duet(&[
+        "synth",
+        "--out",
+        data.to_str().unwrap(),
+        "--seconds",
+        "3",
+        "--bout-seconds",
+        "1",
+    ]);
+    assert!(out.status.success());
+    let data_s = data.to_str().unwrap();
+    let model = d.s("m.safetensors");
+    refused(
+        &["train", "--data", data_s, "--out", &model, "--steps", "1"],
+        "too short for a 50-frame window",
+    );
+    assert_eq!(entries(&d.0), ["short"], "the failed run left files behind");
+    // A split the user keeps is not theirs to lose.
+    let own = d.path("own.split.json");
+    std::fs::write(
+        &own,
+        "{\"seed\": 1, \"train\": [], \"validation\": [], \"test\": []}",
+    )
+    .unwrap();
+    let before = bytes(&own);
+    let out = duet(&[
+        "train",
+        "--data",
+        data_s,
+        "--out",
+        &model,
+        "--steps",
+        "1",
+        "--split",
+        own.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert_eq!(bytes(&own), before, "the user's split changed");
+}
