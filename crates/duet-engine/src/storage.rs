@@ -302,27 +302,83 @@ impl Autosave {
     /// The autosaved scene for `scene` (None: the unsaved scene), when there is one that loads,
     /// is not older than the scene file and differs from it: what a crash would otherwise have
     /// lost.
-    pub fn recover(scene: Option<&Path>) -> Option<SceneDoc> {
+    pub fn recover(scene: Option<&Path>) -> Recovery {
         Self::recover_from(&Self::path_for(scene), scene)
     }
 
     /// [`Self::recover`] from an explicit autosave file.
-    pub fn recover_from(autosave: &Path, scene: Option<&Path>) -> Option<SceneDoc> {
-        let saved = load(autosave).ok()?;
+    pub fn recover_from(autosave: &Path, scene: Option<&Path>) -> Recovery {
+        if !autosave.is_file() {
+            return Recovery::Nothing;
+        }
+        let saved = match load(autosave) {
+            Ok(saved) => saved,
+            Err(e) => return set_aside(autosave, &e.to_string()),
+        };
         if let Some(scene) = scene
             && let Ok(on_disk) = load(scene)
         {
             let modified = |p: &Path| fs::metadata(p).and_then(|m| m.modified()).ok();
             if on_disk == saved {
-                return None;
+                return Recovery::Nothing;
             }
             if let (Some(a), Some(s)) = (modified(autosave), modified(scene))
                 && a < s
             {
-                return None;
+                return Recovery::Nothing;
             }
         }
-        Some(saved)
+        Recovery::Scene(saved)
+    }
+}
+
+/// What an autosave gives back when a scene is opened.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Recovery {
+    /// No autosave, or none newer than the scene on disk.
+    Nothing,
+    /// Unsaved changes of the scene (or of the last unsaved session).
+    Scene(SceneDoc),
+    /// The autosave is there but does not load (a half-written file of another version, a
+    /// disk error, an edit by hand). It is moved aside to `kept`, not deleted, so that the
+    /// next autosave does not replace what may still be recovered by hand; `error` says why.
+    Corrupt { kept: PathBuf, error: String },
+}
+
+impl Recovery {
+    /// The recovered scene, if any.
+    pub fn into_scene(self) -> Option<SceneDoc> {
+        match self {
+            Recovery::Scene(scene) => Some(scene),
+            Recovery::Nothing | Recovery::Corrupt { .. } => None,
+        }
+    }
+}
+
+/// Renames a corrupt autosave to the first free `NAME.corrupt`, `NAME.corrupt-2`, ... beside
+/// it; where that fails it stays where it is (and says so).
+fn set_aside(autosave: &Path, error: &str) -> Recovery {
+    let name = autosave
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let free = (1..=100)
+        .map(|i| {
+            let suffix = if i == 1 {
+                ".corrupt".to_owned()
+            } else {
+                format!(".corrupt-{i}")
+            };
+            autosave.with_file_name(format!("{name}{suffix}"))
+        })
+        .find(|p| !p.exists());
+    let kept = match free {
+        Some(kept) if fs::rename(autosave, &kept).is_ok() => kept,
+        _ => autosave.to_owned(),
+    };
+    Recovery::Corrupt {
+        kept,
+        error: error.to_owned(),
     }
 }
 
@@ -497,7 +553,7 @@ mod tests {
         }
         let t0 = Instant::now();
         assert!(!auto.tick(&doc, t0).unwrap(), "clean: nothing to save");
-        assert_eq!(Autosave::recover(Some(&scene_path)), None);
+        assert_eq!(Autosave::recover(Some(&scene_path)), Recovery::Nothing);
         doc.apply(SceneEdit::Translate {
             key: 1,
             who: Who::Both,
@@ -516,14 +572,31 @@ mod tests {
         );
         assert!(auto.tick(&doc, t0 + Duration::from_secs(6)).unwrap());
         // The process dies here: the scene file is the old one, the autosave has the edits.
-        let recovered = Autosave::recover(Some(&scene_path)).unwrap();
+        let recovered = Autosave::recover(Some(&scene_path)).into_scene().unwrap();
         assert_eq!(&recovered, doc.scene());
         assert_eq!(load(&scene_path).unwrap().keyposes.len(), 2);
         // Saved properly and the autosave cleared: nothing to recover.
         save_atomic(&scene_path, doc.scene()).unwrap();
         auto.clear().unwrap();
-        assert_eq!(Autosave::recover(Some(&scene_path)), None);
+        assert_eq!(Autosave::recover(Some(&scene_path)), Recovery::Nothing);
         auto.clear().unwrap();
+        // A corrupt autosave is reported and kept aside, never deleted or silently ignored.
+        fs::write(auto.path(), b"{\"format\": 1, \"joi").unwrap();
+        match Autosave::recover(Some(&scene_path)) {
+            Recovery::Corrupt { kept, error } => {
+                assert_eq!(kept, d.join("fight.json.autosave.json.corrupt"));
+                assert_eq!(fs::read(&kept).unwrap(), b"{\"format\": 1, \"joi");
+                assert!(error.contains("fight.json.autosave.json"), "{error}");
+            }
+            other => panic!("a corrupt autosave gave {other:?}"),
+        }
+        assert!(!auto.path().exists());
+        // A second one does not replace the first one kept.
+        fs::write(auto.path(), b"not json").unwrap();
+        assert!(matches!(
+            Autosave::recover(Some(&scene_path)),
+            Recovery::Corrupt { kept, .. } if kept == d.join("fight.json.autosave.json.corrupt-2")
+        ));
     }
 
     #[test]

@@ -23,6 +23,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use duet_engine::scene::SceneDoc;
+use duet_engine::storage::Recovery;
 
 pub use app::{Answer, EditorApp, Pending, QualityChoice, Selection};
 pub use viewport::SurfaceInfo;
@@ -60,6 +61,14 @@ pub struct Startup {
     pub autosave: bool,
 }
 
+/// The status line's word on an autosave that did not load.
+fn corrupt_notice(kept: &std::path::Path, error: &str) -> String {
+    format!(
+        "the autosave does not load ({error}); it was kept as {} and the scene opened without it",
+        kept.display()
+    )
+}
+
 impl Startup {
     pub fn from_args(args: &Args) -> Result<Self> {
         let mut notice = None;
@@ -69,7 +78,7 @@ impl Startup {
                 let saved = duet_engine::storage::load(path)
                     .with_context(|| format!("cannot open the scene {}", path.display()))?;
                 match duet_engine::storage::Autosave::recover(Some(path)) {
-                    Some(recovered) if recovered != saved => {
+                    Recovery::Scene(recovered) if recovered != saved => {
                         recovered_scene = true;
                         notice = Some(format!(
                             "recovered unsaved changes of {} from its autosave",
@@ -77,7 +86,11 @@ impl Startup {
                         ));
                         recovered
                     }
-                    _ => saved,
+                    Recovery::Corrupt { kept, error } => {
+                        notice = Some(corrupt_notice(&kept, &error));
+                        saved
+                    }
+                    Recovery::Scene(_) | Recovery::Nothing => saved,
                 }
             }
             Some(path) => {
@@ -88,7 +101,7 @@ impl Startup {
                 duet_engine::defaults::default_scene()
             }
             None => match duet_engine::storage::Autosave::recover(None) {
-                Some(recovered) => {
+                Recovery::Scene(recovered) => {
                     recovered_scene = true;
                     notice = Some(
                         "recovered the unsaved scene of the last session from its autosave"
@@ -96,7 +109,11 @@ impl Startup {
                     );
                     recovered
                 }
-                None => duet_engine::defaults::default_scene(),
+                Recovery::Corrupt { kept, error } => {
+                    notice = Some(corrupt_notice(&kept, &error));
+                    duet_engine::defaults::default_scene()
+                }
+                Recovery::Nothing => duet_engine::defaults::default_scene(),
             },
         };
         let dataset = match &args.data {

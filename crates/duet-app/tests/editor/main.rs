@@ -887,6 +887,35 @@ fn a_recovered_autosave_opens_as_unsaved_changes() {
     assert_eq!(doc.scene(), &lost);
     assert!(doc.is_dirty());
     assert!(harness.state().status().text.contains("recovered"));
+    // A corrupt autosave is said in the status line and kept aside, not ignored or deleted.
+    let third = dir.join("third.json");
+    duet_engine::storage::save_atomic(&third, &saved).unwrap();
+    let broken = duet_engine::storage::Autosave::path_for(Some(&third));
+    std::fs::write(&broken, b"{\"format\": 1, \"joi").unwrap();
+    harness.state_mut().open_scene(third.clone());
+    harness.state_mut().answer(Answer::Discard);
+    let status = harness.state().status().clone();
+    assert!(
+        status.error && status.text.contains("third.json.autosave.json.corrupt"),
+        "{status:?}"
+    );
+    assert_eq!(harness.state().document().scene(), &saved);
+    assert!(dir.join("third.json.autosave.json.corrupt").exists());
+    // At start-up too.
+    std::fs::write(&broken, b"not json").unwrap();
+    let startup = Startup::from_args(&duet_app::editor::Args {
+        scene: Some(third.clone()),
+        ..Default::default()
+    })
+    .unwrap();
+    assert!(
+        startup
+            .notice
+            .as_deref()
+            .is_some_and(|n| n.contains("third.json.autosave.json.corrupt-2")),
+        "{:?}",
+        startup.notice
+    );
     let _ = std::fs::remove_dir_all(dir);
 }
 

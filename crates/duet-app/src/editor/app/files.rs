@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use duet_engine::storage::{self, Autosave};
+use duet_engine::storage::{self, Autosave, Recovery};
 
 use super::EditorApp;
 
@@ -98,7 +98,17 @@ impl EditorApp {
                 saved.joints.len()
             ));
         }
-        let recovered = Autosave::recover(Some(&path)).filter(|r| r.joints == saved.joints);
+        let (recovered, corrupt) = match Autosave::recover(Some(&path)) {
+            Recovery::Scene(r) if r.joints == saved.joints => (Some(r), None),
+            Recovery::Corrupt { kept, error } => (
+                None,
+                Some(format!(
+                    "; its autosave does not load ({error}) and was kept as {}",
+                    kept.display()
+                )),
+            ),
+            Recovery::Scene(_) | Recovery::Nothing => (None, None),
+        };
         // The scene being left is either saved or its changes were discarded: its autosave
         // has nothing left to offer.
         self.clear_autosave();
@@ -113,7 +123,10 @@ impl EditorApp {
             }
             None => {
                 self.doc.open(saved, true);
-                self.set_info(format!("opened {}", path.display()));
+                match corrupt {
+                    Some(note) => self.set_error(format!("opened {}{note}", path.display())),
+                    None => self.set_info(format!("opened {}", path.display())),
+                }
             }
         }
         self.selection.key = (!self.doc.scene().keyposes.is_empty()).then_some(0);
