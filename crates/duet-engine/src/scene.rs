@@ -38,11 +38,24 @@ pub const FPS_RANGE: std::ops::RangeInclusive<f32> = 0.1..=100_000.0;
 /// `JointMap` always starts with it).
 pub const ROOT_JOINT: usize = 0;
 
+/// At most this many keyposes in a scene (one every 2 s of the longest scene is 600; the window
+/// draws each as a ghost, and 1000 kept it black for 40 s in 3 GB).
+pub const MAX_KEYPOSES: usize = 500;
+/// At most this many characters in a keypose's label.
+pub const MAX_LABEL_CHARS: usize = 1000;
+/// A root edit's yaw may be at most this many degrees either way (2777 turns): past it the
+/// turn is a number, not an angle (1e30 degrees has no meaningful sine in single precision).
+pub const MAX_YAW_DEGREES: f32 = 1e6;
+/// Every joint of a stored pose lies within this distance (m) of the pose's root joint: a
+/// person spans 2 to 3 m at most.
+pub const MAX_SPREAD_M: f32 = 5.0;
+
 /// One frame of one character: per network joint, [`JointFeature::to_array`].
 pub type FrameData = Vec<[f32; 9]>;
 
 /// The document the editor edits and saves.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SceneDoc {
     /// [`FORMAT`].
     pub format: u32,
@@ -58,6 +71,7 @@ pub struct SceneDoc {
 
 /// A target pose for both characters at one frame.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Keypose {
     /// Frames after the last history frame (at least 1).
     pub frame: usize,
@@ -112,6 +126,7 @@ impl Keypose {
 /// An edit of a keypose's root: turn about the vertical through the root, then move on the
 /// ground.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RootEdit {
     /// x and z, metres.
     pub translation: [f32; 2],
@@ -228,6 +243,28 @@ pub enum SceneError {
         character: usize,
         distance: f32,
     },
+    #[error("the scene has {0} keyposes; at most {MAX_KEYPOSES} are allowed")]
+    TooManyKeyposes(usize),
+    #[error(
+        "the label of keypose {key} has {chars} characters; at most {MAX_LABEL_CHARS} are allowed"
+    )]
+    LabelTooLong { key: usize, chars: usize },
+    #[error(
+        "the yaw of keypose {key}, character {character} is {degrees} degrees; at most {MAX_YAW_DEGREES} either way is allowed"
+    )]
+    Yaw {
+        key: usize,
+        character: usize,
+        degrees: f32,
+    },
+    #[error(
+        "{place} has joint {joint} {distance:.1} m from its root joint; at most {MAX_SPREAD_M} m is allowed"
+    )]
+    Spread {
+        place: String,
+        joint: usize,
+        distance: f32,
+    },
     #[error("there is no keypose {key} (the scene has {count})")]
     NoKeypose { key: usize, count: usize },
     #[error("there is no character {0} (0 or 1)")]
@@ -296,8 +333,22 @@ impl SceneDoc {
             if frame.iter().flatten().any(|v| !v.is_finite()) {
                 return Err(SceneError::NonFinite(place()));
             }
+            let root = Vec3::from_slice(&frame[ROOT_JOINT][..3]);
+            for (j, joint) in frame.iter().enumerate() {
+                let distance = Vec3::from_slice(&joint[..3]).distance(root);
+                if distance > MAX_SPREAD_M {
+                    return Err(SceneError::Spread {
+                        place: place(),
+                        joint: j,
+                        distance,
+                    });
+                }
+            }
             Ok(())
         };
+        if self.keyposes.len() > MAX_KEYPOSES {
+            return Err(SceneError::TooManyKeyposes(self.keyposes.len()));
+        }
         for (c, history) in self.history.iter().enumerate() {
             if history.len() < MIN_HISTORY {
                 return Err(SceneError::ShortHistory {
@@ -331,6 +382,10 @@ impl SceneDoc {
                 return Err(SceneError::TooLong { frames: key.frame });
             }
             previous = key.frame;
+            let chars = key.label.chars().count();
+            if chars > MAX_LABEL_CHARS {
+                return Err(SceneError::LabelTooLong { key: k, chars });
+            }
             for c in 0..2 {
                 check_frame(&|| format!("keypose {k} of character {c}"), &key.poses[c])?;
                 if let Some(captured) = &key.captured {
@@ -343,6 +398,14 @@ impl SceneDoc {
                     return Err(SceneError::NonFinite(format!(
                         "the edit of keypose {k}, character {c}"
                     )));
+                }
+                let degrees = key.edits[c].yaw_degrees;
+                if degrees.abs() > MAX_YAW_DEGREES {
+                    return Err(SceneError::Yaw {
+                        key: k,
+                        character: c,
+                        degrees,
+                    });
                 }
                 let end = self.history[c]
                     .last()
@@ -677,6 +740,61 @@ pub(crate) mod tests {
         let mut s = scene();
         s.keyposes[0].edits[0].yaw_degrees = f32::INFINITY;
         assert!(matches!(s.validate(), Err(SceneError::NonFinite(_))));
+        // Finite but absurd: a yaw past a million degrees, a head 50 m above its root, a label
+        // of 10 MB, more keyposes than the window can draw.
+        let mut s = scene();
+        s.keyposes[1].edits[1].yaw_degrees = 1e30;
+        let err = s.validate().unwrap_err();
+        assert!(
+            matches!(
+                err,
+                SceneError::Yaw {
+                    key: 1,
+                    character: 1,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        s.keyposes[1].edits[1].yaw_degrees = -720.0;
+        s.validate().unwrap();
+        let mut s = scene();
+        s.history[1][3][4][1] += 50.0;
+        let err = s.validate().unwrap_err();
+        assert!(
+            err.to_string().starts_with(
+                "history frame 3 of character 1 has joint 4 50.4 m from its root joint"
+            ),
+            "{err}"
+        );
+        let mut s = scene();
+        s.keyposes[0].poses[0][2][0] += 4.0;
+        s.validate().unwrap();
+        let mut s = scene();
+        s.keyposes[0].label = "x".repeat(MAX_LABEL_CHARS + 1);
+        assert!(matches!(
+            s.validate(),
+            Err(SceneError::LabelTooLong { key: 0, .. })
+        ));
+        let mut s = scene();
+        let key = s.keyposes[0].clone();
+        s.keyposes = (1..=MAX_KEYPOSES + 1)
+            .map(|f| Keypose {
+                frame: f,
+                ..key.clone()
+            })
+            .collect();
+        assert_eq!(
+            s.validate(),
+            Err(SceneError::TooManyKeyposes(MAX_KEYPOSES + 1))
+        );
+        s.keyposes.pop();
+        s.validate().unwrap();
+        // A field no version of the format has is refused, not dropped.
+        let mut value = serde_json::to_value(scene()).unwrap();
+        value["keyposes"][0]["speed"] = serde_json::json!(2.0);
+        let err = serde_json::from_value::<SceneDoc>(value).unwrap_err();
+        assert!(err.to_string().contains("unknown field `speed`"), "{err}");
         // Frame rates a BVH cannot carry.
         for fps in [0.0, 0.05, 2e5, f32::NAN] {
             let mut s = scene();

@@ -535,3 +535,49 @@ fn a_failing_train_leaves_no_split_behind() {
     assert!(!out.status.success());
     assert_eq!(bytes(&own), before, "the user's split changed");
 }
+
+/// Scenes with finite but absurd values, and fields no format version has, are refused by the
+/// real binary with the limit named, and nothing is written.
+#[test]
+fn absurd_scenes_are_refused_with_the_limit_named() {
+    use serde_json::json;
+    let d = Dir::new("absurd-scenes");
+    let scene = serde_json::to_value(duet_engine::defaults::default_scene()).unwrap();
+    let head = |v: &mut serde_json::Value| {
+        let y = v["keyposes"][1]["poses"][0][5][1].as_f64().unwrap();
+        v["keyposes"][1]["poses"][0][5][1] = json!(y + 50.0);
+    };
+    type Change = Box<dyn Fn(&mut serde_json::Value)>;
+    let cases: [(Change, &str); 4] = [
+        (
+            Box::new(|v| v["keyposes"][0]["edits"][0]["yaw_degrees"] = json!(1e30)),
+            "the yaw of keypose 0, character 0 is 1000000000000000000000000000000 degrees; at most 1000000 either way is allowed",
+        ),
+        (Box::new(head), "keypose 1 of character 0 has joint 5"),
+        (
+            Box::new(|v| v["keyposes"][0]["label"] = json!("x".repeat(2000))),
+            "the label of keypose 0 has 2000 characters; at most 1000 are allowed",
+        ),
+        (
+            Box::new(|v| v["keyposes"][0]["tempo"] = json!(1)),
+            "unknown field `tempo`",
+        ),
+    ];
+    for (i, (change, needle)) in cases.iter().enumerate() {
+        let mut value = scene.clone();
+        change(&mut value);
+        let path = d.path(&format!("scene{i}.json"));
+        std::fs::write(&path, value.to_string()).unwrap();
+        refused(
+            &[
+                "inbetween",
+                "--scene",
+                path.to_str().unwrap(),
+                "--out",
+                &d.s("out"),
+            ],
+            needle,
+        );
+    }
+    assert!(!d.path("out").exists());
+}
