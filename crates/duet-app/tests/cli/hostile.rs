@@ -381,6 +381,12 @@ fn nonsense_is_refused_not_run() {
         "--resume: there is no run to resume",
     );
     assert!(!d.path("m.safetensors").exists() && !d.path("m.split.json").exists());
+    // A length past the budget was told "must be a positive, finite number (got 1000000)".
+    refused(
+        &["synth", "--out", &d.s("never"), "--seconds", "1e6"],
+        "seconds is 1000000 s; it must be more than 0 and at most 33333 s (the budget's 1000000 frames at 30 fps)",
+    );
+    assert!(!d.path("never").exists());
     let input = bvh_fixture();
     refused(
         &[

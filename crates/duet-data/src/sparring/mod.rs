@@ -64,7 +64,11 @@ pub struct Bout {
 
 #[derive(Debug, thiserror::Error)]
 pub enum SparringError {
-    #[error("{what} must be a positive, finite number of seconds (got {value})")]
+    #[error(
+        "{what} is {value} s; it must be more than 0 and at most {max} s (the budget's {frames} frames at 30 fps)",
+        max = max_seconds(),
+        frames = duet_motion::budget::MAX_FRAMES
+    )]
     BadLength { what: &'static str, value: f32 },
     #[error("cannot write {path}: {source}")]
     Io {
@@ -84,12 +88,17 @@ pub enum SparringError {
 
 /// Generates the bouts for a configuration. The same configuration always gives the same
 /// motion, bit for bit.
+/// The longest generated set (and bout): as many frames as one clip may hold.
+pub fn max_seconds() -> f32 {
+    (duet_motion::budget::MAX_FRAMES as f32 / FPS).floor()
+}
+
 pub fn generate(config: &SparringConfig) -> Result<Vec<Bout>, SparringError> {
     for (what, value) in [
         ("seconds", config.seconds),
         ("bout length", config.bout_seconds),
     ] {
-        if !(value.is_finite() && value > 0.0 && value < 1e6) {
+        if !(value.is_finite() && value > 0.0 && value <= max_seconds()) {
             return Err(SparringError::BadLength { what, value });
         }
     }
