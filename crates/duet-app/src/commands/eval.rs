@@ -120,6 +120,11 @@ fn write(path: &Path, text: &str) -> Result<()> {
 fn check_args(args: &Args) -> Result<()> {
     use duet_motion::output::{Kind, check};
     super::check_flag("--stride", args.stride, 1, 10_000)?;
+    for (flag, dir) in [("--plot", &args.plot), ("--cache", &args.cache)] {
+        if let Some(dir) = dir {
+            super::check_folder(flag, dir)?;
+        }
+    }
     super::check_flag("--samples", args.samples, 1, 1000)?;
     super::check_flag(
         "--diversity-conditions",

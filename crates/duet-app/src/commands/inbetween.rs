@@ -59,6 +59,7 @@ const MAX_THRESHOLD_M: f32 = 10.0;
 pub fn run(args: &Args) -> Result<()> {
     // NaN fails both comparisons and is refused with the range.
     super::check_flag("--threshold", args.threshold, 0.0001, MAX_THRESHOLD_M)?;
+    super::check_folder("--out", &args.out)?;
     if let Some(scene) = &args.scene {
         return run_scene(args, scene);
     }

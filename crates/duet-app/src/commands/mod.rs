@@ -100,6 +100,18 @@ impl TrainedArgs {
 }
 
 /// Refuses a command-line number outside `lo..=hi`, naming the flag and the range.
+/// Refuses a `flag` that names an existing file where the command writes a folder, before any
+/// work (the folder is created when the outputs are written).
+pub fn check_folder(flag: &str, path: &std::path::Path) -> anyhow::Result<()> {
+    if path.exists() && !path.is_dir() {
+        anyhow::bail!(
+            "{flag} {} is a file; it must be a folder (new or existing) to write into",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
 pub fn check_flag<T>(flag: &str, value: T, lo: T, hi: T) -> anyhow::Result<()>
 where
     T: PartialOrd + std::fmt::Display,

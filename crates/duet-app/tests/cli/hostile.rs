@@ -141,6 +141,34 @@ fn readers_refuse_devices_and_sizes_past_the_budget() {
         );
     }
     assert!(!d.path("out").exists());
+    // A file where a folder is written: told so before any work, not "File exists" after it.
+    let file = d.path("a-file");
+    std::fs::write(&file, b"keep").unwrap();
+    refused(
+        &[
+            "inbetween",
+            "--scene",
+            &d.s("scene.json"),
+            "--out",
+            file.to_str().unwrap(),
+        ],
+        "a-file is a file; it must be a folder (new or existing) to write into",
+    );
+    for flag in ["--plot", "--cache"] {
+        refused(
+            &[
+                "eval",
+                "--data",
+                &d.s("none"),
+                "--checkpoint",
+                &checkpoint(),
+                flag,
+                file.to_str().unwrap(),
+            ],
+            &format!("{flag} {} is a file; it must be a folder", file.display()),
+        );
+    }
+    assert_eq!(bytes(&file), b"keep");
 }
 
 /// `duet blend` refuses a share, rank or penalty out of range before it reads anything: a NaN
