@@ -46,6 +46,24 @@ fn refused(args: &[&str], needle: &str) -> String {
     stderr
 }
 
+/// Writes a sparring set of `seconds` in bouts of `bout_seconds` into `dir` with `duet synth`.
+fn synth(dir: &Path, seconds: u32, bout_seconds: u32) {
+    let out = duet(&[
+        "synth",
+        "--out",
+        dir.to_str().unwrap(),
+        "--seconds",
+        &seconds.to_string(),
+        "--bout-seconds",
+        &bout_seconds.to_string(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn bvh_fixture() -> PathBuf {
     duet_tests::repo_root().join("assets/fixtures/two_bones.bvh")
 }
@@ -344,20 +362,7 @@ fn nothing_a_user_owns_is_overwritten() {
 fn nonsense_is_refused_not_run() {
     let d = Dir::new("nonsense");
     let data = d.path("bouts");
-    let out = duet(&[
-        "synth",
-        "--out",
-        data.to_str().unwrap(),
-        "--seconds",
-        "20",
-        "--bout-seconds",
-        "4",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    synth(&data, 20, 4);
     let data_s = data.to_str().unwrap();
     let out_s = d.s("m.safetensors");
     refused(
@@ -463,16 +468,7 @@ fn each_cause_is_said_once() {
 fn a_frame_time_that_would_multiply_the_frames_is_refused_before_resampling() {
     let d = Dir::new("frame-time");
     let data = d.path("slow");
-    let out = duet(&[
-        "synth",
-        "--out",
-        data.to_str().unwrap(),
-        "--seconds",
-        "8",
-        "--bout-seconds",
-        "4",
-    ]);
-    assert!(out.status.success());
+    synth(&data, 8, 4);
     let slow = |path: &Path| {
         let text = std::fs::read_to_string(path).unwrap();
         let text: Vec<String> = text
@@ -530,16 +526,7 @@ fn a_frame_time_that_would_multiply_the_frames_is_refused_before_resampling() {
 fn a_failing_train_leaves_no_split_behind() {
     let d = Dir::new("failing-train");
     let data = d.path("short");
-    let out = duet(&[
-        "synth",
-        "--out",
-        data.to_str().unwrap(),
-        "--seconds",
-        "3",
-        "--bout-seconds",
-        "1",
-    ]);
-    assert!(out.status.success());
+    synth(&data, 3, 1);
     let data_s = data.to_str().unwrap();
     let model = d.s("m.safetensors");
     refused(

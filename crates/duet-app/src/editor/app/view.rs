@@ -102,9 +102,8 @@ impl EditorApp {
     pub fn gizmo_centre(&self) -> Option<Vec3> {
         // Nothing is posed before a model (and its joints) is loaded.
         self.rig.as_ref()?;
-        let key = self.selection.key?;
-        let scene = self.doc.scene();
-        let root = |c| rig::ground_root(&scene.keypose_world(key, c));
+        let keypose = self.doc.scene().keyposes.get(self.selection.key?)?;
+        let root = |c| Some(keypose.shown_root(c)).filter(|p| p.is_finite());
         match self.selection.who {
             Who::A => root(0),
             Who::B => root(1),
