@@ -4,8 +4,10 @@
 //! +Z in their own root space with their left side on +X.
 
 pub mod baselines;
+pub mod body;
 pub mod budget;
 pub mod bvh;
+pub mod chains;
 pub mod dct;
 pub mod features;
 pub mod metrics;
@@ -15,6 +17,7 @@ pub mod pairwise_distance;
 pub mod pose;
 pub mod reach;
 pub mod root;
+pub mod separation;
 pub mod skeleton;
 pub mod transform;
 

@@ -10,6 +10,7 @@ use duet_data::rng::SplitMix64;
 use duet_motion::Transform;
 use duet_motion::features::{Frame, JointFeature, change_frame};
 use duet_motion::root::character_root;
+use duet_motion::separation::{Bodies, Contact};
 
 use crate::checkpoint::{self, CheckpointError, CheckpointMeta};
 use crate::config::Ablation;
@@ -51,6 +52,8 @@ pub struct Inbetweener {
     /// A blended model's share of its linear prior in every frame ([`Self::set_prior_share`]);
     /// the checkpoint's `prior_blend` until changed.
     prior_share: f32,
+    /// Both characters' bodies, for separation and contacts.
+    bodies: Bodies,
 }
 
 /// A segment's plan by the model's linear prior ([`Inbetweener::plan`]): its bend over the
@@ -69,13 +72,18 @@ struct Prepared {
     roots: [Transform; 2],
 }
 
-/// How far to go towards each keypose.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// How far to go towards each keypose, and what to do to each frame on the way.
+#[derive(Clone, Debug, PartialEq)]
 pub struct ReachOptions {
     /// A keypose is reached when each character's mean joint distance to it is below this (m).
     pub threshold_m: f32,
     /// At most this many chunks past a keypose's frame while it is not reached.
     pub max_chunks: usize,
+    /// Take the overlap between the two bodies out of every generated frame
+    /// ([`duet_motion::separation`]); keypose frames are never changed.
+    pub separate: bool,
+    /// Contacts held on the frames of their ranges (after separation).
+    pub contacts: Vec<Contact>,
 }
 
 impl Default for ReachOptions {
@@ -83,9 +91,25 @@ impl Default for ReachOptions {
         Self {
             threshold_m: 0.08,
             max_chunks: 3,
+            separate: true,
+            contacts: Vec::new(),
         }
     }
 }
+
+impl ReachOptions {
+    /// The network's frames as they are: no separation, no contacts.
+    pub fn raw() -> Self {
+        Self {
+            separate: false,
+            ..Self::default()
+        }
+    }
+}
+
+/// Frames over which separation and contacts ease in from a frame that must not move (a
+/// keypose, the last history frame): the frame next to it moves a fifth as much as it would.
+pub const SETTLE_RAMP_FRAMES: usize = 5;
 
 /// Generated motion of both characters, and where each keypose was reached.
 #[derive(Clone, Debug, Default)]
@@ -173,6 +197,7 @@ impl Inbetweener {
         let norm = Normaliser::new(&meta.stats, model.config.joints, &device)?;
         let use_refiner = model.config.ablation != Ablation::NoRefiner;
         let prior_share = model.config.prior_blend;
+        let bodies = Bodies::new(&meta.skeleton, &meta.joint_map.indices);
         Ok(Self {
             model,
             meta,
@@ -180,6 +205,7 @@ impl Inbetweener {
             device,
             use_refiner,
             prior_share,
+            bodies,
         })
     }
 
@@ -209,6 +235,79 @@ impl Inbetweener {
 
     pub fn model(&self) -> &Model {
         &self.model
+    }
+
+    /// Both characters' bodies as separation and contacts see them.
+    pub fn bodies(&self) -> &Bodies {
+        &self.bodies
+    }
+
+    /// Each keypose's deepest overlap between its two characters (m, 0 where they are apart):
+    /// separation never changes a keypose, so one that overlaps is the user's to fix.
+    pub fn keypose_overlaps(&self, keyposes: &[([Frame; 2], usize)]) -> Vec<f32> {
+        keyposes
+            .iter()
+            .map(|(key, _)| self.bodies.penetration([&key[0], &key[1]]))
+            .collect()
+    }
+
+    /// Separation and contacts on frames `range` of `all` (indices into the whole motion,
+    /// history included; generated frames start at `start`), easing to nothing towards the
+    /// frames in `fixed`, which are left as they are.
+    fn settle(
+        &self,
+        all: &mut [Vec<Frame>; 2],
+        range: std::ops::Range<usize>,
+        start: usize,
+        fixed: &[usize],
+        options: &ReachOptions,
+    ) {
+        if !options.separate && options.contacts.is_empty() {
+            return;
+        }
+        for i in range {
+            let near = fixed
+                .iter()
+                .map(|&f| f.abs_diff(i))
+                .min()
+                .unwrap_or(usize::MAX);
+            let ease = (near as f32 / SETTLE_RAMP_FRAMES as f32).min(1.0);
+            if ease <= 0.0 {
+                continue;
+            }
+            // Keypose numbering: 1 is the first generated frame.
+            let frame = i + 1 - start;
+            let held: Vec<(Contact, f32)> = options
+                .contacts
+                .iter()
+                .map(|c| (*c, c.blend_at(frame) * ease))
+                .filter(|(_, b)| *b > 0.0)
+                .collect();
+            let [a, b] = all;
+            let (Some(fa), Some(fb)) = (a.get_mut(i), b.get_mut(i)) else {
+                return;
+            };
+            if options.separate {
+                let mut exempt: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
+                for (c, _) in &held {
+                    let mover = c.held.character.min(1);
+                    exempt[mover].push(c.held.joint);
+                    exempt[1 - mover].push(c.held.partner_joint);
+                }
+                self.bodies
+                    .separate([fa, fb], ease, [&exempt[0], &exempt[1]]);
+            }
+            for (c, blend) in &held {
+                let (mover, partner) = if c.held.character == 0 {
+                    (&mut *fa, &*fb)
+                } else {
+                    (&mut *fb, &*fa)
+                };
+                if let Some(target) = self.bodies.contact_target(&c.held, partner) {
+                    self.bodies.hold(mover, &c.held, target, *blend);
+                }
+            }
+        }
     }
 
     fn keypose_root(&self, keypose: &[JointFeature]) -> Transform {
@@ -493,12 +592,16 @@ impl Inbetweener {
         let start = [all[0].len(), all[1].len()];
         let mut reached = Vec::with_capacity(keyposes.len());
         let mut due = start[0];
+        // Frames separation and contacts leave alone: the last history frame, and each
+        // keypose's frame once its segment is known.
+        let mut fixed: Vec<usize> = vec![start[0].saturating_sub(1)];
         let finish = |mut all: [Vec<Frame>; 2], reached| {
             let frames = [all[0].split_off(start[0]), all[1].split_off(start[1])];
             Generated { frames, reached }
         };
         for (index, (key, frames)) in keyposes.iter().enumerate() {
             due += frames;
+            fixed.push(due.saturating_sub(1));
             let mut extra = 0;
             let plan = self.plan(
                 [&all[0], &all[1]],
@@ -521,6 +624,8 @@ impl Inbetweener {
                 for (c, frames) in chunk_frames.into_iter().enumerate() {
                     all[c].extend(frames.into_iter().take(keep));
                 }
+                let made = all[0].len().min(all[1].len());
+                self.settle(&mut all, made - keep..made, start[0], &fixed, options);
                 let distances = [0, 1].map(|c| {
                     all[c]
                         .last()

@@ -2,19 +2,16 @@
 //! nose (so the facing reads), fists, feet, and linear-blend weights that split each joint half
 //! and half between the two bones that meet there, so elbows and knees bend without a gap.
 
-mod body_part;
 pub mod shapes;
 
 use duet_motion::Skeleton;
+use duet_motion::body::{BodyPart, Ellipsoid, FIST, HEAD, REFERENCE_HEIGHT, classify};
 use glam::{Mat4, Vec3};
 
 use crate::RenderError;
 use crate::mesh::{Skin, SkinnedMesh, SkinnedVertex, normalise_weights};
-use body_part::{BodyPart, classify};
 use shapes::{Frame, Surface, capsule, ellipsoid};
 
-/// Height of the adult the radii below were chosen for; other skeletons scale them.
-const REFERENCE_HEIGHT: f32 = 1.75;
 /// Vertices around each limb.
 const SEGMENTS: usize = 16;
 /// Rings along each limb's shaft: enough for the blend zones to bend smoothly.
@@ -117,12 +114,9 @@ pub fn generate(skeleton: &Skeleton, name: &str) -> Result<SkinnedMesh, RenderEr
                     .and_then(Vec3::try_normalize)
                     .or_else(|| from_parent.try_normalize())
                     .unwrap_or(Vec3::Y);
-                let centre = here + up * (0.095 * s);
+                let centre = here + up * (HEAD.offset * s);
                 let frame = Frame::along(centre, up, Vec3::X);
-                pieces.push((
-                    ellipsoid(&frame, 0.115 * s, (0.085 * s, 0.097 * s), SEGMENTS),
-                    Binding::Rigid(j),
-                ));
+                pieces.push((scaled_ellipsoid(&frame, &HEAD, s), Binding::Rigid(j)));
                 // The nose points where the rest pose faces (+Z), so a viewer sees which way
                 // the character looks.
                 let forward = (Vec3::Z - up * up.dot(Vec3::Z))
@@ -137,12 +131,9 @@ pub fn generate(skeleton: &Skeleton, name: &str) -> Result<SkinnedMesh, RenderEr
             }
             BodyPart::Hand => {
                 let dir = from_parent.try_normalize().unwrap_or(Vec3::X);
-                let frame = Frame::along(here + dir * (0.05 * s), dir, Vec3::Z);
+                let frame = Frame::along(here + dir * (FIST.offset * s), dir, Vec3::Z);
                 // A fist: a rounded block longer than wide, thinner than wide.
-                pieces.push((
-                    ellipsoid(&frame, 0.06 * s, (0.045 * s, 0.033 * s), SEGMENTS),
-                    Binding::Rigid(j),
-                ));
+                pieces.push((scaled_ellipsoid(&frame, &FIST, s), Binding::Rigid(j)));
                 let thumb = Frame::along(
                     here + dir * (0.04 * s) + frame.u * (0.035 * s) - frame.v * (0.012 * s),
                     dir,
@@ -242,3 +233,13 @@ pub fn generate(skeleton: &Skeleton, name: &str) -> Result<SkinnedMesh, RenderEr
 
 #[cfg(test)]
 mod tests;
+
+/// One of the body model's ellipsoid shapes, scaled by `s`, as a surface in `frame`.
+fn scaled_ellipsoid(frame: &Frame, shape: &Ellipsoid, s: f32) -> Surface {
+    ellipsoid(
+        frame,
+        shape.half_length * s,
+        (shape.radii.0 * s, shape.radii.1 * s),
+        SEGMENTS,
+    )
+}
