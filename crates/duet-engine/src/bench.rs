@@ -10,10 +10,16 @@
 //!
 //! In the same run, [`Inbetweener::step`] alone (one chunk, one thread) is timed as the floor,
 //! between the idle edits, and the editor's own share of an edit (apply, request, submit).
+//!
+//! [`separation_cost`] times what taking the overlap between the two bodies out of every
+//! streamed frame adds to a chunk.
 
+use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
 
-use duet_nn::infer::Inbetweener;
+use duet_motion::features::Frame;
+use duet_motion::separation::SLACK_M;
+use duet_nn::infer::{Generated, Inbetweener, Noise, ReachOptions};
 use serde::Serialize;
 
 use crate::defaults::{EMBEDDED_MODEL, default_scene};
@@ -262,6 +268,199 @@ pub fn edit_latency(iterations: usize) -> Result<LatencyReport, BenchError> {
         step,
         overhead,
         goal_ms: 20.0,
+    })
+}
+
+/// What [`separation_cost`] measured, one thread throughout.
+#[derive(Clone, Debug, Serialize)]
+pub struct SeparationReport {
+    pub model: String,
+    /// Streams timed with the resolver and as many without, interleaved.
+    pub runs: usize,
+    /// Chunks per stream of the default scene.
+    pub chunks_per_run: usize,
+    /// Frames per stream.
+    pub frames_per_run: usize,
+    /// One chunk as the editor's stream makes it with separation ([`ReachOptions::default`]):
+    /// the network's step (and, on a segment's first chunk, its plan) and the separation of
+    /// its frames.
+    pub with_resolver: Stats,
+    /// The same chunks with no separation ([`ReachOptions::raw`]).
+    pub without_resolver: Stats,
+    /// The resolver's share of a chunk (%): the two medians' difference over the median with it.
+    pub resolver_share_pct: f64,
+    /// `Bodies::separate` alone over one chunk's frames of the stream without the resolver,
+    /// every frame at full weight (the most the stream asks of it: it eases to nothing next
+    /// to a keypose).
+    pub separate_per_chunk: Stats,
+    /// `Bodies::separate` alone on one frame.
+    pub separate_per_frame: Stats,
+    /// The median of `separate_per_chunk` over the median chunk with the resolver (%).
+    pub separate_share_pct: f64,
+    /// Frames of the stream without the resolver whose bodies overlap by more than
+    /// [`SLACK_M`], and the deepest overlap there (cm).
+    pub overlapping_frames_raw: usize,
+    pub deepest_raw_cm: f64,
+    /// The deepest overlap left in the stream with the resolver (cm).
+    pub deepest_with_resolver_cm: f64,
+}
+
+impl std::fmt::Display for SeparationReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "separating the two bodies, {} on the default scene (1 thread, {} streams each way, interleaved; {} chunks, {} frames per stream):",
+            self.model, self.runs, self.chunks_per_run, self.frames_per_run
+        )?;
+        let line = |f: &mut std::fmt::Formatter<'_>, name: &str, s: &Stats| {
+            writeln!(
+                f,
+                "  {name:<34} median {:7.3} ms  p90 {:7.3} ms  (min {:.3}, max {:.3})",
+                s.median_ms, s.p90_ms, s.min_ms, s.max_ms
+            )
+        };
+        line(f, "chunk with the resolver:", &self.with_resolver)?;
+        line(f, "chunk without:", &self.without_resolver)?;
+        writeln!(
+            f,
+            "  the resolver's share of a chunk: {:.1} %",
+            self.resolver_share_pct
+        )?;
+        line(
+            f,
+            "Bodies::separate alone, per chunk:",
+            &self.separate_per_chunk,
+        )?;
+        line(
+            f,
+            "Bodies::separate alone, per frame:",
+            &self.separate_per_frame,
+        )?;
+        writeln!(
+            f,
+            "  separate alone over a chunk with the resolver: {:.1} %",
+            self.separate_share_pct
+        )?;
+        writeln!(
+            f,
+            "  frames overlapping past the slack without the resolver: {} of {} (deepest {:.2} cm); deepest left with it: {:.2} cm",
+            self.overlapping_frames_raw,
+            self.frames_per_run,
+            self.deepest_raw_cm,
+            self.deepest_with_resolver_cm
+        )
+    }
+}
+
+/// The deepest overlap of each generated frame (m).
+fn depths(net: &Inbetweener, generated: &Generated) -> Vec<f32> {
+    let [a, b] = &generated.frames;
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| net.bodies().penetration([x, y]))
+        .collect()
+}
+
+/// Times streaming the default scene with the embedded model, per chunk, with the resolver
+/// ([`ReachOptions::default`]) against without ([`ReachOptions::raw`]), `runs` streams each,
+/// interleaved (the order swapped every run), the network on one thread; and
+/// `Bodies::separate` alone on the frames of the stream without it.
+pub fn separation_cost(runs: usize) -> Result<SeparationReport, BenchError> {
+    let runs = runs.max(1);
+    let net = Inbetweener::from_bytes(EMBEDDED_MODEL, std::path::Path::new("<embedded>"))
+        .map_err(|e| BenchError::Model(e.to_string()))?;
+    let scene = default_scene();
+    let (history, keys) = (scene.history_frames(), scene.keys());
+    if keys.is_empty() {
+        return Err(BenchError::Failed(
+            "the default scene has no keypose".into(),
+        ));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .thread_name(|i| format!("bench-{i}"))
+        .build()
+        .map_err(|e| BenchError::Pool(e.to_string()))?;
+    // One stream: the time from the start (or the previous chunk) to each chunk.
+    let stream = |reach: &ReachOptions| -> Result<(Vec<f64>, Generated), BenchError> {
+        pool.install(|| {
+            let mut times = Vec::new();
+            let mut last = Instant::now();
+            let generated = net.stream(history.clone(), &keys, reach, Noise::Mean, |_| {
+                let now = Instant::now();
+                times.push(ms(now - last));
+                last = now;
+                ControlFlow::Continue(())
+            })?;
+            Ok((times, generated))
+        })
+    };
+    let (with, without) = (ReachOptions::default(), ReachOptions::raw());
+    // Warm up both.
+    let (_, separated) = stream(&with)?;
+    let (_, raw) = stream(&without)?;
+    let (mut on, mut off) = (Vec::new(), Vec::new());
+    let mut chunks_per_run = 0;
+    for r in 0..runs {
+        for separate in [r % 2 == 0, r % 2 == 1] {
+            let (times, _) = stream(if separate { &with } else { &without })?;
+            chunks_per_run = times.len();
+            if separate {
+                on.extend(times);
+            } else {
+                off.extend(times);
+            }
+        }
+    }
+
+    // Separation alone on the network's own frames, chunk by chunk.
+    let chunk = net.model().config.chunk.max(1);
+    let bodies = net.bodies();
+    let (mut per_chunk, mut per_frame) = (Vec::new(), Vec::new());
+    let [a, b] = &raw.frames;
+    let frames: Vec<(&Frame, &Frame)> = a.iter().zip(b).collect();
+    pool.install(|| {
+        for _ in 0..runs {
+            for group in frames.chunks(chunk) {
+                let mut sum = 0.0;
+                for (x, y) in group {
+                    let (mut x, mut y) = ((*x).clone(), (*y).clone());
+                    let t = Instant::now();
+                    bodies.separate([&mut x, &mut y], 1.0, [&[], &[]]);
+                    let took = ms(t.elapsed());
+                    per_frame.push(took);
+                    sum += took;
+                }
+                per_chunk.push(sum);
+            }
+        }
+    });
+
+    let raw_depths = depths(&net, &raw);
+    let cm = |d: &[f32]| 100.0 * f64::from(d.iter().copied().fold(0.0, f32::max));
+    let (with_resolver, without_resolver) = (Stats::of(on), Stats::of(off));
+    let (separate_per_chunk, separate_per_frame) = (Stats::of(per_chunk), Stats::of(per_frame));
+    let share = |part: f64| {
+        if with_resolver.median_ms > 0.0 {
+            100.0 * part / with_resolver.median_ms
+        } else {
+            0.0
+        }
+    };
+    Ok(SeparationReport {
+        model: "the embedded sparring model".into(),
+        runs,
+        chunks_per_run,
+        frames_per_run: raw.frames[0].len(),
+        resolver_share_pct: share(with_resolver.median_ms - without_resolver.median_ms),
+        separate_share_pct: share(separate_per_chunk.median_ms),
+        with_resolver,
+        without_resolver,
+        separate_per_chunk,
+        separate_per_frame,
+        overlapping_frames_raw: raw_depths.iter().filter(|d| **d > SLACK_M).count(),
+        deepest_raw_cm: cm(&raw_depths),
+        deepest_with_resolver_cm: cm(&depths(&net, &separated)),
     })
 }
 

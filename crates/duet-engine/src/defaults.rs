@@ -52,6 +52,7 @@ fn empty_scene() -> SceneDoc {
         fps: sparring::FPS,
         history: [Vec::new(), Vec::new()],
         keyposes: Vec::new(),
+        contacts: Vec::new(),
     }
 }
 
@@ -119,6 +120,7 @@ pub fn scene_from_clips(
         fps: clips[0].fps,
         history,
         keyposes,
+        contacts: Vec::new(),
     })
 }
 

@@ -67,7 +67,47 @@ pub struct SceneDoc {
     pub history: [Vec<FrameData>; 2],
     /// Strictly increasing `frame`.
     pub keyposes: Vec<Keypose>,
+    /// Contacts the in-between holds (absent in scenes written before contacts existed).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub contacts: Vec<SceneContact>,
 }
+
+/// One character's hand, foot or head held to a point on the other over a span of frames.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneContact {
+    /// The character whose joint is held: 0 (A) or 1 (B).
+    pub character: usize,
+    /// The held joint (a hand, foot or head), by name.
+    pub joint: String,
+    /// The partner's joint the point is on, by name.
+    pub partner_joint: String,
+    /// The point, in the partner joint's own axes (m).
+    pub offset: [f32; 3],
+    /// The first and last frame held, counted as keyposes are (both included).
+    pub first: usize,
+    pub last: usize,
+}
+
+impl SceneContact {
+    /// "A's RightHand to B's LeftHand", for messages.
+    pub fn describe(&self) -> String {
+        let name = |c: usize| if c == 0 { "A" } else { "B" };
+        format!(
+            "{}'s {} to {}'s {}",
+            name(self.character),
+            self.joint,
+            name(1 - self.character.min(1)),
+            self.partner_joint
+        )
+    }
+}
+
+/// A contact's offset may be at most this far (m) from its partner joint: it is a point on the
+/// partner's body.
+pub const MAX_CONTACT_OFFSET_M: f32 = 0.5;
+/// At most this many contacts in a scene.
+pub const MAX_CONTACTS: usize = 100;
 
 /// A target pose for both characters at one frame.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -195,8 +235,21 @@ pub enum SceneEdit {
     },
     /// Adds a keypose, kept sorted by frame; its frame must not be taken.
     Insert(Keypose),
+    /// Removes a keypose; contacts that ran past the new last keypose end there (and one that
+    /// began after it goes).
     Remove {
         key: usize,
+    },
+    /// Adds a contact.
+    AddContact(SceneContact),
+    RemoveContact {
+        index: usize,
+    },
+    /// Moves a contact's first and last frames.
+    RetimeContact {
+        index: usize,
+        first: usize,
+        last: usize,
     },
 }
 
@@ -271,6 +324,16 @@ pub enum SceneError {
     NoCharacter(usize),
     #[error("a keypose is already at frame {0}")]
     FrameTaken(usize),
+    #[error("contact {index} ({what}): {why}")]
+    Contact {
+        index: usize,
+        what: String,
+        why: String,
+    },
+    #[error("there is no contact {index} (the scene has {count})")]
+    NoContact { index: usize, count: usize },
+    #[error("the scene has {0} contacts; at most {MAX_CONTACTS} are allowed")]
+    TooManyContacts(usize),
 }
 
 /// A stored frame as network features.
@@ -421,7 +484,81 @@ impl SceneDoc {
                 }
             }
         }
+        self.validate_contacts()
+    }
+
+    /// Checks every contact: its characters and joints exist, the held joint is a hand, foot
+    /// or head, its offset is a point near the partner joint, and its frames lie within the
+    /// scene (1 to the last keypose's frame, first before last).
+    fn validate_contacts(&self) -> Result<(), SceneError> {
+        use duet_motion::body::{BodyPart, classify};
+        if self.contacts.len() > MAX_CONTACTS {
+            return Err(SceneError::TooManyContacts(self.contacts.len()));
+        }
+        let end = self.keyposes.last().map_or(0, |k| k.frame);
+        for (index, contact) in self.contacts.iter().enumerate() {
+            let refuse = |why: String| SceneError::Contact {
+                index,
+                what: contact.describe(),
+                why,
+            };
+            if contact.character > 1 {
+                return Err(refuse(format!(
+                    "there is no character {} (0 or 1)",
+                    contact.character
+                )));
+            }
+            for name in [&contact.joint, &contact.partner_joint] {
+                if !self.joints.iter().any(|j| j == name) {
+                    return Err(refuse(format!("the scene has no joint named '{name}'")));
+                }
+            }
+            if !matches!(
+                classify(&contact.joint),
+                BodyPart::Hand | BodyPart::Foot | BodyPart::Head
+            ) {
+                return Err(refuse(format!(
+                    "'{}' is not a hand, foot or head, which is what a contact holds",
+                    contact.joint
+                )));
+            }
+            let offset = Vec3::from(contact.offset);
+            if !offset.is_finite() || offset.length() > MAX_CONTACT_OFFSET_M {
+                return Err(refuse(format!(
+                    "its point is {} m from the partner joint; at most {MAX_CONTACT_OFFSET_M} m is allowed",
+                    offset.length()
+                )));
+            }
+            if contact.first == 0 || contact.first > contact.last || contact.last > end {
+                return Err(refuse(format!(
+                    "frames {} to {} are not within the scene (1 to the last keypose's frame, {end}, first not after last)",
+                    contact.first, contact.last
+                )));
+            }
+        }
         Ok(())
+    }
+
+    /// The contacts as the in-between holds them, joints by index. Contacts naming joints the
+    /// scene does not have are left out ([`Self::validate`] refuses them).
+    pub fn held_contacts(&self) -> Vec<duet_motion::separation::Contact> {
+        use duet_motion::separation::{Contact, HeldContact};
+        let index = |name: &str| self.joints.iter().position(|j| j == name);
+        self.contacts
+            .iter()
+            .filter_map(|c| {
+                Some(Contact {
+                    held: HeldContact {
+                        character: c.character.min(1),
+                        joint: index(&c.joint)?,
+                        partner_joint: index(&c.partner_joint)?,
+                        offset: Vec3::from(c.offset),
+                    },
+                    first: c.first,
+                    last: c.last,
+                })
+            })
+            .collect()
     }
 
     /// The keypose of one character as shown, drawn and sent to the network: the stored pose
@@ -598,9 +735,31 @@ impl SceneDoc {
                     return Err(SceneError::NoKeypose { key, count });
                 }
                 self.keyposes.remove(key);
+                let end = self.keyposes.last().map_or(0, |k| k.frame);
+                self.contacts.retain(|c| c.first <= end);
+                for contact in &mut self.contacts {
+                    contact.last = contact.last.min(end);
+                }
+            }
+            SceneEdit::AddContact(contact) => self.contacts.push(contact),
+            SceneEdit::RemoveContact { index } => {
+                self.contact_mut(index)?;
+                self.contacts.remove(index);
+            }
+            SceneEdit::RetimeContact { index, first, last } => {
+                let contact = self.contact_mut(index)?;
+                contact.first = first;
+                contact.last = last;
             }
         }
         Ok(())
+    }
+
+    fn contact_mut(&mut self, index: usize) -> Result<&mut SceneContact, SceneError> {
+        let count = self.contacts.len();
+        self.contacts
+            .get_mut(index)
+            .ok_or(SceneError::NoContact { index, count })
     }
 
     /// Where a new keypose at `frame` would go in the list (for the caller's selection).
@@ -649,6 +808,7 @@ pub(crate) mod tests {
                     captured: None,
                 },
             ],
+            contacts: Vec::new(),
         }
     }
 

@@ -25,6 +25,7 @@ pub struct Track {
     complete: bool,
     fallback: bool,
     error: Option<String>,
+    overlapping: Vec<(usize, f32)>,
 }
 
 impl Track {
@@ -81,6 +82,10 @@ impl Track {
                 });
                 true
             }
+            Event::Overlapping { revision, keyposes } if *revision == self.revision => {
+                self.overlapping = keyposes.clone();
+                true
+            }
             Event::Finished { revision } if *revision == self.revision => {
                 let changed = !self.complete;
                 self.complete = true;
@@ -125,6 +130,11 @@ impl Track {
     /// The keyposes reached so far.
     pub fn reached(&self) -> &[Reach] {
         &self.reached
+    }
+
+    /// Keyposes whose characters overlap, as the worker reported them: (keypose, depth in m).
+    pub fn overlapping(&self) -> &[(usize, f32)] {
+        &self.overlapping
     }
 
     /// The request ran to its end (or failed and the fallback stands in).

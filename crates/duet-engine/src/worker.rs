@@ -25,6 +25,7 @@ use duet_data::JointMap;
 use duet_motion::Skeleton;
 use duet_motion::baselines::interpolate_features;
 use duet_motion::features::Frame;
+use duet_motion::separation::Contact;
 use duet_nn::checkpoint;
 use duet_nn::infer::{Inbetweener, Noise, ReachOptions};
 
@@ -81,6 +82,10 @@ pub struct Request {
     /// Some: a blended model's share of its linear prior, 0 (the network alone) to 1 (the
     /// prior alone); None, or a model that is not a blend: the checkpoint's own.
     pub prior_share: Option<f32>,
+    /// Take the overlap between the two bodies out of the generated frames.
+    pub separate: bool,
+    /// Contacts held over their frames (the scene's).
+    pub contacts: Vec<Contact>,
 }
 
 impl Request {
@@ -99,6 +104,8 @@ impl Request {
             use_refiner,
             noise_seed,
             prior_share: None,
+            separate: true,
+            contacts: scene.held_contacts(),
         }
     }
 
@@ -142,6 +149,13 @@ pub enum Event {
         frame: usize,
         distances: [f32; 2],
     },
+    /// Keyposes whose two characters overlap by more than [`KEYPOSE_OVERLAP_M`]: separation
+    /// leaves keyposes as they are, so these are the user's to fix. Sent, when there are any,
+    /// before a request's first chunk: (keypose index, deepest overlap in m).
+    Overlapping {
+        revision: u64,
+        keyposes: Vec<(usize, f32)>,
+    },
     /// The request ran to its end.
     Finished { revision: u64 },
     /// The request failed; `fallback` is the whole request in-betweened by interpolation.
@@ -153,6 +167,9 @@ pub enum Event {
     /// The worker thread had stopped and was started again.
     Restarted { message: String },
 }
+
+/// A keypose's two characters overlapping deeper than this (m) is reported.
+pub const KEYPOSE_OVERLAP_M: f32 = 0.01;
 
 /// How the worker runs.
 #[derive(Clone, Debug, Default)]
@@ -467,7 +484,7 @@ fn start(source: ModelSource, shared: &Arc<Mutex<ModelSource>>, config: &WorkerC
                     waker: config.waker.clone(),
                 },
                 source: shared,
-                reach: config.reach,
+                reach: config.reach.clone(),
             };
             let pool = config.threads.and_then(|n| {
                 rayon::ThreadPoolBuilder::new()
@@ -666,10 +683,31 @@ impl State {
         let (commands, events) = (&self.commands, &self.events);
         let mut outcome = Outcome::Done;
         let revision = request.revision;
+        let overlapping: Vec<(usize, f32)> = model
+            .keypose_overlaps(&request.keys)
+            .into_iter()
+            .enumerate()
+            .filter(|(_, depth)| *depth > KEYPOSE_OVERLAP_M)
+            .collect();
+        if !overlapping.is_empty()
+            && events
+                .send(Event::Overlapping {
+                    revision,
+                    keyposes: overlapping,
+                })
+                .is_err()
+        {
+            return Ok(Outcome::Gone);
+        }
+        let reach = ReachOptions {
+            separate: request.separate,
+            contacts: request.contacts.clone(),
+            ..self.reach.clone()
+        };
         let result = model.stream(
             request.history.clone(),
             &request.keys,
-            &self.reach,
+            &reach,
             Noise::from_seed(request.noise_seed),
             |chunk| {
                 let mut sent = events.send(Event::Chunk {

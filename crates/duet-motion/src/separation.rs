@@ -24,7 +24,12 @@ use crate::skeleton::Skeleton;
 /// Overlap left alone (m): touching bodies may share this much.
 pub const SLACK_M: f32 = 0.003;
 /// Passes of [`Bodies::separate`] per frame: each takes out the deepest overlap left.
-pub const PASSES: usize = 8;
+pub const PASSES: usize = 32;
+/// A pair still this deep (a share of the pass before) after its limbs were pushed is pushed
+/// apart by the bodies.
+const STUCK_SHARE: f32 = 0.8;
+/// A point nearer its limb's root than this (m) is pushed by the body, not by a swing.
+const MIN_LEVER_M: f32 = 0.1;
 /// Pushes go this far beyond the overlap (m), so that a pass does not leave the pair just in
 /// contact for rounding to bring back.
 const MARGIN_M: f32 = 0.002;
@@ -83,6 +88,11 @@ impl Rig {
         let mut j = Some(joint);
         while let Some(k) = j {
             for &chain in self.arms.iter().chain(&self.legs) {
+                // A thigh moves with the hips: swinging it about the hip would barely move
+                // the top of it, where it meets a partner's pelvis or thigh.
+                if k == chain.root && self.legs.contains(&chain) {
+                    return Mover::Body;
+                }
                 if k == chain.root {
                     return Mover::Limb {
                         chain,
@@ -130,6 +140,10 @@ impl Rig {
             Mover::Limb { chain, swing: true } => {
                 let root = frame[chain.root].position;
                 let (from, to) = (point - root, point + push - root);
+                if from.length() < MIN_LEVER_M {
+                    // Too near the shoulder for a swing to move it: the body gives way.
+                    return self.push(frame, Mover::Body, point, push);
+                }
                 match (from.try_normalize(), to.try_normalize()) {
                     (Some(f), Some(t)) => rotate_subtree(
                         frame,
@@ -258,6 +272,9 @@ impl Bodies {
         let [a, b] = frames;
         // What may stay: all of it at weight 0, down to the slack at weight 1.
         let mut allowed = None;
+        // The pair the last pass pushed, and how deep it was: a pair a limb did not clear
+        // (its chain at a limit) is cleared by the bodies instead.
+        let mut last: Option<((usize, usize), f32)> = None;
         for _ in 0..PASSES {
             self.model.capsules_into(a, &mut first);
             self.model.capsules_into(b, &mut second);
@@ -271,11 +288,16 @@ impl Bodies {
             if overlap.depth <= allowed {
                 return overlap.depth;
             }
+            let stuck = last.is_some_and(|(pair, depth)| {
+                pair == overlap.pieces && overlap.depth > STUCK_SHARE * depth
+            });
+            last = Some((overlap.pieces, overlap.depth));
             self.push_apart(
                 [a, b],
                 [&first, &second],
                 &overlap,
                 overlap.depth - allowed + MARGIN_M,
+                stuck,
             );
         }
         self.model.capsules_into(a, &mut first);
@@ -289,17 +311,23 @@ impl Bodies {
         })
     }
 
-    /// Moves both sides of one overlap apart by `distance` in all.
+    /// Moves both sides of one overlap apart by `distance` in all; by the bodies alone when
+    /// `bodies_only`.
     fn push_apart(
         &self,
         [a, b]: [&mut Frame; 2],
         [first, second]: [&[Capsule]; 2],
         overlap: &Overlap,
         distance: f32,
+        bodies_only: bool,
     ) {
         let pieces = self.model.pieces();
         let (pa, pb) = (pieces[overlap.pieces.0], pieces[overlap.pieces.1]);
-        let movers = [self.rig.mover(pa.owner), self.rig.mover(pb.owner)];
+        let movers = if bodies_only {
+            [Mover::Body; 2]
+        } else {
+            [self.rig.mover(pa.owner), self.rig.mover(pb.owner)]
+        };
         let shares = match movers {
             [Mover::Limb { .. }, Mover::Body] => [1.0, 0.0],
             [Mover::Body, Mover::Limb { .. }] => [0.0, 1.0],
@@ -339,6 +367,19 @@ impl Bodies {
                     *frame = moved;
                 }
             }
+        }
+    }
+
+    /// Moves the whole body by `delta` along the ground, the feet pinned where they stand: how
+    /// the in-between carries one frame's separation on to the next.
+    pub fn shift(&self, frame: &mut Frame, delta: Vec3) {
+        let delta = Vec3::new(delta.x, 0.0, delta.z);
+        if delta.length_squared() < 1e-10 || !delta.is_finite() {
+            return;
+        }
+        let moved = move_hips_with_feet_pinned(frame, &self.rig.parents, &self.rig.legs, delta);
+        if moved.iter().all(JointFeature::is_finite) {
+            *frame = moved;
         }
     }
 

@@ -110,6 +110,8 @@ impl ReachOptions {
 /// Frames over which separation and contacts ease in from a frame that must not move (a
 /// keypose, the last history frame): the frame next to it moves a fifth as much as it would.
 pub const SETTLE_RAMP_FRAMES: usize = 5;
+/// The share of a frame's separation on the ground carried on to the next frame.
+pub const CARRY_FADE: f32 = 0.9;
 
 /// Generated motion of both characters, and where each keypose was reached.
 #[derive(Clone, Debug, Default)]
@@ -254,6 +256,11 @@ impl Inbetweener {
     /// Separation and contacts on frames `range` of `all` (indices into the whole motion,
     /// history included; generated frames start at `start`), easing to nothing towards the
     /// frames in `fixed`, which are left as they are.
+    ///
+    /// `carry` holds each character's separation on the ground from the frame before: it is
+    /// applied again (fading by [`CARRY_FADE`] a frame) before the frame's own, so that a body
+    /// once pushed aside stays aside instead of snapping back and being pushed again, and
+    /// where the two were pushed past each other, they do not flip sides.
     fn settle(
         &self,
         all: &mut [Vec<Frame>; 2],
@@ -261,6 +268,7 @@ impl Inbetweener {
         start: usize,
         fixed: &[usize],
         options: &ReachOptions,
+        carry: &mut [glam::Vec3; 2],
     ) {
         if !options.separate && options.contacts.is_empty() {
             return;
@@ -273,6 +281,7 @@ impl Inbetweener {
                 .unwrap_or(usize::MAX);
             let ease = (near as f32 / SETTLE_RAMP_FRAMES as f32).min(1.0);
             if ease <= 0.0 {
+                *carry = [glam::Vec3::ZERO; 2];
                 continue;
             }
             // Keypose numbering: 1 is the first generated frame.
@@ -288,6 +297,9 @@ impl Inbetweener {
                 return;
             };
             if options.separate {
+                let raw = [fa.first(), fb.first()].map(|f| f.map(|j| j.position));
+                self.bodies.shift(fa, carry[0] * ease);
+                self.bodies.shift(fb, carry[1] * ease);
                 let mut exempt: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
                 for (c, _) in &held {
                     let mover = c.held.character.min(1);
@@ -296,6 +308,16 @@ impl Inbetweener {
                 }
                 self.bodies
                     .separate([fa, fb], ease, [&exempt[0], &exempt[1]]);
+                let now = [fa.first(), fb.first()].map(|f| f.map(|j| j.position));
+                for c in 0..2 {
+                    carry[c] = match (raw[c], now[c]) {
+                        (Some(r), Some(n)) if (n - r).is_finite() => {
+                            let d = n - r;
+                            glam::Vec3::new(d.x, 0.0, d.z) * CARRY_FADE
+                        }
+                        _ => glam::Vec3::ZERO,
+                    };
+                }
             }
             for (c, blend) in &held {
                 let (mover, partner) = if c.held.character == 0 {
@@ -595,6 +617,7 @@ impl Inbetweener {
         // Frames separation and contacts leave alone: the last history frame, and each
         // keypose's frame once its segment is known.
         let mut fixed: Vec<usize> = vec![start[0].saturating_sub(1)];
+        let mut carry = [glam::Vec3::ZERO; 2];
         let finish = |mut all: [Vec<Frame>; 2], reached| {
             let frames = [all[0].split_off(start[0]), all[1].split_off(start[1])];
             Generated { frames, reached }
@@ -625,7 +648,14 @@ impl Inbetweener {
                     all[c].extend(frames.into_iter().take(keep));
                 }
                 let made = all[0].len().min(all[1].len());
-                self.settle(&mut all, made - keep..made, start[0], &fixed, options);
+                self.settle(
+                    &mut all,
+                    made - keep..made,
+                    start[0],
+                    &fixed,
+                    options,
+                    &mut carry,
+                );
                 let distances = [0, 1].map(|c| {
                     all[c]
                         .last()

@@ -3,10 +3,15 @@
 //! truth as BVH pairs on the full skeleton at 30 fps.
 //!
 //! `duet inbetween --scene SCENE.json [--checkpoint F] [--no-refiner] [--seed N]
-//! [--prior-share S] --out DIR`:
+//! [--prior-share S] [--no-contacts] --out DIR`:
 //! in-betweens an editor scene headless, through the editor's own inference worker and request
-//! (edited keyposes at their frames), and writes `a.bvh` and `b.bvh`: the history, then the
-//! in-between, so keypose `frame` f is BVH frame H - 1 + f for H history frames.
+//! (edited keyposes at their frames, the scene's contacts held), and writes `a.bvh` and
+//! `b.bvh`: the history, then the in-between, so keypose `frame` f is BVH frame H - 1 + f for H
+//! history frames.
+//!
+//! Either way the two bodies are kept from passing through each other
+//! ([`duet_motion::separation`]) unless `--no-separation` is given, and keyposes whose two
+//! characters already overlap are named (they are never changed).
 
 use std::path::PathBuf;
 
@@ -35,6 +40,12 @@ pub struct Args {
     /// (the prior alone), as the editor's "Prior share" slider (default: the model's own).
     #[arg(long, requires = "scene")]
     prior_share: Option<f32>,
+    /// Leave the overlap between the two bodies in: the network's frames as they are.
+    #[arg(long)]
+    no_separation: bool,
+    /// With --scene: do not hold the scene's contacts.
+    #[arg(long, requires = "scene")]
+    no_contacts: bool,
     #[arg(long, required_unless_present = "scene")]
     data: Option<PathBuf>,
     /// The take, as the data set names it (e.g. `07` for CMU salsa 60_07/61_07).
@@ -111,8 +122,13 @@ pub fn run(args: &Args) -> Result<()> {
         .collect();
     let options = ReachOptions {
         threshold_m: args.threshold,
+        separate: !args.no_separation,
         ..ReachOptions::default()
     };
+    let overlaps = model.keypose_overlaps(&keys);
+    report_overlaps(overlaps.into_iter().enumerate(), |k| {
+        format!("take frame {}", args.keys.get(k).copied().unwrap_or(0))
+    });
     let generated = model.inbetween(history, &keys, &options)?;
 
     std::fs::create_dir_all(&args.out)
@@ -196,10 +212,14 @@ fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
         }
     };
     checkpoint::check_joint_names(std::path::Path::new(&label), &map.names, &scene.joints)?;
-    let request = Request {
+    let mut request = Request {
         prior_share: args.prior_share,
+        separate: !args.no_separation,
         ..Request::from_scene(&scene, 1, !args.no_refiner, args.seed)
     };
+    if args.no_contacts {
+        request.contacts.clear();
+    }
     let wanted = request.frames();
     worker.submit(request);
     let mut generated: [Vec<Frame>; 2] = Default::default();
@@ -218,6 +238,11 @@ fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
                 distances,
                 ..
             } => reached.push((keypose, frame, distances)),
+            Event::Overlapping { keyposes, .. } => {
+                report_overlaps(keyposes.into_iter(), |k| {
+                    format!("frame {}", scene.keyposes.get(k).map_or(0, |key| key.frame))
+                });
+            }
             Event::Finished { .. } => break,
             Event::Failed { message, .. } => {
                 bail!("in-betweening {} failed: {message}", scene_path.display())
@@ -261,4 +286,18 @@ fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// Names each keypose whose two characters overlap by more than the worker's threshold, on
+/// standard error: separation leaves keyposes as they are.
+fn report_overlaps(overlaps: impl Iterator<Item = (usize, f32)>, at: impl Fn(usize) -> String) {
+    for (k, depth) in overlaps {
+        if depth > duet_engine::worker::KEYPOSE_OVERLAP_M {
+            eprintln!(
+                "warning: keypose {k} ({}): the two characters overlap by {:.1} cm; keyposes are kept as posed, so move one of them apart",
+                at(k),
+                depth * 100.0
+            );
+        }
+    }
 }

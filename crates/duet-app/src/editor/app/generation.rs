@@ -114,7 +114,10 @@ impl EditorApp {
                     ));
                 }
             }
-            Event::Chunk { .. } | Event::Reached { .. } | Event::Finished { .. } => {
+            Event::Chunk { .. }
+            | Event::Reached { .. }
+            | Event::Overlapping { .. }
+            | Event::Finished { .. } => {
                 let had_frames = !self.track.frames()[0].is_empty();
                 if self.track.apply(&event)
                     && !had_frames
