@@ -17,7 +17,7 @@
 use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
 
-use duet_motion::features::Frame;
+use duet_motion::features::{Frame, JointFeature};
 use duet_motion::separation::SLACK_M;
 use duet_nn::infer::{Generated, Inbetweener, Noise, ReachOptions};
 use serde::Serialize;
@@ -297,6 +297,12 @@ pub struct SeparationReport {
     pub separate_per_frame: Stats,
     /// The median of `separate_per_chunk` over the median chunk with the resolver (%).
     pub separate_share_pct: f64,
+    /// `Bodies::separate` alone over one chunk's frames when they overlap: the same frames
+    /// with B moved half way to A along the ground, at full weight.
+    pub separate_overlapping_per_chunk: Stats,
+    /// The deepest overlap of those moved frames before separation (cm), and after it.
+    pub deepest_overlapping_cm: f64,
+    pub deepest_overlapping_left_cm: f64,
     /// Frames of the stream without the resolver whose bodies overlap by more than
     /// [`SLACK_M`], and the deepest overlap there (cm).
     pub overlapping_frames_raw: usize,
@@ -340,6 +346,16 @@ impl std::fmt::Display for SeparationReport {
             f,
             "  separate alone over a chunk with the resolver: {:.1} %",
             self.separate_share_pct
+        )?;
+        line(
+            f,
+            "Bodies::separate, B moved half in:",
+            &self.separate_overlapping_per_chunk,
+        )?;
+        writeln!(
+            f,
+            "  (per chunk; those frames overlap by up to {:.1} cm, {:.2} cm left after)",
+            self.deepest_overlapping_cm, self.deepest_overlapping_left_cm
         )?;
         writeln!(
             f,
@@ -413,28 +429,57 @@ pub fn separation_cost(runs: usize) -> Result<SeparationReport, BenchError> {
         }
     }
 
-    // Separation alone on the network's own frames, chunk by chunk.
+    // Separation alone on the network's own frames, chunk by chunk: as they are, and with B
+    // moved half way to A so that every frame has overlap to take out.
     let chunk = net.model().config.chunk.max(1);
     let bodies = net.bodies();
-    let (mut per_chunk, mut per_frame) = (Vec::new(), Vec::new());
     let [a, b] = &raw.frames;
-    let frames: Vec<(&Frame, &Frame)> = a.iter().zip(b).collect();
-    pool.install(|| {
-        for _ in 0..runs {
-            for group in frames.chunks(chunk) {
-                let mut sum = 0.0;
-                for (x, y) in group {
-                    let (mut x, mut y) = ((*x).clone(), (*y).clone());
-                    let t = Instant::now();
-                    bodies.separate([&mut x, &mut y], 1.0, [&[], &[]]);
-                    let took = ms(t.elapsed());
-                    per_frame.push(took);
-                    sum += took;
+    let frames: Vec<(Frame, Frame)> = a.iter().cloned().zip(b.iter().cloned()).collect();
+    let pressed: Vec<(Frame, Frame)> = frames
+        .iter()
+        .map(|(x, y)| {
+            let half = match (x.first(), y.first()) {
+                (Some(p), Some(q)) => (p.position - q.position) * 0.5,
+                _ => glam::Vec3::ZERO,
+            };
+            let step = glam::Vec3::new(half.x, 0.0, half.z);
+            let moved = y
+                .iter()
+                .map(|j| JointFeature {
+                    position: j.position + step,
+                    ..*j
+                })
+                .collect();
+            (x.clone(), moved)
+        })
+        .collect();
+    let time_separate = |frames: &[(Frame, Frame)]| {
+        let (mut per_chunk, mut per_frame, mut left) = (Vec::new(), Vec::new(), 0f32);
+        pool.install(|| {
+            for _ in 0..runs {
+                for group in frames.chunks(chunk) {
+                    let mut sum = 0.0;
+                    for (x, y) in group {
+                        let (mut x, mut y) = (x.clone(), y.clone());
+                        let t = Instant::now();
+                        let rest = bodies.separate([&mut x, &mut y], 1.0, [&[], &[]]);
+                        let took = ms(t.elapsed());
+                        left = left.max(rest);
+                        per_frame.push(took);
+                        sum += took;
+                    }
+                    per_chunk.push(sum);
                 }
-                per_chunk.push(sum);
             }
-        }
-    });
+        });
+        (per_chunk, per_frame, left)
+    };
+    let (per_chunk, per_frame, _) = time_separate(&frames);
+    let (pressed_chunk, _, pressed_left) = time_separate(&pressed);
+    let pressed_depth = pressed
+        .iter()
+        .map(|(x, y)| bodies.penetration([x, y]))
+        .fold(0.0, f32::max);
 
     let raw_depths = depths(&net, &raw);
     let cm = |d: &[f32]| 100.0 * f64::from(d.iter().copied().fold(0.0, f32::max));
@@ -454,6 +499,9 @@ pub fn separation_cost(runs: usize) -> Result<SeparationReport, BenchError> {
         frames_per_run: raw.frames[0].len(),
         resolver_share_pct: share(with_resolver.median_ms - without_resolver.median_ms),
         separate_share_pct: share(separate_per_chunk.median_ms),
+        separate_overlapping_per_chunk: Stats::of(pressed_chunk),
+        deepest_overlapping_cm: 100.0 * f64::from(pressed_depth),
+        deepest_overlapping_left_cm: 100.0 * f64::from(pressed_left),
         with_resolver,
         without_resolver,
         separate_per_chunk,

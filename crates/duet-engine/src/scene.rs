@@ -1130,4 +1130,105 @@ pub(crate) mod tests {
         assert_eq!(keys[0].0[0].len(), 5);
         assert_eq!(s.history_frames()[1].len(), 20);
     }
+
+    fn hand_contact() -> SceneContact {
+        SceneContact {
+            character: 0,
+            joint: "RightHand".into(),
+            partner_joint: "LeftHand".into(),
+            offset: [0.0, 0.0, 0.05],
+            first: 10,
+            last: 40,
+        }
+    }
+
+    /// The test scene with joints named as a rig names them, so that hands are hands.
+    fn scene_with_hands() -> SceneDoc {
+        let mut s = scene();
+        s.joints = ["Hips", "LeftUpLeg", "RightUpLeg", "LeftHand", "RightHand"]
+            .map(String::from)
+            .to_vec();
+        s
+    }
+
+    #[test]
+    fn contacts_validate_round_trip_and_older_scenes_load_without_them() {
+        let mut s = scene_with_hands();
+        s.contacts.push(hand_contact());
+        s.validate().unwrap();
+        let json = serde_json::to_string(&s).unwrap();
+        let back: SceneDoc = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, s);
+        // A scene written before contacts existed has no such field, and loads with none.
+        let old = serde_json::to_string(&scene()).unwrap();
+        assert!(!old.contains("contacts"));
+        let loaded: SceneDoc = serde_json::from_str(&old).unwrap();
+        assert!(loaded.contacts.is_empty());
+        loaded.validate().unwrap();
+        let held = s.held_contacts();
+        assert_eq!(held.len(), 1);
+        assert_eq!((held[0].held.joint, held[0].held.partner_joint), (4, 3));
+        assert_eq!((held[0].first, held[0].last), (10, 40));
+    }
+
+    #[test]
+    fn bad_contacts_are_refused_naming_them() {
+        let cases: Vec<(Box<dyn Fn(&mut SceneContact)>, &str)> = vec![
+            (
+                Box::new(|c| c.joint = "RightPaw".into()),
+                "no joint named 'RightPaw'",
+            ),
+            (
+                Box::new(|c| c.partner_joint = "Tail".into()),
+                "no joint named 'Tail'",
+            ),
+            (
+                Box::new(|c| c.joint = "LeftUpLeg".into()),
+                "not a hand, foot or head",
+            ),
+            (Box::new(|c| c.last = 61), "not within the scene"),
+            (Box::new(|c| c.first = 0), "not within the scene"),
+            (Box::new(|c| c.first = 50), "not within the scene"),
+            (
+                Box::new(|c| c.offset = [f32::NAN, 0.0, 0.0]),
+                "m from the partner joint",
+            ),
+            (
+                Box::new(|c| c.offset = [2.0, 0.0, 0.0]),
+                "m from the partner joint",
+            ),
+            (Box::new(|c| c.character = 2), "no character 2"),
+        ];
+        for (break_it, says) in cases {
+            let mut s = scene_with_hands();
+            let mut contact = hand_contact();
+            break_it(&mut contact);
+            s.contacts.push(contact);
+            let err = s.validate().unwrap_err().to_string();
+            assert!(err.contains("contact 0") && err.contains(says), "{err}");
+        }
+    }
+
+    #[test]
+    fn contact_edits_add_retime_remove_and_follow_a_removed_keypose() {
+        let mut s = scene_with_hands();
+        s.apply_edit(SceneEdit::AddContact(hand_contact())).unwrap();
+        s.apply_edit(SceneEdit::RetimeContact {
+            index: 0,
+            first: 20,
+            last: 55,
+        })
+        .unwrap();
+        assert_eq!((s.contacts[0].first, s.contacts[0].last), (20, 55));
+        assert!(matches!(
+            s.apply_edit(SceneEdit::RemoveContact { index: 3 }),
+            Err(SceneError::NoContact { index: 3, count: 1 })
+        ));
+        // Removing the last keypose (frame 60) ends the contact at the new last (frame 30).
+        s.apply_edit(SceneEdit::Remove { key: 1 }).unwrap();
+        assert_eq!((s.contacts[0].first, s.contacts[0].last), (20, 30));
+        s.validate().unwrap();
+        s.apply_edit(SceneEdit::RemoveContact { index: 0 }).unwrap();
+        assert!(s.contacts.is_empty());
+    }
 }

@@ -762,3 +762,90 @@ fn inbetween_a_scene_whose_turned_keypose_had_its_hips_dragged_keeps_the_feet() 
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A hand-to-hand contact over 60 frames, held in the exported BVH on every frame of its range
+/// to within 1 cm; `--no-contacts` (the contact IK off) leaves the hands apart.
+#[test]
+fn inbetween_a_scene_holds_its_contact_in_the_bvh() {
+    use duet_engine::defaults::default_scene;
+    use duet_engine::scene::{SceneContact, SceneEdit};
+    let dir = scratch("contact");
+    let mut scene = default_scene();
+    // One long segment, so that the contact's 60 frames keep clear of keyposes.
+    scene.apply_edit(SceneEdit::Remove { key: 1 }).unwrap();
+    let (first, last) = (60, 119);
+    scene.contacts.push(SceneContact {
+        character: 0,
+        joint: "RightHand".into(),
+        partner_joint: "LeftHand".into(),
+        offset: [0.0, 0.0, 0.0],
+        first,
+        last,
+    });
+    scene.validate().unwrap();
+    let path = dir.join("scene.json");
+    duet_engine::storage::save_atomic(&path, &scene).unwrap();
+    let h = scene.history[0].len();
+    let apart = |out: &Path| -> Vec<f32> {
+        let read = |name: &str| {
+            duet_motion::bvh::read_file(out.join(format!("{name}.bvh")), &Default::default())
+                .unwrap()
+        };
+        let (a, b) = (read("a"), read("b"));
+        let hand = a.skeleton.find("RightHand").unwrap();
+        let partner = b.skeleton.find("LeftHand").unwrap();
+        (first..=last)
+            .map(|f| {
+                let frame = h - 1 + f;
+                a.world_positions(frame)[hand].distance(b.world_positions(frame)[partner])
+            })
+            .collect()
+    };
+    let held = dir.join("held");
+    ok(&duet(&[
+        "inbetween",
+        "--scene",
+        s(&path),
+        "--out",
+        s(&held),
+    ]));
+    let distances = apart(&held);
+    let worst = distances.iter().copied().fold(0f32, f32::max);
+    assert!(
+        worst < 0.01,
+        "the hands part by {worst} m within the contact"
+    );
+    let free = dir.join("free");
+    ok(&duet(&[
+        "inbetween",
+        "--scene",
+        s(&path),
+        "--no-contacts",
+        "--out",
+        s(&free),
+    ]));
+    let worst = apart(&free).into_iter().fold(0f32, f32::max);
+    assert!(
+        worst > 0.05,
+        "without the contact IK the hands should be apart: {worst} m"
+    );
+    // A contact on a joint the scene does not have is refused, naming it.
+    let mut bad = scene.clone();
+    bad.contacts[0].partner_joint = "LeftPaw".into();
+    let path = dir.join("bad.json");
+    std::fs::write(&path, serde_json::to_string(&bad).unwrap()).unwrap();
+    let refused = duet(&[
+        "inbetween",
+        "--scene",
+        s(&path),
+        "--out",
+        s(&dir.join("none")),
+    ]);
+    assert!(!refused.status.success());
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        err.contains("contact 0") && err.contains("LeftPaw"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
