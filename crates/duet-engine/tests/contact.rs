@@ -147,10 +147,13 @@ fn a_contact_is_held_over_its_frames() {
     });
     let without = run(&ReachOptions::default());
     let (hand, partner) = (held[0].held.joint, held[0].held.partner_joint);
+    // Where a joint is drawn (and exported): the frame re-posed through the skeleton.
+    let (map, skeleton) = (model.joint_map(), &model.meta().skeleton);
+    let reach = model.model().config.reach_limbs;
+    let drawn =
+        |f: &Frame| map.select(&skeleton.world_positions(&map.full_pose(skeleton, f, reach)));
     let miss = |f: &[Vec<Frame>; 2], frame: usize| {
-        f[0][frame - 1][hand]
-            .position
-            .distance(f[1][frame - 1][partner].position)
+        drawn(&f[0][frame - 1])[hand].distance(drawn(&f[1][frame - 1])[partner])
     };
     for frame in 60..=119 {
         assert!(

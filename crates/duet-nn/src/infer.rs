@@ -253,6 +253,57 @@ impl Inbetweener {
             .collect()
     }
 
+    /// A frame as it is drawn and exported: re-posed through the skeleton (rotations from the
+    /// hips down, limbs reaching where the model says so), back as features. A network's
+    /// positions and rotations do not agree exactly, so a joint is drawn a few centimetres from
+    /// its predicted position.
+    fn drawn(&self, frame: &[JointFeature]) -> Frame {
+        let meta = &self.meta;
+        let pose = meta
+            .joint_map
+            .full_pose(&meta.skeleton, frame, self.model.config.reach_limbs);
+        let world = meta.skeleton.world_transforms(&pose);
+        meta.joint_map
+            .indices
+            .iter()
+            .filter_map(|&i| world.get(i).map(JointFeature::from_transform))
+            .collect()
+    }
+
+    /// Holds a contact where it is seen: `blend` of the way from where the held joint is drawn
+    /// to the partner's point as drawn, correcting the IK's target by how far the joint is drawn
+    /// from its feature position (three rounds: the correction changes as the chain turns).
+    fn hold_drawn(
+        &self,
+        mover: &mut Frame,
+        partner: &[JointFeature],
+        contact: &duet_motion::separation::HeldContact,
+        blend: f32,
+    ) {
+        let drawn_partner = self.drawn(partner);
+        let Some(target) = self.bodies.contact_target(contact, &drawn_partner) else {
+            return;
+        };
+        let joint = contact.joint;
+        let Some(start) = self.drawn(mover).get(joint).map(|f| f.position) else {
+            return;
+        };
+        let goal = start.lerp(target, blend.clamp(0.0, 1.0));
+        for _ in 0..3 {
+            let (Some(seen), Some(feature)) = (
+                self.drawn(mover).get(joint).map(|f| f.position),
+                mover.get(joint).map(|f| f.position),
+            ) else {
+                return;
+            };
+            if seen.distance(goal) < 0.002 {
+                return;
+            }
+            self.bodies
+                .hold(mover, contact, goal - (seen - feature), 1.0);
+        }
+    }
+
     /// Separation and contacts on frames `range` of `all` (indices into the whole motion,
     /// history included; generated frames start at `start`), easing to nothing towards the
     /// frames in `fixed`, which are left as they are.
@@ -325,9 +376,7 @@ impl Inbetweener {
                 } else {
                     (&mut *fb, &*fa)
                 };
-                if let Some(target) = self.bodies.contact_target(&c.held, partner) {
-                    self.bodies.hold(mover, &c.held, target, *blend);
-                }
+                self.hold_drawn(mover, partner, &c.held, *blend);
             }
         }
     }
