@@ -91,3 +91,60 @@ fn the_mixamo_sized_body_is_a_closed_manifold_per_piece() {
         assert_eq!(edges.get(&(b, a)), Some(&1), "edge {a}-{b} has no twin");
     }
 }
+
+/// What separation and the penetration metric measure is what is drawn: the mannequin's
+/// surface lies on the body model's capsules.
+#[test]
+fn the_mesh_lies_on_the_body_model() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/mannequin_mixamo.glb");
+    let skin = crate::gltf_io::load_character(&path)
+        .expect("the shipped mannequin loads")
+        .skin;
+    // The skeleton the mannequin was made from: its bind pose, every joint unturned.
+    let at = |j: usize| skin.bind_world[j].w_axis.truncate();
+    let skeleton = Skeleton::new(
+        skin.names
+            .iter()
+            .enumerate()
+            .map(|(j, name)| {
+                let parent = skin.parents[j];
+                Joint::new(name.clone(), parent, at(j) - parent.map_or(Vec3::ZERO, at))
+            })
+            .collect(),
+    )
+    .unwrap();
+    let mesh = generate(&skeleton, "mixamo").unwrap();
+    let joints: Vec<usize> = (0..skeleton.len()).collect();
+    let body = duet_motion::body::BodyModel::new(&skeleton, &joints);
+    let rest = duet_motion::features::pose_features(
+        &skeleton,
+        &skeleton.rest_pose(),
+        &duet_motion::Transform::IDENTITY,
+    );
+    let capsules = body.capsules(&rest);
+    let mut off: Vec<f32> = mesh
+        .vertices
+        .iter()
+        .map(|v| {
+            let p = Vec3::from(v.position);
+            capsules
+                .iter()
+                .map(|c| c.signed_distance(p))
+                .fold(f32::INFINITY, f32::min)
+                .abs()
+        })
+        .collect();
+    off.sort_by(f32::total_cmp);
+    let at = |q: f32| off[((off.len() - 1) as f32 * q) as usize];
+    eprintln!(
+        "surface to capsules: median {:.4} m, 90% {:.4} m, 99% {:.4} m",
+        at(0.5),
+        at(0.9),
+        at(0.99)
+    );
+    // Measured: median 6 mm, 90 % 3.1 cm, 99 % 6 cm (the pelvis block, the shoulders and the
+    // neck are drawn rounder than two capsules and a cone follow).
+    assert!(at(0.5) < 0.01, "half the surface within {} m", at(0.5));
+    assert!(at(0.9) < 0.04, "90% of the surface within {} m", at(0.9));
+}
