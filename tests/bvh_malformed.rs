@@ -46,6 +46,9 @@ fn the_fixture_parses_with_crlf_too() {
     let lf = bvh::parse(&text).expect("fixture parses");
     let crlf = bvh::parse(&text.replace('\n', "\r\n")).expect("CRLF parses");
     assert_eq!(lf, crlf);
+    // Old Mac line ends, CR alone, too.
+    let cr = bvh::parse(&text.replace('\n', "\r")).expect("CR parses");
+    assert_eq!(lf, cr);
     assert_eq!(lf.frames, 3);
     assert_eq!(lf.skeleton.len(), 5);
     assert_eq!(
@@ -512,4 +515,32 @@ fn random_mutations_of_real_files_never_panic() {
         "{seen:?}"
     );
     assert!(seen.len() >= 6, "{seen:?}");
+}
+
+/// A value past the BVH limit (1e30 offsets drew frames of one colour) is refused on its line,
+/// and UTF-16 text is told as such rather than shown as a syntax error on mojibake.
+#[test]
+fn absurd_values_and_utf16_are_refused_by_name() {
+    let text = fixture();
+    let line = line_of(&text, "OFFSET");
+    let first = text.lines().nth(line - 1).unwrap().to_owned();
+    let huge = text.replacen(&first, "  OFFSET 1e30 0 0", 1);
+    assert_syntax(
+        &huge,
+        line,
+        |k| matches!(k, SyntaxError::TooLarge(v) if v == "1e30"),
+    );
+    assert!(error(&huge).to_string().contains("10000000"));
+    let dir = std::env::temp_dir().join(format!("duet-bvh-utf16-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (name, bom) in [("bom.bvh", true), ("bare.bvh", false)] {
+        let mut bytes: Vec<u8> = if bom { vec![0xFF, 0xFE] } else { Vec::new() };
+        bytes.extend(text.encode_utf16().flat_map(u16::to_le_bytes));
+        let path = dir.join(name);
+        std::fs::write(&path, &bytes).unwrap();
+        let err = bvh::read_file(&path, &LoadOptions::default()).unwrap_err();
+        assert!(matches!(err, BvhError::Utf16 { .. }), "{name}: {err}");
+        assert!(err.to_string().contains("UTF-16") && err.to_string().contains(name));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

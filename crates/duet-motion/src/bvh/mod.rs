@@ -34,6 +34,8 @@ pub enum BvhError {
     Option(String),
     #[error(transparent)]
     Budget(#[from] crate::budget::BudgetError),
+    #[error("{path} is UTF-16 text; save it as UTF-8 or ASCII, as BVH files are")]
+    Utf16 { path: PathBuf },
 }
 
 /// The ways a BVH file can be malformed.
@@ -58,6 +60,8 @@ pub enum SyntaxError {
     NotANumber(String),
     #[error("'{0}' is not a finite number")]
     NonFinite(String),
+    #[error("'{0}' is beyond ±10000000, the largest value a BVH file may hold")]
+    TooLarge(String),
     #[error("frame {frame} has {found} values, the hierarchy has {expected} channels")]
     ValueCount {
         frame: usize,
@@ -146,8 +150,25 @@ pub fn guess_unit_scale(rest_height: f32) -> f32 {
 pub fn read_file(path: impl AsRef<Path>, options: &LoadOptions) -> Result<Clip, BvhError> {
     let path = path.as_ref();
     let bytes = crate::budget::read_file(path, crate::budget::MAX_BVH_BYTES)?;
+    if is_utf16(&bytes) {
+        return Err(BvhError::Utf16 {
+            path: path.to_owned(),
+        });
+    }
     let text = String::from_utf8_lossy(&bytes);
     from_str(&text, options)
+}
+
+/// UTF-16 text: a byte-order mark, or a NUL in every other byte of the start (ASCII text
+/// saved as UTF-16 without a mark).
+fn is_utf16(bytes: &[u8]) -> bool {
+    if bytes.starts_with(&[0xFF, 0xFE]) || bytes.starts_with(&[0xFE, 0xFF]) {
+        return true;
+    }
+    let head = &bytes[..bytes.len().min(64)];
+    head.len() >= 8
+        && (head.iter().step_by(2).all(|&b| b == 0)
+            || head.iter().skip(1).step_by(2).all(|&b| b == 0))
 }
 
 /// Parses BVH text into a clip, converting units, axes and frame rate as asked.

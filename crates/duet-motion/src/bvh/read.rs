@@ -154,16 +154,31 @@ fn parse_number(text: &str) -> Result<f32, SyntaxError> {
     let value: f32 = text
         .parse()
         .map_err(|_| SyntaxError::NotANumber(text.to_owned()))?;
-    if value.is_finite() {
-        Ok(value)
-    } else {
+    if !value.is_finite() {
         Err(SyntaxError::NonFinite(text.to_owned()))
+    } else if value.abs() > MAX_VALUE {
+        Err(SyntaxError::TooLarge(text.to_owned()))
+    } else {
+        Ok(value)
     }
 }
+
+/// The largest magnitude of any number in a BVH file: 10 km in millimetres, 27 000 turns in
+/// degrees. Past it, a value is a corrupt file, not a motion (1e30 offsets drew frames of one
+/// colour and measured hips 'inf m' apart).
+pub const MAX_VALUE: f32 = 1e7;
 
 /// Parses BVH text. Every error carries the 1-based line it was found on.
 pub fn parse(text: &str) -> Result<BvhFile, BvhError> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    // Old Mac line ends (CR alone) are line ends too.
+    let unix;
+    let text = if text.contains('\r') && !text.contains('\n') {
+        unix = text.replace('\r', "\n");
+        unix.as_str()
+    } else {
+        text
+    };
     let lines: Vec<&str> = text.lines().collect();
     if lines.iter().all(|l| l.trim().is_empty()) {
         return Err(BvhError::syntax(1, SyntaxError::Empty));
