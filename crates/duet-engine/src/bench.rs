@@ -525,4 +525,21 @@ mod tests {
         assert_eq!(s.p90_ms, 9.0);
         assert_eq!(Stats::of(Vec::new()), Stats::default());
     }
+
+    #[test]
+    fn separation_is_timed_on_every_chunk_both_ways() {
+        let r = separation_cost(1).unwrap();
+        assert!(r.chunks_per_run > 1, "{r:?}");
+        assert!(r.frames_per_run > r.chunks_per_run, "{r:?}");
+        for s in [r.with_resolver, r.without_resolver, r.separate_per_chunk] {
+            assert!(s.median_ms > 0.0 && s.median_ms.is_finite(), "{r:?}");
+        }
+        // The bodies pressed into each other are taken apart, most of the way.
+        assert!(r.deepest_overlapping_cm > 3.0, "{r:?}");
+        assert!(
+            r.deepest_overlapping_left_cm < r.deepest_overlapping_cm / 2.0,
+            "{r:?}"
+        );
+        assert!(r.to_string().contains("the resolver's share of a chunk"));
+    }
 }

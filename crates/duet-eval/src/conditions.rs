@@ -110,6 +110,7 @@ mod tests {
             ],
             skeleton: None,
             limbs: Vec::new(),
+            bodies: None,
         }
     }
 

@@ -19,6 +19,7 @@ use crate::conditions::{self, Condition};
 use crate::methods::{Method, generate, generate_as, truth};
 use crate::motion::{PairMotion, mean_distance, position_stats, positions, rotations};
 use crate::nets::{InteractionEvaluator, MotionAutoencoder, NetInfo, WINDOW, describe};
+use crate::penetration::{self, Tally};
 use crate::report::{MethodScores, NetSummary, Report};
 
 /// Short horizons (L2P, L2Q, diversity; foot sliding and keypose error at the second).
@@ -308,7 +309,8 @@ impl<'a> Bench<'a> {
             })
         };
 
-        // Short horizons: L2P, L2Q; foot sliding and keypose error at 50.
+        // Short horizons: L2P, L2Q; foot sliding, penetration and keypose error at 50.
+        let mut overlap = Tally::default();
         for (h, conds) in self.short.iter().enumerate() {
             let (mut pred_p, mut true_p, mut pred_q, mut true_q) =
                 (Vec::new(), Vec::new(), Vec::new(), Vec::new());
@@ -318,6 +320,13 @@ impl<'a> Bench<'a> {
                 let generated =
                     generate_as(method, motion, cond, context, None, self.config.reposed)?;
                 let t = truth(motion, cond);
+                // Penetration on the frames Foot 50 scores, against the truth's on each frame.
+                if let (1, Some(bodies)) = (h, &motion.bodies) {
+                    overlap.add(
+                        &penetration::overlap_depths(bodies, &generated),
+                        &penetration::overlap_depths(bodies, &t),
+                    );
+                }
                 for c in 0..2 {
                     pred_p.push(positions(&generated[c]));
                     true_p.push(positions(&t[c]));
@@ -353,6 +362,7 @@ impl<'a> Bench<'a> {
                 scores.foot = mean(&foot);
             }
         }
+        scores.penetration = overlap.scores();
 
         // Long horizons: interaction, FID, NPSS, and the error curve.
         let longest = LONG[LONG.len() - 1];
@@ -395,9 +405,9 @@ impl<'a> Bench<'a> {
             scores.npss[k] = Some(100.0 * npss(&quats[k][0], &quats[k][1])?);
         }
 
-        if let Method::Model(model) = method {
-            self.keypose_error(model, &mut scores)?;
-            self.diversity(model, &mut scores, label, progress)?;
+        if let Some(model) = method.inbetweener() {
+            self.keypose_error(model, &method.reach(&self.config.reach), &mut scores)?;
+            self.diversity(method, model, &mut scores, label, progress)?;
         } else if !matches!(method, Method::GroundTruth) {
             // A deterministic method has one sample per condition.
             scores.diversity = [Some(0.0), Some(0.0)];
@@ -406,10 +416,11 @@ impl<'a> Bench<'a> {
     }
 
     /// Distance to the keypose on the frame it is due, and the frames the model took to declare
-    /// it reached (or give up), on the 50-frame conditions.
+    /// it reached (or give up), on the 50-frame conditions, streamed with `reach`.
     fn keypose_error(
         &self,
         model: &duet_nn::infer::Inbetweener,
+        reach: &ReachOptions,
         scores: &mut MethodScores,
     ) -> Result<(), EvalError> {
         let context = self.config.context;
@@ -420,11 +431,7 @@ impl<'a> Bench<'a> {
                 [0, 1].map(|c| motion.frames[c][cond.start - context..cond.start].to_vec());
             let key_frame = cond.take_frame(cond.horizon);
             let key = [0, 1].map(|c| motion.frames[c][key_frame].clone());
-            let generated = model.inbetween(
-                history,
-                &[(key.clone(), cond.horizon + 1)],
-                &self.config.reach,
-            )?;
+            let generated = model.inbetween(history, &[(key.clone(), cond.horizon + 1)], reach)?;
             // Measured on the keypose's own frame, whether or not the model declares it
             // reached there (a model that gives up later is charged for its miss).
             let due = cond.horizon;
@@ -445,8 +452,10 @@ impl<'a> Bench<'a> {
         Ok(())
     }
 
+    /// Diversity of `method`'s samples, `model` its checkpoint.
     fn diversity(
         &self,
+        method: Method<'_>,
         model: &duet_nn::infer::Inbetweener,
         scores: &mut MethodScores,
         label: &str,
@@ -464,14 +473,8 @@ impl<'a> Bench<'a> {
                 let mut sequences = Vec::with_capacity(samples);
                 for _ in 0..samples {
                     let z = noise(&mut rng, latent)?;
-                    let g = generate_as(
-                        Method::Model(model),
-                        motion,
-                        cond,
-                        context,
-                        Some(&z),
-                        self.config.reposed,
-                    )?;
+                    let g =
+                        generate_as(method, motion, cond, context, Some(&z), self.config.reposed)?;
                     let both: Vec<Vec<Vec3>> = positions(&g[0])
                         .into_iter()
                         .zip(positions(&g[1]))

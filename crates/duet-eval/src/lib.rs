@@ -12,6 +12,8 @@
 //! - [`nets`] trains (once, then caches) the two networks the metrics need and that must not be
 //!   the model under test: an interaction evaluator on pairwise joint distance windows and a
 //!   motion autoencoder whose latent space FID is measured in;
+//! - [`penetration`] measures how far the two characters pass into each other, on its own and
+//!   beyond the ground truth's overlap on the same frame;
 //! - [`harness`] computes the columns, [`report`] writes them as Markdown and JSON, and [`plot`]
 //!   draws error against horizon and the interaction signal of a generated and a true window.
 
@@ -22,6 +24,7 @@ pub mod linear;
 pub mod methods;
 pub mod motion;
 pub mod nets;
+pub mod penetration;
 pub mod plot;
 pub mod report;
 

@@ -19,6 +19,10 @@ pub enum Method<'a> {
     /// ([`Inbetweener::stream_with_latent`]): chunk by chunk, feeding back its own chunks, a
     /// chunk that reaches a keypose stopping on its frame.
     Model(&'a Inbetweener),
+    /// A checkpoint streamed as [`Method::Model`] is, but with the overlap between the two
+    /// bodies left in ([`ReachOptions::separate`] off): the network's own frames, what
+    /// separation is measured against.
+    Unseparated(&'a Inbetweener),
     /// Linear positions and slerped rotations from the last known pose to the next keypose.
     Interpolation,
     /// The last known pose held until the next keypose's frame.
@@ -30,9 +34,26 @@ pub enum Method<'a> {
     GroundTruth,
 }
 
-impl Method<'_> {
+impl<'a> Method<'a> {
     pub fn is_stochastic(&self) -> bool {
-        matches!(self, Method::Model(_))
+        self.inbetweener().is_some()
+    }
+
+    /// The checkpoint of a model row, separated or not.
+    pub fn inbetweener(&self) -> Option<&'a Inbetweener> {
+        match *self {
+            Method::Model(model) | Method::Unseparated(model) => Some(model),
+            _ => None,
+        }
+    }
+
+    /// How a model row streams: the separation of the two bodies on for [`Method::Model`],
+    /// off for [`Method::Unseparated`], on top of `base`.
+    pub fn reach(&self, base: &ReachOptions) -> ReachOptions {
+        ReachOptions {
+            separate: base.separate && !matches!(self, Method::Unseparated(_)),
+            ..base.clone()
+        }
     }
 }
 
@@ -58,7 +79,9 @@ pub fn generate_as(
     // drawn as its checkpoint chose on the validation takes; the baselines with reaching limbs,
     // which scores them better on both data sets: the floor a model is held to is their best.
     let limbs = match method {
-        Method::Model(model) if !model.meta().config.reach_limbs => &[],
+        Method::Model(model) | Method::Unseparated(model) if !model.meta().config.reach_limbs => {
+            &[]
+        }
         _ => &motion.limbs[..],
     };
     Ok(match &motion.skeleton {
@@ -133,7 +156,7 @@ pub fn generate(
             out.truncate(cond.horizon);
             out
         })),
-        Method::Model(model) => {
+        Method::Model(model) | Method::Unseparated(model) => {
             let history =
                 [0, 1].map(|c| motion.frames[c][cond.start - context..cond.start].to_vec());
             // Streamed as the editor streams a scene: each keypose with its frames after the one
@@ -151,10 +174,10 @@ pub fn generate(
                     break;
                 }
             }
-            let reach = ReachOptions {
+            let reach = method.reach(&ReachOptions {
                 max_chunks: 0,
                 ..ReachOptions::default()
-            };
+            });
             let horizon = cond.horizon;
             let generated =
                 model.stream_with_latent(history, &keyposes, &reach, noise, |chunk| {
@@ -203,6 +226,7 @@ mod tests {
             ],
             skeleton: None,
             limbs: Vec::new(),
+            bodies: None,
         }
     }
 

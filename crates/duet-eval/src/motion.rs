@@ -3,6 +3,7 @@
 
 use duet_data::split::{Part, Split};
 use duet_data::{JointMap, PairDataset, Take};
+use duet_motion::body::BodyModel;
 use duet_motion::features::Frame;
 use duet_motion::features::{features_to_pose_reaching, pose_features};
 use duet_motion::metrics::{MetricError, PositionStats};
@@ -20,6 +21,10 @@ pub struct PairMotion {
     pub skeleton: Option<Skeleton>,
     /// The skeleton's arms and legs, drawn to reach their hands' and feet's own positions.
     pub limbs: Vec<Limb>,
+    /// Each character's body, capsules on its own full skeleton for the frames' joints (the
+    /// joint map's indices into it), what penetration is measured with
+    /// ([`crate::penetration`]); `None` leaves penetration unscored.
+    pub bodies: Option<[BodyModel; 2]>,
 }
 
 impl PairMotion {
@@ -30,6 +35,10 @@ impl PairMotion {
             frames,
             skeleton: Some(map.reduced_skeleton(&take.a.skeleton)),
             limbs: map.limbs(&take.a.skeleton),
+            bodies: Some(
+                take.clips()
+                    .map(|clip| BodyModel::new(&clip.skeleton, &map.indices)),
+            ),
         }
     }
 

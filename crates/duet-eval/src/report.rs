@@ -7,6 +7,15 @@ use serde::Serialize;
 use crate::harness::{INTERACTION, LONG, SHORT};
 use crate::methods::Method;
 use crate::nets::NetInfo;
+use crate::penetration::{OVER_M, Penetration};
+
+/// What a model's row without separation adds to its label.
+pub const UNSEPARATED_SUFFIX: &str = ", no separation";
+
+/// The label of a model's row streamed without separation ([`Method::Unseparated`]).
+pub fn unseparated_label(label: &str) -> String {
+    format!("{label}{UNSEPARATED_SUFFIX}")
+}
 
 /// One row of the table. `None` where a metric does not apply to the method.
 #[derive(Clone, Debug, Serialize)]
@@ -36,6 +45,10 @@ pub struct MethodScores {
     pub keypose_frames: Option<f32>,
     /// Mean joint position error (m) at each generated frame of the long conditions.
     pub error_curve: Vec<f32>,
+    /// How far the two characters pass into each other over the generated frames of the
+    /// 50-frame conditions, the frames L2P 50 and Foot 50 score, as scored (re-posed when the
+    /// report is); `None` where the test takes have no body model.
+    pub penetration: Option<Penetration>,
 }
 
 impl MethodScores {
@@ -43,7 +56,7 @@ impl MethodScores {
         Self {
             label: label.to_owned(),
             kind: match method {
-                Method::Model(_) => "model",
+                Method::Model(_) | Method::Unseparated(_) => "model",
                 Method::Interpolation | Method::ZeroVelocity | Method::Linear(_) => "baseline",
                 Method::GroundTruth => "ground truth",
             },
@@ -58,6 +71,7 @@ impl MethodScores {
             keypose_worst_m: None,
             keypose_frames: None,
             error_curve: Vec::new(),
+            penetration: None,
         }
     }
 }
@@ -86,6 +100,12 @@ pub struct Report {
     pub autoencoder: NetSummary,
     pub methods: Vec<MethodScores>,
 }
+
+/// The penetration columns' headers.
+const PEN_MEAN: &str = "Pen. (cm)";
+const PEN_OVER: &str = "Pen. >3cm (%)";
+const PEN_BEYOND: &str = "Pen. beyond GT (cm)";
+const PEN_BEYOND_OVER: &str = ">3cm beyond GT (%)";
 
 fn cell(v: Option<f32>, digits: usize) -> String {
     match v {
@@ -125,7 +145,7 @@ impl Report {
         );
         let _ = writeln!(
             md,
-            "| | L2P {} | L2P {} | L2Q {} | L2Q {} | Foot {} | Inter. {} | Inter. {} | Inter. {} | Div. {} | Div. {} | FID {} | FID {} | FID {} | 100xNPSS {} | 100xNPSS {} | 100xNPSS {} | Key err. (m) | Key worst (m) | Key frames |",
+            "| | L2P {} | L2P {} | L2Q {} | L2Q {} | Foot {} | Inter. {} | Inter. {} | Inter. {} | Div. {} | Div. {} | FID {} | FID {} | FID {} | 100xNPSS {} | 100xNPSS {} | 100xNPSS {} | Key err. (m) | Key worst (m) | Key frames | {PEN_MEAN} | {PEN_OVER} | {PEN_BEYOND} | {PEN_BEYOND_OVER} |",
             SHORT[0],
             SHORT[1],
             SHORT[0],
@@ -143,7 +163,7 @@ impl Report {
             LONG[1],
             LONG[2]
         );
-        let _ = writeln!(md, "|---{}|", "|---:".repeat(19));
+        let _ = writeln!(md, "|---{}|", "|---:".repeat(23));
         for m in &self.methods {
             let mut row = format!("| {} ", m.label);
             let cells = [
@@ -166,6 +186,10 @@ impl Report {
                 cell(m.keypose_m, 3),
                 cell(m.keypose_worst_m, 3),
                 cell(m.keypose_frames, 1),
+                cell(m.penetration.map(|p| p.mean_cm), 2),
+                cell(m.penetration.map(|p| p.over_pct), 2),
+                cell(m.penetration.map(|p| p.beyond_truth_cm), 2),
+                cell(m.penetration.map(|p| p.beyond_truth_over_pct), 2),
             ];
             for c in cells {
                 let _ = write!(row, "| {c} ");
@@ -184,6 +208,44 @@ impl Report {
                     );
                 }
             }
+        }
+        if let Some(frames) = self
+            .methods
+            .iter()
+            .find_map(|m| m.penetration.map(|p| p.frames))
+        {
+            let _ = writeln!(
+                md,
+                "- Penetration: the deepest overlap between the two characters' capsule bodies (each on its own skeleton) on each of the {frames} generated frames of the {}-frame conditions, the frames L2P {} and Foot {} score, as scored; {PEN_MEAN} is its mean, {PEN_OVER} the share of frames over {:.0} cm; the last two count only what a frame overlaps beyond the ground truth on the same frame, max(0, depth - truth's depth).",
+                SHORT[1],
+                SHORT[1],
+                SHORT[1],
+                100.0 * OVER_M
+            );
+        }
+        for m in self.methods.iter().filter(|m| m.kind == "model") {
+            let Some(raw) = self.method(&unseparated_label(&m.label)) else {
+                continue;
+            };
+            let change = |a: Option<f32>, b: Option<f32>| match (a, b) {
+                (Some(a), Some(b)) if b != 0.0 => format!("{:+.2} %", 100.0 * (a / b - 1.0)),
+                _ => "-".to_owned(),
+            };
+            let beyond = |m: &MethodScores| cell(m.penetration.map(|p| p.beyond_truth_over_pct), 2);
+            let _ = writeln!(
+                md,
+                "- {} against {}: L2P@{} {}, Foot@{} {} against {}, frames over {:.0} cm beyond the ground truth {} % against {} %.",
+                m.label,
+                raw.label,
+                SHORT[0],
+                change(m.l2p[0], raw.l2p[0]),
+                SHORT[1],
+                cell(m.foot, 3),
+                cell(raw.foot, 3),
+                100.0 * OVER_M,
+                beyond(m),
+                beyond(raw)
+            );
         }
         let _ = writeln!(
             md,
@@ -209,5 +271,135 @@ impl Report {
             cell(self.autoencoder.held_out[0], 3)
         );
         md
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn net() -> NetSummary {
+        NetSummary {
+            net: NetInfo {
+                path: "net.safetensors".into(),
+                cached: true,
+                key: "key".into(),
+                final_loss: None,
+            },
+            held_out: [Some(0.5), None],
+        }
+    }
+
+    fn report(methods: Vec<MethodScores>) -> Report {
+        Report {
+            dataset: "test".into(),
+            train_takes: vec!["01".into()],
+            test_takes: vec!["02".into()],
+            conditions: [1, 1, 1],
+            seed: 0,
+            samples: 2,
+            reposed: true,
+            evaluator: net(),
+            autoencoder: net(),
+            methods,
+        }
+    }
+
+    /// The cells of the table row whose label is `label`, and the header's, by column name.
+    fn column(md: &str, label: &str, name: &str) -> Option<String> {
+        let split = |line: &str| -> Vec<String> {
+            line.trim()
+                .trim_matches('|')
+                .split('|')
+                .map(|c| c.trim().to_owned())
+                .collect()
+        };
+        let header = split(md.lines().find(|l| l.starts_with("| | L2P"))?);
+        let row = split(md.lines().find(|l| l.starts_with(&format!("| {label} ")))?);
+        assert_eq!(header.len(), row.len(), "{md}");
+        let at = header.iter().position(|h| h == name)?;
+        row.get(at).cloned()
+    }
+
+    #[test]
+    fn every_row_shows_its_penetration_columns() {
+        let mut model = MethodScores::new("model", Method::GroundTruth);
+        model.kind = "model";
+        model.l2p = [Some(2.0), Some(3.0)];
+        model.penetration = Some(Penetration {
+            mean_cm: 1.25,
+            over_pct: 4.5,
+            beyond_truth_cm: 0.75,
+            beyond_truth_over_pct: 0.5,
+            frames: 100,
+        });
+        let mut raw = MethodScores::new(&unseparated_label("model"), Method::GroundTruth);
+        raw.kind = "model";
+        raw.l2p = [Some(2.02), Some(3.0)];
+        raw.penetration = Some(Penetration {
+            mean_cm: 3.0,
+            over_pct: 20.0,
+            beyond_truth_cm: 2.5,
+            beyond_truth_over_pct: 12.0,
+            frames: 100,
+        });
+        let mut truth = MethodScores::new("ground truth", Method::GroundTruth);
+        truth.penetration = Some(Penetration {
+            mean_cm: 0.5,
+            over_pct: 1.0,
+            beyond_truth_cm: 0.0,
+            beyond_truth_over_pct: 0.0,
+            frames: 100,
+        });
+        let md = report(vec![model, raw, truth]).to_markdown();
+        let get = |label: &str, name: &str| column(&md, label, name).unwrap_or_default();
+        assert_eq!(get("model", PEN_MEAN), "1.25", "{md}");
+        assert_eq!(get("model", PEN_OVER), "4.50", "{md}");
+        assert_eq!(get("model", PEN_BEYOND), "0.75", "{md}");
+        assert_eq!(get("model", PEN_BEYOND_OVER), "0.50", "{md}");
+        assert_eq!(
+            get("model, no separation", PEN_BEYOND_OVER),
+            "12.00",
+            "{md}"
+        );
+        assert_eq!(get("ground truth", PEN_MEAN), "0.50", "{md}");
+        assert_eq!(get("ground truth", PEN_BEYOND), "0.00", "{md}");
+        // The separated row is set against its row without separation in the notes.
+        assert!(
+            md.contains("- model against model, no separation: L2P@30 -0.99 %"),
+            "{md}"
+        );
+        assert!(md.contains("0.50 % against 12.00 %"), "{md}");
+        // And in the JSON.
+        let json = serde_json::to_value(report(vec![MethodScores {
+            penetration: Some(Penetration {
+                mean_cm: 1.0,
+                over_pct: 2.0,
+                beyond_truth_cm: 3.0,
+                beyond_truth_over_pct: 4.0,
+                frames: 5,
+            }),
+            ..MethodScores::new("x", Method::GroundTruth)
+        }]))
+        .unwrap();
+        assert_eq!(
+            json["methods"][0]["penetration"]["beyond_truth_over_pct"],
+            4.0
+        );
+    }
+
+    #[test]
+    fn a_row_without_bodies_shows_dashes() {
+        let md = report(vec![MethodScores::new(
+            "interpolation",
+            Method::Interpolation,
+        )])
+        .to_markdown();
+        assert_eq!(
+            column(&md, "interpolation", PEN_MEAN).as_deref(),
+            Some("-"),
+            "{md}"
+        );
+        assert!(!md.contains("- Penetration:"), "{md}");
     }
 }

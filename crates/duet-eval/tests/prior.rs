@@ -214,6 +214,7 @@ fn the_evaluated_rollout_over_several_keyposes_is_the_editors() {
         frames: [world(&dataset, 0), world(&dataset, 1)],
         skeleton: None,
         limbs: Vec::new(),
+        bodies: None,
     };
     // The first keypose falls inside the third chunk, the second ends the horizon.
     let cond = Condition {

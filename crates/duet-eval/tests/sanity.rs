@@ -103,6 +103,14 @@ fn ground_truth_is_zero_against_itself_and_the_evaluator_prefers_it() {
     for v in &truth.fid {
         assert!(v.unwrap().abs() < 1e-3, "{truth:?}");
     }
+    // Its penetration is its own: nothing beyond itself, on every 50-frame condition's frames.
+    let pen = truth.penetration.unwrap();
+    assert_eq!(pen.frames, 50 * report.conditions[1], "{pen:?}");
+    assert!(pen.beyond_truth_cm < 0.05, "{pen:?}");
+    assert_eq!(pen.beyond_truth_over_pct, 0.0, "{pen:?}");
+    for row in &report.methods {
+        assert!(row.penetration.is_some(), "{row:?}");
+    }
     // The field's ordering on motion that moves: interpolation lies between the truth and the
     // held pose, and its error grows with the gap.
     let interp = report.method("interpolation").unwrap();

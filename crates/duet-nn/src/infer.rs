@@ -351,6 +351,18 @@ impl Inbetweener {
                 let raw = [fa.first(), fb.first()].map(|f| f.map(|j| j.position));
                 self.bodies.shift(fa, carry[0] * ease);
                 self.bodies.shift(fb, carry[1] * ease);
+                // What is seen is the frame as drawn, whose joints sit a few centimetres from
+                // the network's own positions: where the drawn bodies overlap, the frame
+                // becomes its drawn self (positions and turns that agree, which every chain
+                // keeps agreeing) and is separated as such.
+                let (da, db) = (self.drawn(fa), self.drawn(fb));
+                if da.len() == fa.len()
+                    && db.len() == fb.len()
+                    && self.bodies.penetration([&da, &db]) > duet_motion::separation::SLACK_M
+                {
+                    *fa = da;
+                    *fb = db;
+                }
                 let mut exempt: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
                 for (c, _) in &held {
                     let mover = c.held.character.min(1);

@@ -1,10 +1,11 @@
 //! `duet bench`: performance figures, each against a baseline measured in the same run.
 //! `--checkpoint F` times the network, `--render` the offscreen renderer, `--editor` the editor,
-//! `--train --data DIR` training throughput.
+//! `--train --data DIR` training throughput, `--separation` what separating the two bodies adds
+//! to a chunk.
 
 use anyhow::{Result, bail};
 
-use super::{bench_editor, bench_network, bench_render, bench_train};
+use super::{bench_editor, bench_network, bench_render, bench_separation, bench_train};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -16,6 +17,8 @@ pub struct Args {
     editor: bench_editor::EditorArgs,
     #[command(flatten)]
     train: bench_train::TrainArgs,
+    #[command(flatten)]
+    separation: bench_separation::SeparationArgs,
 }
 
 pub fn run(args: &Args) -> Result<()> {
@@ -25,6 +28,19 @@ pub fn run(args: &Args) -> Result<()> {
     super::check_flag("--train-steps", args.train.train_steps, 1, 100_000)?;
     super::check_flag("--rounds", args.train.rounds, 1, 1000)?;
     args.network.check()?;
+    if args.separation.separation {
+        if args.network.checkpoint.is_some()
+            || args.render.render
+            || args.editor.editor
+            || args.train.train
+        {
+            bail!(
+                "measure one thing at a time: --checkpoint F, --render, --editor, --train or \
+                 --separation"
+            );
+        }
+        return bench_separation::run(&args.separation, args.network.json);
+    }
     if args.train.train {
         if args.network.checkpoint.is_some() || args.render.render || args.editor.editor {
             bail!("measure one thing at a time: --checkpoint F, --render, --editor or --train");
@@ -45,8 +61,9 @@ pub fn run(args: &Args) -> Result<()> {
         (None, false) => {
             bail!(
                 "say what to measure: --checkpoint F (the network), --render (the renderer), \
-                 --editor (edit latency and editor frames per second) or --train --data DIR \
-                 (training samples per second)"
+                 --editor (edit latency and editor frames per second), --train --data DIR \
+                 (training samples per second) or --separation (what separating the two \
+                 bodies adds to a chunk)"
             )
         }
     }

@@ -27,8 +27,9 @@ pub struct NetworkArgs {
     /// Chunks timed per thread setting (the median is reported).
     #[arg(long, default_value_t = 200)]
     chunks: usize,
+    /// Print the figures as JSON (also for `--separation`).
     #[arg(long)]
-    json: bool,
+    pub json: bool,
 }
 
 impl NetworkArgs {

@@ -1,5 +1,7 @@
 //! `duet eval --data DIR --checkpoint F [--checkpoint G ...] [--baselines] --out report.md`:
-//! the paper's table for every checkpoint and baseline on the same test conditions.
+//! the paper's table for every checkpoint and baseline on the same test conditions, each
+//! checkpoint as the editor streams it and beside it without separating the two bodies
+//! (`NAME, no separation`).
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -19,7 +21,9 @@ use duet_nn::infer::Inbetweener;
 pub struct Args {
     #[arg(long)]
     data: PathBuf,
-    /// A checkpoint to evaluate; repeat for several (the full model and its ablations).
+    /// A checkpoint to evaluate; repeat for several (the full model and its ablations). Each
+    /// is scored twice: as the editor streams it, the two bodies separated, and beside it as
+    /// `NAME, no separation`.
     #[arg(long, required = true)]
     checkpoint: Vec<PathBuf>,
     /// Also score the zero-velocity, interpolation and `linear` (ridge regression of the
@@ -238,9 +242,19 @@ pub fn run(args: &Args) -> Result<()> {
             Some(linear)
         }
     };
+    // Every model twice, side by side: as the editor streams it (the two bodies separated on
+    // every frame away from a keypose) and as the network makes it.
     let mut methods: Vec<(String, Method<'_>)> = models
         .iter()
-        .map(|(name, model)| (name.clone(), Method::Model(model)))
+        .flat_map(|(name, model)| {
+            [
+                (name.clone(), Method::Model(model)),
+                (
+                    duet_eval::report::unseparated_label(name),
+                    Method::Unseparated(model),
+                ),
+            ]
+        })
         .collect();
     if args.baselines {
         methods.push(("zero velocity".into(), Method::ZeroVelocity));

@@ -42,6 +42,9 @@ pub fn run(args: &Args) -> Result<()> {
     if let Some(still) = &args.still {
         duet_motion::output::check(still, duet_motion::output::Kind::Png, &[&args.out])?;
     }
+    if args.skeleton.trim().is_empty() {
+        bail!("--skeleton is empty: give `mixamo` or a BVH file whose skeleton to use");
+    }
     let (skeleton, name) = if args.skeleton.eq_ignore_ascii_case("mixamo") {
         (duet_data::mixamo::skeleton(), "mannequin_mixamo".to_owned())
     } else {

@@ -4,6 +4,7 @@ pub mod bench;
 pub mod bench_editor;
 pub mod bench_network;
 pub mod bench_render;
+pub mod bench_separation;
 pub mod bench_train;
 pub mod blend;
 pub mod characters;

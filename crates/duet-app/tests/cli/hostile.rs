@@ -369,6 +369,11 @@ fn nonsense_is_refused_not_run() {
         &["train", "--data", data_s, "--out", &out_s, "--steps", "0"],
         "steps is 0",
     );
+    // An empty --skeleton was told "cannot load : cannot read :".
+    refused(
+        &["mannequin", "--skeleton", "", "--out", &d.s("m.glb")],
+        "--skeleton is empty: give `mixamo` or a BVH file",
+    );
     for (config, needle) in [
         (r#"{"trian": {"steps": 3}}"#, "unknown field `trian`"),
         (

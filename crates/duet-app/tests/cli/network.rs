@@ -363,6 +363,7 @@ fn inbetween_and_eval_on_a_salsa_take() {
     let table = std::fs::read_to_string(&md).unwrap();
     for row in [
         "| salsa ",
+        "| salsa, no separation ",
         "| zero velocity ",
         "| interpolation ",
         "| linear ",
@@ -389,17 +390,25 @@ fn inbetween_and_eval_on_a_salsa_take() {
     let l2q = |label: &str| row(label)["l2q"][1].as_f64().unwrap();
     assert!(l2q("linear") < l2q("interpolation"), "{report}");
     assert!(row("salsa")["diversity"][0].as_f64().unwrap() > 0.0);
+    // Every row has its penetration, the truth none beyond itself.
+    let beyond = |label: &str| row(label)["penetration"]["beyond_truth_over_pct"].as_f64();
+    for label in ["salsa", "salsa, no separation", "interpolation"] {
+        assert!(beyond(label).is_some(), "{label}: {report}");
+    }
+    assert_eq!(beyond("ground truth"), Some(0.0), "{report}");
     // Each plot draws one line per series in the plot palette's colours, in order: the error
-    // curves of the four rows other than the truth, and four joint pairs (each hand of A to B's
-    // head, B's hand to A's head, hand to hand); the fifth colour is in neither.
-    const PALETTE: [[u8; 3]; 5] = [
+    // curves of the five rows other than the truth (the model with and without separation,
+    // three baselines), and four joint pairs (each hand of A to B's head, B's hand to A's
+    // head, hand to hand); the sixth colour is in neither.
+    const PALETTE: [[u8; 3]; 6] = [
         [0xd9, 0x4f, 0x3d],
         [0x2f, 0x6f, 0xb5],
         [0x3a, 0x9e, 0x5b],
         [0x8e, 0x5a, 0xb3],
         [0xe0, 0x9a, 0x2b],
+        [0x55, 0x55, 0x55],
     ];
-    for (png, series) in [("error_against_horizon.png", 4), ("pair_distances.png", 4)] {
+    for (png, series) in [("error_against_horizon.png", 5), ("pair_distances.png", 4)] {
         let image = image::open(plots.join(png)).unwrap().to_rgb8();
         assert!(image.width() >= 600, "{png}");
         for (i, colour) in PALETTE.iter().enumerate() {
@@ -441,8 +450,17 @@ fn inbetween_and_eval_on_a_salsa_take() {
         .iter()
         .filter_map(|m| m["label"].as_str())
         .collect();
-    assert_eq!(labels, ["salsa", "salsa without refiner"], "{bare}");
-    let (with, without) = (&bare["methods"][0]["l2p"], &bare["methods"][1]["l2p"]);
+    assert_eq!(
+        labels,
+        [
+            "salsa",
+            "salsa, no separation",
+            "salsa without refiner",
+            "salsa without refiner, no separation"
+        ],
+        "{bare}"
+    );
+    let (with, without) = (&bare["methods"][0]["l2p"], &bare["methods"][2]["l2p"]);
     assert_ne!(
         with, without,
         "the refiner changed nothing: L2P {with} and {without}"
@@ -544,21 +562,8 @@ fn inbetween_a_scene_lands_every_keypose_in_the_bvh() {
     // A scene for another skeleton is refused before anything is written.
     let mut other = scene.clone();
     other.joints[0] = "NotHips".into();
-    let path = dir.join("other.json");
-    std::fs::write(&path, serde_json::to_string(&other).unwrap()).unwrap();
-    let refused = duet(&[
-        "inbetween",
-        "--scene",
-        s(&path),
-        "--out",
-        s(&dir.join("none")),
-    ]);
-    assert!(!refused.status.success());
-    assert!(
-        String::from_utf8_lossy(&refused.stderr).contains("another skeleton"),
-        "{}",
-        String::from_utf8_lossy(&refused.stderr)
-    );
+    let err = refused_scene(&dir, &other);
+    assert!(err.contains("another skeleton"), "{err}");
     assert!(!dir.join("none").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -832,20 +837,22 @@ fn inbetween_a_scene_holds_its_contact_in_the_bvh() {
     // A contact on a joint the scene does not have is refused, naming it.
     let mut bad = scene.clone();
     bad.contacts[0].partner_joint = "LeftPaw".into();
-    let path = dir.join("bad.json");
-    std::fs::write(&path, serde_json::to_string(&bad).unwrap()).unwrap();
-    let refused = duet(&[
-        "inbetween",
-        "--scene",
-        s(&path),
-        "--out",
-        s(&dir.join("none")),
-    ]);
-    assert!(!refused.status.success());
-    let err = String::from_utf8_lossy(&refused.stderr);
+    let err = refused_scene(&dir, &bad);
     assert!(
         err.contains("contact 0") && err.contains("LeftPaw"),
         "{err}"
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `duet inbetween --scene` on `scene` written (unchecked) into `dir`: it must fail, writing
+/// nothing; its error message.
+fn refused_scene(dir: &Path, scene: &duet_engine::SceneDoc) -> String {
+    let path = dir.join("refused.json");
+    std::fs::write(&path, serde_json::to_string(scene).unwrap()).unwrap();
+    let none = dir.join("none");
+    let out = duet(&["inbetween", "--scene", s(&path), "--out", s(&none)]);
+    assert!(!out.status.success());
+    assert!(!none.exists());
+    String::from_utf8_lossy(&out.stderr).into_owned()
 }
