@@ -1173,7 +1173,8 @@ pub(crate) mod tests {
 
     #[test]
     fn bad_contacts_are_refused_naming_them() {
-        let cases: Vec<(Box<dyn Fn(&mut SceneContact)>, &str)> = vec![
+        type Break = Box<dyn Fn(&mut SceneContact)>;
+        let cases: Vec<(Break, &str)> = vec![
             (
                 Box::new(|c| c.joint = "RightPaw".into()),
                 "no joint named 'RightPaw'",

@@ -22,7 +22,7 @@ fn through(scene: &SceneDoc) -> SceneDoc {
     let a = scene.keyposes[key].shown_root(0);
     let b = scene.keyposes[key].shown_root(1);
     // Past A by half a metre, on the far side from where B stood.
-    let target = a + (a - b).normalize() * 0.5;
+    let target = a + (a - b).normalize_or_zero() * 0.5;
     scene
         .apply_edit(SceneEdit::Translate {
             key,
