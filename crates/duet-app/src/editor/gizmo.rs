@@ -383,7 +383,7 @@ impl Drag {
 }
 
 /// Where a world point shows in the viewport `rect` (screen points), through the camera.
-fn screen_mapper(
+pub(crate) fn screen_mapper(
     camera: &OrbitCamera,
     rect: egui::Rect,
 ) -> impl Fn(Vec3) -> Option<egui::Pos2> + '_ {

@@ -7,6 +7,7 @@
 //! appear as they arrive.
 
 mod app;
+mod contacts;
 mod dataset;
 pub mod gizmo;
 pub mod headless;

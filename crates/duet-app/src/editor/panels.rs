@@ -1,5 +1,5 @@
-//! The side panel: keyposes, the selected keypose's numeric fields, the model, playback, files,
-//! record and export. Every widget that edits has a label the accessibility tree names it by.
+//! The side panel: keyposes, the selected keypose's numeric fields, contacts, the model,
+//! playback, files, record and export. Every widget that edits has a label the accessibility tree names it by.
 
 use std::path::PathBuf;
 
@@ -20,6 +20,7 @@ impl EditorApp {
         self.fields_section(ui);
         self.posing_section(ui);
         self.partner_section(ui);
+        self.contacts_section(ui);
         ui.separator();
         self.model_section(ui);
         ui.separator();
@@ -266,7 +267,14 @@ impl EditorApp {
             }
         });
         let mut settings = self.settings;
-        ui.checkbox(&mut settings.use_refiner, "Refiner");
+        ui.horizontal(|ui| {
+            ui.checkbox(&mut settings.use_refiner, "Refiner");
+            ui.checkbox(&mut settings.separate, "Separate bodies")
+                .on_hover_text(
+                    "take the overlap between the two bodies out of the in-between; keyposes \
+                     are kept as posed",
+                );
+        });
         if let Some(mut share) = settings.prior_share {
             ui.add(egui::Slider::new(&mut share, 0.0..=1.0).text("Prior share"))
                 .on_hover_text(

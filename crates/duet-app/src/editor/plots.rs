@@ -1,8 +1,11 @@
-//! The plots under the timeline: each character's distance to its next keypose over time, and
-//! the distances of key joint pairs between the characters (fists to heads, hand to hand).
+//! The plots under the timeline: each character's distance to its next keypose over time, the
+//! distances of key joint pairs between the characters (fists to heads, hand to hand), and how
+//! deep the two bodies overlap.
 
 use duet_data::BodyParts;
+use duet_motion::Skeleton;
 use duet_motion::features::JointFeature;
+use duet_motion::separation::Bodies;
 use egui_plot::{Legend, Line, Plot, PlotPoints, VLine};
 
 use super::rig::egui_color;
@@ -80,6 +83,25 @@ pub fn pair_distances(frames: &[Vec<Frame>; 2], parts: &BodyParts) -> Vec<(Strin
     ]
 }
 
+/// For each generated frame (index i is frame i + 1 after the history), the deepest overlap
+/// between the two characters' bodies (cm, 0 where they are apart): the capsules of
+/// `skeleton`, the model's full skeleton, for frames of its joints `joints` (the joint map's
+/// indices), as separation sees them.
+pub fn overlaps(frames: &[Vec<Frame>; 2], skeleton: &Skeleton, joints: &[usize]) -> Vec<[f64; 2]> {
+    let bodies = Bodies::new(skeleton, joints);
+    frames[0]
+        .iter()
+        .zip(&frames[1])
+        .enumerate()
+        .map(|(i, (a, b))| {
+            [
+                (i + 1) as f64,
+                100.0 * f64::from(bodies.penetration([a, b])),
+            ]
+        })
+        .collect()
+}
+
 /// The plotted series of one state of the motion, recomputed when the motion changes.
 #[derive(Debug, Default)]
 pub struct PlotData {
@@ -87,12 +109,14 @@ pub struct PlotData {
     pub computed_for: Option<(u64, usize)>,
     pub key_distance: [Vec<[f64; 2]>; 2],
     pub pairs: Vec<(String, Vec<[f64; 2]>)>,
+    /// The deepest overlap between the two bodies per frame (cm), see [`overlaps`].
+    pub overlap: Vec<[f64; 2]>,
 }
 
-/// Draws both plots side by side, with the playhead as a vertical line.
+/// Draws the three plots side by side, with the playhead as a vertical line.
 pub fn show(ui: &mut egui::Ui, data: &PlotData, playhead: f32) {
     let height = ui.available_height().max(80.0);
-    let width = (ui.available_width() - ui.spacing().item_spacing.x) * 0.5;
+    let width = (ui.available_width() - 2.0 * ui.spacing().item_spacing.x) / 3.0;
     ui.horizontal(|ui| {
         ui.vertical(|ui| {
             ui.label("distance to the next keypose (m)");
@@ -122,6 +146,22 @@ pub fn show(ui: &mut egui::Ui, data: &PlotData, playhead: f32) {
                     for (name, points) in &data.pairs {
                         plot.line(Line::new(name.as_str(), PlotPoints::from(points.clone())));
                     }
+                    plot.vline(VLine::new("playhead", f64::from(playhead)));
+                });
+        });
+        ui.vertical(|ui| {
+            ui.label("overlap between the bodies (cm)");
+            Plot::new("overlap")
+                .width(width)
+                .height(height - 24.0)
+                .legend(Legend::default())
+                .allow_scroll(false)
+                .include_y(0.0)
+                .show(ui, |plot| {
+                    plot.line(Line::new(
+                        "deepest overlap",
+                        PlotPoints::from(data.overlap.clone()),
+                    ));
                     plot.vline(VLine::new("playhead", f64::from(playhead)));
                 });
         });
@@ -161,6 +201,32 @@ mod tests {
         assert_eq!(a, vec![[1.0, 1.0], [2.0, 0.0]]);
         assert_eq!(b, vec![[1.0, 0.0], [2.0, 0.0]]);
         assert_eq!(mean_joint_distance(&key, &key[..1]), None);
+    }
+
+    #[test]
+    fn overlap_is_plotted_per_frame_in_centimetres() {
+        let skeleton = Skeleton::new(vec![
+            duet_motion::Joint::new("Hips", None, Vec3::new(0.0, 1.0, 0.0)),
+            duet_motion::Joint::new("Spine", Some(0), Vec3::new(0.0, 0.2, 0.0)),
+            duet_motion::Joint::new("Neck", Some(1), Vec3::new(0.0, 0.4, 0.0)),
+            duet_motion::Joint::new("Head", Some(2), Vec3::new(0.0, 0.1, 0.0)),
+        ])
+        .unwrap();
+        let joints: Vec<usize> = (0..skeleton.len()).collect();
+        let rest = skeleton.world_positions(&skeleton.rest_pose());
+        let at = |x: f32| -> Frame {
+            let points: Vec<[f32; 3]> = rest.iter().map(|p| [p.x + x, p.y, p.z]).collect();
+            frame(&points)
+        };
+        let frames = [vec![at(0.0), at(0.0)], vec![at(2.0), at(0.05)]];
+        let series = overlaps(&frames, &skeleton, &joints);
+        let bodies = Bodies::new(&skeleton, &joints);
+        let deep = f64::from(bodies.penetration([&frames[0][1], &frames[1][1]]));
+        assert_eq!(series.len(), 2);
+        assert_eq!(series[0], [1.0, 0.0]);
+        assert!(deep > 0.05, "{deep}");
+        assert!((series[1][1] - 100.0 * deep).abs() < 1e-6, "{series:?}");
+        assert_eq!(series[1][0], 2.0);
     }
 
     #[test]

@@ -1,10 +1,11 @@
 //! Posing the selected keypose joint by joint: a joint list, three rings about the selected
 //! joint's local axes in the viewport (see [`super::gizmo::JointRings`]), numeric turns about
 //! each axis, and pose tools (mirror, copy to the other character, swap, reset a joint, reset
-//! the keypose). Every gesture works on the keypose as shown ([`SceneDoc::keypose_world`]) and
-//! hands the result back through [`SceneEdit::SetPose`], which stores it before the keypose's
-//! root edit: the editor never converts between the two itself. Each gesture is one undo step
-//! and one new in-betweening request.
+//! the keypose, and Add contact, which holds the selected hand, foot or head to the partner:
+//! see [`super::contacts`]). Every gesture works on the keypose as shown
+//! ([`SceneDoc::keypose_world`]) and hands the result back through [`SceneEdit::SetPose`],
+//! which stores it before the keypose's root edit: the editor never converts between the two
+//! itself. Each gesture is one undo step and one new in-betweening request.
 //!
 //! [`SceneDoc::keypose_world`]: duet_engine::scene::SceneDoc::keypose_world
 
@@ -371,6 +372,7 @@ impl EditorApp {
             {
                 self.edit(SceneEdit::ResetPoses { key });
             }
+            self.add_contact_button(ui);
         });
     }
 }

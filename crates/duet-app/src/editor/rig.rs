@@ -6,6 +6,7 @@ use std::sync::Arc;
 use anyhow::Result;
 use duet_data::JointMap;
 use duet_motion::features::JointFeature;
+use duet_motion::separation::Bodies;
 use duet_motion::{Pose, Skeleton};
 use duet_render::{Character, DrawCharacter, OrbitCamera, Polyline, Scene, colors};
 use glam::{Mat4, Vec3};
@@ -29,6 +30,9 @@ pub struct ModelRig {
     pub reach_limbs: bool,
     pub characters: [Character; 2],
     pub meshes: Arc<MeshSet>,
+    /// Both characters' bodies as the inference separates them and holds contacts on them
+    /// (capsules of `skeleton` for frames of the joint map's joints).
+    pub bodies: Bodies,
 }
 
 impl ModelRig {
@@ -48,7 +52,9 @@ impl ModelRig {
             generation,
             meshes: characters.iter().map(|c| c.mesh.clone()).collect(),
         });
+        let bodies = Bodies::new(&skeleton, &map.indices);
         Ok(Self {
+            bodies,
             label,
             map,
             skeleton,

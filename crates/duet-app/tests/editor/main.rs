@@ -8,6 +8,7 @@
 //! rewrites both.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a test fails loudly by design
 
+mod contacts;
 mod posing;
 
 use std::time::Duration;

@@ -143,6 +143,7 @@ impl EditorApp {
         self.request_serial += 1;
         let request = Request {
             prior_share: self.settings.prior_share,
+            separate: self.settings.separate,
             ..Request::from_scene(
                 scene,
                 self.request_serial,
@@ -190,7 +191,7 @@ impl EditorApp {
     }
 
     /// The network frame of character `c` at timeline frame `t` (0 = the last history frame).
-    pub(super) fn frame_at(&self, c: usize, t: usize) -> Option<Vec<JointFeature>> {
+    pub(in crate::editor) fn frame_at(&self, c: usize, t: usize) -> Option<Vec<JointFeature>> {
         let history = self.doc.scene().history[c].last();
         if t > 0 {
             let shown = self.shown_len();

@@ -49,6 +49,8 @@ pub struct ModelSettings {
     /// A blended model's share of its linear prior (0 the network alone, 1 the prior alone),
     /// the model's own when it loads; `None` for a model that is not a blend.
     pub prior_share: Option<f32>,
+    /// Take the overlap between the two bodies out of the in-between (keyposes stay as posed).
+    pub separate: bool,
 }
 
 /// The text fields of the panel.
@@ -245,6 +247,7 @@ impl EditorApp {
                 sample_z: false,
                 seed: 1,
                 prior_share: None,
+                separate: true,
             },
             fields: Fields {
                 checkpoint: startup
@@ -442,6 +445,11 @@ impl EditorApp {
         self.timeline.bar()
     }
 
+    /// Where contact `index`'s bar was last drawn on the timeline (points).
+    pub fn timeline_contact_bar(&self, index: usize) -> Option<egui::Rect> {
+        self.timeline.contact_bar(index)
+    }
+
     pub(super) fn autosave_path(&self) -> Option<PathBuf> {
         self.autosave.as_ref().map(|a| a.path().to_owned())
     }
@@ -480,6 +488,8 @@ impl EditorApp {
             generated: self.track.frames()[0].len(),
             complete: self.track.is_complete(),
             fallback: self.track.is_fallback(),
+            contacts: self.contact_bars(),
+            last_key: self.doc.scene().keyposes.last().map_or(0, |k| k.frame),
         };
         let action = timeline::show(ui, &view, &mut self.timeline, &mut self.playback.playhead);
         if let Some(key) = action.select {
@@ -487,6 +497,9 @@ impl EditorApp {
         }
         if let Some((key, frame)) = action.retime {
             self.edit(SceneEdit::SetFrame { key, frame });
+        }
+        if let Some((index, first, last)) = action.retime_contact {
+            self.retime_contact(index, first, last);
         }
     }
 
@@ -513,6 +526,7 @@ impl EditorApp {
                 computed_for: Some(computed_for),
                 key_distance: plots::key_distances(&frames, &keys),
                 pairs: plots::pair_distances(&frames, &rig.map.parts),
+                overlap: plots::overlaps(&frames, &rig.skeleton, &rig.map.indices),
             };
         }
         plots::show(ui, &self.plots, self.playback.playhead);
@@ -526,6 +540,9 @@ impl EditorApp {
                 ui.visuals().text_color()
             };
             ui.colored_label(color, &self.status.text);
+            if let Some(note) = self.overlap_note() {
+                ui.colored_label(ui.visuals().warn_fg_color, note);
+            }
             ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
                 let generation = if let Some(note) = &self.generation_note {
                     note.clone()

@@ -245,6 +245,7 @@ impl EditorApp {
             &effectors,
             hovered,
         );
+        self.paint_contacts(ui.painter(), response.rect);
     }
 
     pub(super) fn gizmo_input(
