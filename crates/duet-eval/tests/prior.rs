@@ -164,9 +164,10 @@ fn a_network_without_residuals_runs_its_linear_prior_as_the_floor_runs_the_same_
             .inbetween(
                 [wa[20..40].to_vec(), wb[20..40].to_vec()],
                 &[(key.clone(), gap + 1)],
+                // The network's own frames: separating the bodies would move them off the map.
                 &ReachOptions {
                     max_chunks: 0,
-                    ..ReachOptions::default()
+                    ..ReachOptions::raw()
                 },
             )
             .unwrap();

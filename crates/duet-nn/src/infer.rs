@@ -311,7 +311,10 @@ impl Inbetweener {
     /// `carry` holds each character's separation on the ground from the frame before: it is
     /// applied again (fading by [`CARRY_FADE`] a frame) before the frame's own, so that a body
     /// once pushed aside stays aside instead of snapping back and being pushed again, and
-    /// where the two were pushed past each other, they do not flip sides.
+    /// where the two were pushed past each other, they do not flip sides. It starts at zero in
+    /// each chunk: a chunk is made from the settled frames before it, so the network's new
+    /// frames already stand about where those were pushed to, and adding the push again
+    /// jumped a body by it (1.7 m in one frame over a 3000-frame gap).
     fn settle(
         &self,
         all: &mut [Vec<Frame>; 2],
@@ -324,6 +327,7 @@ impl Inbetweener {
         if !options.separate && options.contacts.is_empty() {
             return;
         }
+        *carry = [glam::Vec3::ZERO; 2];
         for i in range {
             let near = fixed
                 .iter()

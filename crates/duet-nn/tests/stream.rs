@@ -74,7 +74,8 @@ fn rollout_by_hand(model: &Inbetweener, history: &[Vec<Frame>; 2], keys: &Keys) 
 fn stream_hands_out_the_chunks_of_a_rollout_by_hand() {
     let model = Inbetweener::load(&model_path()).unwrap();
     let (history, keys) = inputs(&model);
-    let options = ReachOptions::default();
+    // The network's own chunks, as the rollout by hand makes them: no separation.
+    let options = ReachOptions::raw();
     let expected = rollout_by_hand(&model, &history, &keys);
     assert_eq!(expected[0].len(), 55);
     let mut seen: [Vec<Frame>; 2] = Default::default();

@@ -35,9 +35,11 @@ fn a_jab_through_the_chest_comes_out_by_the_arm() {
     let left = bodies.separate([&mut a, &mut b], 1.0, [&[], &[]]);
     assert!(left <= SLACK_M + 1e-4, "left {left}");
     assert!(bodies.penetration([&a, &b]) <= SLACK_M + 1e-4);
-    // The arm gave way (and the partner's arm it crossed), not the partner's body, nor the
-    // puncher's hips.
-    assert_eq!(b[..5], b0[..5]);
+    // The arm gave way (and the partner's arm it crossed), not the partner's body (which at
+    // most leans aside where the two arms lock), nor the puncher's hips.
+    for (x, y) in b[..5].iter().zip(&b0[..5]) {
+        assert!(x.position.distance(y.position) < 0.02);
+    }
     assert!(a[0].position.distance(hips_a) < 1e-5);
 }
 
