@@ -13,7 +13,7 @@ use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use glam::Vec3;
 
-use super::{embedded_model, joint_index, parents, ready_editor, step_until};
+use super::{embedded_model, joint_index, keypose_frames, parents, ready_editor, step_until};
 
 type H = Harness<'static, EditorApp>;
 
@@ -199,15 +199,7 @@ fn dragging_an_end_of_a_contacts_timeline_bar_retimes_it_in_one_undo_step() {
     assert_eq!((after[0].first, after[0].last), (40, 120));
     // The rest of the contact is as it was, and the keyposes did not move.
     assert_eq!(after[0].offset, contact.offset);
-    let frames: Vec<usize> = harness
-        .state()
-        .document()
-        .scene()
-        .keyposes
-        .iter()
-        .map(|k| k.frame)
-        .collect();
-    assert_eq!(frames, [45, 95, 150]);
+    assert_eq!(keypose_frames(harness.state()), [45, 95, 150]);
     // Past the last keypose it stops there.
     drag(
         &mut harness,

@@ -437,14 +437,7 @@ fn dragging_a_timeline_marker_retimes_its_keypose() {
         .map(|i| egui::pos2(x(from + (to - from) * i as f32 / 6.0), y))
         .collect();
     drag_along(&mut harness, &path);
-    let after: Vec<usize> = harness
-        .state()
-        .document()
-        .scene()
-        .keyposes
-        .iter()
-        .map(|k| k.frame)
-        .collect();
+    let after = keypose_frames(harness.state());
     assert_eq!(after, [frames[0], 110, frames[2]], "from {frames:?}");
     // The retimed scene is in-betweened anew.
     step_until(&mut harness, "the retimed in-between", |app| {
@@ -454,6 +447,16 @@ fn dragging_a_timeline_marker_retimes_its_keypose() {
 }
 
 /// The embedded model, whose joint map the default scene is on.
+/// The frames of the scene's keyposes, in order.
+fn keypose_frames(app: &EditorApp) -> Vec<usize> {
+    app.document()
+        .scene()
+        .keyposes
+        .iter()
+        .map(|k| k.frame)
+        .collect()
+}
+
 fn embedded_model() -> duet_nn::infer::Inbetweener {
     duet_nn::infer::Inbetweener::from_bytes(
         duet_engine::defaults::EMBEDDED_MODEL,
