@@ -272,16 +272,29 @@ impl JointMap {
     /// rest at rest too.
     pub fn full_pose(&self, full: &Skeleton, frame: &[JointFeature], reach_limbs: bool) -> Pose {
         let reduced = self.reduced_skeleton(full);
-        let mut pose = full.rest_pose();
-        if frame.len() != self.len() {
-            return pose;
-        }
         let limbs = if reach_limbs {
             self.limbs_of(&reduced)
         } else {
             Vec::new()
         };
-        let local = features_to_pose_reaching(&reduced, frame, &Transform::IDENTITY, &limbs);
+        self.full_pose_on(full, &reduced, &limbs, frame)
+    }
+
+    /// [`Self::full_pose`] with the reduced skeleton ([`Self::reduced_skeleton`]) and the
+    /// limbs to reach (none, or [`Self::limbs`]) made once by the caller, for one frame after
+    /// another.
+    pub fn full_pose_on(
+        &self,
+        full: &Skeleton,
+        reduced: &Skeleton,
+        limbs: &[Limb],
+        frame: &[JointFeature],
+    ) -> Pose {
+        let mut pose = full.rest_pose();
+        if frame.len() != self.len() {
+            return pose;
+        }
+        let local = features_to_pose_reaching(reduced, frame, &Transform::IDENTITY, limbs);
         for (r, &i) in self.indices.iter().enumerate() {
             if i >= full.len() {
                 continue;

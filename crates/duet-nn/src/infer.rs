@@ -54,6 +54,9 @@ pub struct Inbetweener {
     prior_share: f32,
     /// Both characters' bodies, for separation and contacts.
     bodies: Bodies,
+    /// The model's reduced skeleton and the limbs it draws reaching, made once for
+    /// [`Self::drawn`] (which runs on every settled frame).
+    drawing: (duet_motion::Skeleton, Vec<duet_motion::reach::Limb>),
 }
 
 /// A segment's plan by the model's linear prior ([`Inbetweener::plan`]): its bend over the
@@ -200,6 +203,14 @@ impl Inbetweener {
         let use_refiner = model.config.ablation != Ablation::NoRefiner;
         let prior_share = model.config.prior_blend;
         let bodies = Bodies::new(&meta.skeleton, &meta.joint_map.indices);
+        let drawing = (
+            meta.joint_map.reduced_skeleton(&meta.skeleton),
+            if model.config.reach_limbs {
+                meta.joint_map.limbs(&meta.skeleton)
+            } else {
+                Vec::new()
+            },
+        );
         Ok(Self {
             model,
             meta,
@@ -208,6 +219,7 @@ impl Inbetweener {
             use_refiner,
             prior_share,
             bodies,
+            drawing,
         })
     }
 
@@ -259,9 +271,10 @@ impl Inbetweener {
     /// its predicted position.
     fn drawn(&self, frame: &[JointFeature]) -> Frame {
         let meta = &self.meta;
+        let (reduced, limbs) = &self.drawing;
         let pose = meta
             .joint_map
-            .full_pose(&meta.skeleton, frame, self.model.config.reach_limbs);
+            .full_pose_on(&meta.skeleton, reduced, limbs, frame);
         let world = meta.skeleton.world_transforms(&pose);
         meta.joint_map
             .indices
