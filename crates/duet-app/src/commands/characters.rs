@@ -6,6 +6,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use duet_motion::Skeleton;
 use duet_render::gltf_io::{self, ExportCharacter};
+use duet_render::mannequin::Detail;
 use duet_render::{Character, SkinnedMesh, colors};
 
 /// The skeleton a mannequin is built on: the CMU salsa skeleton loses its finger and eye joints
@@ -20,7 +21,17 @@ pub fn mannequin_skeleton(skeleton: &Skeleton) -> Result<Skeleton> {
 
 /// The mannequin of a skeleton as GLB bytes (what `duet mannequin` writes).
 pub fn mannequin_glb(skeleton: &Skeleton, name: &str, color: [f32; 4]) -> Result<Vec<u8>> {
-    let mesh = duet_render::mannequin::generate(skeleton, name)?;
+    mannequin_glb_at(skeleton, name, color, Detail::Full)
+}
+
+/// [`mannequin_glb`] at a chosen tessellation.
+fn mannequin_glb_at(
+    skeleton: &Skeleton,
+    name: &str,
+    color: [f32; 4],
+    detail: Detail,
+) -> Result<Vec<u8>> {
+    let mesh = duet_render::mannequin::generate_at(skeleton, name, detail)?;
     let character = ExportCharacter {
         name,
         prefix: "",
@@ -38,13 +49,17 @@ pub fn load(skeleton: &Skeleton, user: Option<&Path>, index: usize) -> Result<Ch
     let mesh: SkinnedMesh = match user {
         Some(path) => gltf_io::load_character(path)
             .with_context(|| format!("cannot load the character {}", path.display()))?,
-        None => {
-            let body = mannequin_skeleton(skeleton)?;
-            let bytes = mannequin_glb(&body, "mannequin", colors::character(index, true))?;
-            gltf_io::from_slice(&bytes, "mannequin", None)?
-        }
+        None => mannequin_mesh(skeleton, index, Detail::Full)?,
     };
     let name = mesh.name.clone();
     Character::new(mesh, skeleton)
         .with_context(|| format!("the character '{name}' does not fit the motion"))
+}
+
+/// The mannequin mesh of character `index` for motion on `skeleton` at `detail`, through the GLB
+/// writer and reader as [`load`] makes it: every detail comes out with the same skin.
+pub fn mannequin_mesh(skeleton: &Skeleton, index: usize, detail: Detail) -> Result<SkinnedMesh> {
+    let body = mannequin_skeleton(skeleton)?;
+    let bytes = mannequin_glb_at(&body, "mannequin", colors::character(index, true), detail)?;
+    Ok(gltf_io::from_slice(&bytes, "mannequin", None)?)
 }

@@ -8,7 +8,9 @@ use duet_render::wgpu;
 use super::app::EditorApp;
 use super::viewport::SurfaceInfo;
 
-const TARGET_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+/// What eframe's window gets on the adapters duet runs on (`egui_wgpu::preferred_framebuffer_format`
+/// picks a non-sRGB format first), so that egui draws here as in the window.
+const TARGET_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 
 pub struct Headless {
     ctx: egui::Context,

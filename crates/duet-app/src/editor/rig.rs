@@ -12,6 +12,8 @@ use duet_render::{Character, DrawCharacter, OrbitCamera, Polyline, Scene, colors
 use glam::{Mat4, Vec3};
 
 use super::viewport::MeshSet;
+use crate::commands::characters;
+use duet_render::mannequin::Detail;
 
 /// Alpha of the keypose ghosts; the selected keypose is drawn more solid.
 const GHOST_ALPHA: f32 = 0.28;
@@ -43,14 +45,18 @@ impl ModelRig {
         (map, skeleton, reach_limbs): (JointMap, Skeleton, bool),
         generation: u64,
     ) -> Result<Self> {
-        let body = crate::commands::characters::mannequin_skeleton(&skeleton)?;
+        let body = characters::mannequin_skeleton(&skeleton)?;
         let characters = [
-            crate::commands::characters::load(&skeleton, None, 0)?,
-            crate::commands::characters::load(&skeleton, None, 1)?,
+            characters::load(&skeleton, None, 0)?,
+            characters::load(&skeleton, None, 1)?,
         ];
+        let light = (0..2)
+            .map(|c| characters::mannequin_mesh(&skeleton, c, Detail::Light))
+            .collect::<Result<_>>()?;
         let meshes = Arc::new(MeshSet {
             generation,
             meshes: characters.iter().map(|c| c.mesh.clone()).collect(),
+            light,
         });
         let bodies = Bodies::new(&skeleton, &map.indices);
         Ok(Self {

@@ -332,7 +332,8 @@ fn pinhole(camera: &duet_render::OrbitCamera, rect: egui::Rect, p: glam::Vec3) -
     )
 }
 
-/// Presses at `path[0]`, moves through the rest of `path` a frame at a time, and releases.
+/// Presses at `path[0]`, moves through the rest of `path` a frame at a time, and releases;
+/// every frame of the drag draws what that frame's move made (not the frame before's).
 fn drag_along(harness: &mut Harness<'static, EditorApp>, path: &[egui::Pos2]) {
     harness.hover_at(path[0]);
     harness.step();
@@ -341,6 +342,10 @@ fn drag_along(harness: &mut Harness<'static, EditorApp>, path: &[egui::Pos2]) {
     for &p in &path[1..] {
         harness.hover_at(p);
         harness.step();
+        assert!(
+            harness.state().viewport_is_current(),
+            "a drag step reached the 3D view a frame late"
+        );
     }
     harness.drop_at(path[path.len() - 1]);
     harness.step();

@@ -12,10 +12,35 @@ use crate::RenderError;
 use crate::mesh::{Skin, SkinnedMesh, SkinnedVertex, normalise_weights};
 use shapes::{Frame, Surface, capsule, ellipsoid};
 
-/// Vertices around each limb.
-const SEGMENTS: usize = 16;
-/// Rings along each limb's shaft: enough for the blend zones to bend smoothly.
-const SHAFT_RINGS: usize = 8;
+/// How finely the mannequin is tessellated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Detail {
+    /// 16 vertices around each limb, 8 rings along its shaft: 13 104 triangles for the Mixamo
+    /// skeleton.
+    #[default]
+    Full,
+    /// 8 around, 3 along: 4 672 triangles for the Mixamo skeleton, for software rasterisers,
+    /// whose time goes with the triangles they set up.
+    Light,
+}
+
+impl Detail {
+    /// Vertices around each limb.
+    fn segments(self) -> usize {
+        match self {
+            Self::Full => 16,
+            Self::Light => 8,
+        }
+    }
+
+    /// Rings along each limb's shaft: enough for the blend zones to bend smoothly.
+    fn shaft_rings(self) -> usize {
+        match self {
+            Self::Full => 8,
+            Self::Light => 3,
+        }
+    }
+}
 /// Fraction of a bone, at each end, over which its weight blends into the neighbour's.
 const BLEND: f32 = 0.35;
 
@@ -77,6 +102,16 @@ impl Binding {
 
 /// Builds the mannequin of a skeleton in its rest pose, skinned to all of its joints.
 pub fn generate(skeleton: &Skeleton, name: &str) -> Result<SkinnedMesh, RenderError> {
+    generate_at(skeleton, name, Detail::Full)
+}
+
+/// [`generate`] at a chosen tessellation; every detail has the same skin (joints, bind pose).
+pub fn generate_at(
+    skeleton: &Skeleton,
+    name: &str,
+    detail: Detail,
+) -> Result<SkinnedMesh, RenderError> {
+    let segments = detail.segments();
     let rest = skeleton.world_transforms(&skeleton.rest_pose());
     let positions: Vec<Vec3> = rest.iter().map(|t| t.translation).collect();
     let height = skeleton.rest_height();
@@ -116,7 +151,10 @@ pub fn generate(skeleton: &Skeleton, name: &str) -> Result<SkinnedMesh, RenderEr
                     .unwrap_or(Vec3::Y);
                 let centre = here + up * (HEAD.offset * s);
                 let frame = Frame::along(centre, up, Vec3::X);
-                pieces.push((scaled_ellipsoid(&frame, &HEAD, s), Binding::Rigid(j)));
+                pieces.push((
+                    scaled_ellipsoid(&frame, &HEAD, s, segments),
+                    Binding::Rigid(j),
+                ));
                 // The nose points where the rest pose faces (+Z), so a viewer sees which way
                 // the character looks.
                 let forward = (Vec3::Z - up * up.dot(Vec3::Z))
@@ -133,7 +171,10 @@ pub fn generate(skeleton: &Skeleton, name: &str) -> Result<SkinnedMesh, RenderEr
                 let dir = from_parent.try_normalize().unwrap_or(Vec3::X);
                 let frame = Frame::along(here + dir * (FIST.offset * s), dir, Vec3::Z);
                 // A fist: a rounded block longer than wide, thinner than wide.
-                pieces.push((scaled_ellipsoid(&frame, &FIST, s), Binding::Rigid(j)));
+                pieces.push((
+                    scaled_ellipsoid(&frame, &FIST, s, segments),
+                    Binding::Rigid(j),
+                ));
                 let thumb = Frame::along(
                     here + dir * (0.04 * s) + frame.u * (0.035 * s) - frame.v * (0.012 * s),
                     dir,
@@ -160,7 +201,7 @@ pub fn generate(skeleton: &Skeleton, name: &str) -> Result<SkinnedMesh, RenderEr
                 None => {
                     let frame = Frame::along(here, from_parent, Vec3::X);
                     pieces.push((
-                        ellipsoid(&frame, radius, (radius, radius), SEGMENTS),
+                        ellipsoid(&frame, radius, (radius, radius), segments),
                         Binding::Rigid(j),
                     ));
                 }
@@ -172,7 +213,15 @@ pub fn generate(skeleton: &Skeleton, name: &str) -> Result<SkinnedMesh, RenderEr
                 continue;
             }
             let frame = Frame::along(here, to - here, Vec3::X);
-            let surface = capsule(&frame, length, radius, r1, ellipse, SEGMENTS, SHAFT_RINGS);
+            let surface = capsule(
+                &frame,
+                length,
+                radius,
+                r1,
+                ellipse,
+                segments,
+                detail.shaft_rings(),
+            );
             let binding = match end {
                 Some(end) => Binding::Bone {
                     parent: joint.parent,
@@ -235,11 +284,11 @@ pub fn generate(skeleton: &Skeleton, name: &str) -> Result<SkinnedMesh, RenderEr
 mod tests;
 
 /// One of the body model's ellipsoid shapes, scaled by `s`, as a surface in `frame`.
-fn scaled_ellipsoid(frame: &Frame, shape: &Ellipsoid, s: f32) -> Surface {
+fn scaled_ellipsoid(frame: &Frame, shape: &Ellipsoid, s: f32, segments: usize) -> Surface {
     ellipsoid(
         frame,
         shape.half_length * s,
         (shape.radii.0 * s, shape.radii.1 * s),
-        SEGMENTS,
+        segments,
     )
 }

@@ -92,18 +92,15 @@ fn the_mixamo_sized_body_is_a_closed_manifold_per_piece() {
     }
 }
 
-/// What separation and the penetration metric measure is what is drawn: the mannequin's
-/// surface lies on the body model's capsules.
-#[test]
-fn the_mesh_lies_on_the_body_model() {
+/// The shipped Mixamo mannequin's skeleton: its bind pose, every joint unturned.
+fn mixamo_skeleton() -> Skeleton {
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/mannequin_mixamo.glb");
     let skin = crate::gltf_io::load_character(&path)
         .expect("the shipped mannequin loads")
         .skin;
-    // The skeleton the mannequin was made from: its bind pose, every joint unturned.
     let at = |j: usize| skin.bind_world[j].w_axis.truncate();
-    let skeleton = Skeleton::new(
+    Skeleton::new(
         skin.names
             .iter()
             .enumerate()
@@ -113,12 +110,15 @@ fn the_mesh_lies_on_the_body_model() {
             })
             .collect(),
     )
-    .unwrap();
-    let mesh = generate(&skeleton, "mixamo").unwrap();
+    .unwrap()
+}
+
+/// Each vertex's distance to the nearest capsule of the body model, sorted.
+fn distances_to_body(skeleton: &Skeleton, mesh: &SkinnedMesh) -> Vec<f32> {
     let joints: Vec<usize> = (0..skeleton.len()).collect();
-    let body = duet_motion::body::BodyModel::new(&skeleton, &joints);
+    let body = duet_motion::body::BodyModel::new(skeleton, &joints);
     let rest = duet_motion::features::pose_features(
-        &skeleton,
+        skeleton,
         &skeleton.rest_pose(),
         &duet_motion::Transform::IDENTITY,
     );
@@ -136,6 +136,16 @@ fn the_mesh_lies_on_the_body_model() {
         })
         .collect();
     off.sort_by(f32::total_cmp);
+    off
+}
+
+/// What separation and the penetration metric measure is what is drawn: the mannequin's
+/// surface lies on the body model's capsules.
+#[test]
+fn the_mesh_lies_on_the_body_model() {
+    let skeleton = mixamo_skeleton();
+    let mesh = generate(&skeleton, "mixamo").unwrap();
+    let off = distances_to_body(&skeleton, &mesh);
     let at = |q: f32| off[((off.len() - 1) as f32 * q) as usize];
     eprintln!(
         "surface to capsules: median {:.4} m, 90% {:.4} m, 99% {:.4} m",
@@ -145,6 +155,29 @@ fn the_mesh_lies_on_the_body_model() {
     );
     // Measured: median 6 mm, 90 % 3.1 cm, 99 % 6 cm (the pelvis block, the shoulders and the
     // neck are drawn rounder than two capsules and a cone follow).
+    assert!(at(0.5) < 0.01, "half the surface within {} m", at(0.5));
+    assert!(at(0.9) < 0.04, "90% of the surface within {} m", at(0.9));
+}
+
+/// The light mannequin (what software rasterisers draw) has the full one's skin, so the same
+/// palettes pose it, at most 40 % of its triangles (measured: 4 672 against 13 104), and still
+/// lies on the body model.
+#[test]
+fn the_light_mannequin_is_the_same_body_in_fewer_triangles() {
+    let skeleton = mixamo_skeleton();
+    let full = generate(&skeleton, "mixamo").unwrap();
+    let light = generate_at(&skeleton, "mixamo", Detail::Light).unwrap();
+    assert_eq!(light.skin.names, full.skin.names);
+    assert_eq!(light.skin.parents, full.skin.parents);
+    assert_eq!(light.skin.bind_world, full.skin.bind_world);
+    let (full_tris, light_tris) = (full.indices.len() / 3, light.indices.len() / 3);
+    eprintln!("triangles: full {full_tris}, light {light_tris}");
+    assert!(
+        light_tris * 5 <= full_tris * 2,
+        "light {light_tris} triangles against full {full_tris}"
+    );
+    let off = distances_to_body(&skeleton, &light);
+    let at = |q: f32| off[((off.len() - 1) as f32 * q) as usize];
     assert!(at(0.5) < 0.01, "half the surface within {} m", at(0.5));
     assert!(at(0.9) < 0.04, "90% of the surface within {} m", at(0.9));
 }

@@ -20,6 +20,20 @@ impl EditorApp {
         }
     }
 
+    /// When a request is out and has no chunk yet, waits up to `budget` (from when it was sent)
+    /// for its first chunk, handling the worker's events as they come.
+    pub(super) fn await_first_chunk(&mut self, budget: Duration) {
+        let Some(sent) = self.request_sent_at else {
+            return;
+        };
+        while self.first_chunk_latency.is_none() && self.is_generating() {
+            let left = budget.saturating_sub(sent.elapsed());
+            if left.is_zero() || !self.wait_for_event(left) {
+                return;
+            }
+        }
+    }
+
     /// Waits up to `timeout` for one event and handles it (benchmarks and tests).
     pub fn wait_for_event(&mut self, timeout: Duration) -> bool {
         match self.worker.wait_event(timeout) {

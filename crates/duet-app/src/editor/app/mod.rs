@@ -588,6 +588,12 @@ impl EditorApp {
                 .collect()
         });
         self.open_dropped_files(dropped);
+        // Feathered edges double the triangles of every line and shape, and a software
+        // rasteriser's time goes with the triangles: the light look draws them hard-edged.
+        let feathering = self.quality() != duet_render::gpu::Quality::Light;
+        if ctx.tessellation_options(|o| o.feathering) != feathering {
+            ctx.tessellation_options_mut(|o| o.feathering = feathering);
+        }
         // Closing with unsaved changes asks first; the answer closes it (`frame_ui`).
         if ctx.input(|i| i.viewport().close_requested()) && !self.close_requested() {
             ctx.send_viewport_cmd(egui::ViewportCommand::CancelClose);

@@ -12,6 +12,13 @@ use crate::editor::gizmo::{self, Drag, Handle};
 use crate::editor::rig::{self, FrameContent};
 use crate::editor::viewport;
 
+/// How long a frame that sent a request waits for its first chunk before drawing the motion it
+/// has. The engine's first chunk takes 7 to 12 ms on one core (`duet bench --editor`); a frame
+/// that waits for it shows an edit and its in-between together, one frame sooner than drawing
+/// first and showing the chunk in the next frame. Past the wait the frame draws what it has and
+/// the chunk, when it comes, wakes the next one.
+const FIRST_CHUNK_WAIT: std::time::Duration = std::time::Duration::from_millis(25);
+
 impl EditorApp {
     /// What the viewport shows at timeline frame `t`: the in-between characters, the keyposes
     /// as ghosts (the selected one more solid), the trajectories. `None` before a model loads.
@@ -60,6 +67,12 @@ impl EditorApp {
 
     /// How many frames so far handed the viewport a scene other than the one before: the
     /// frames on which the 3D view was redrawn, not only copied.
+    /// Whether the 3D view's last frame drew what the editor holds now: after a frame, false
+    /// would mean an edit made in that frame (a gizmo drag) reaches the screen a frame late.
+    pub fn viewport_is_current(&self) -> bool {
+        self.view.last_scene == self.viewport_scene(self.playback.frame())
+    }
+
     pub fn viewport_redraws(&self) -> u64 {
         self.view.redraws
     }
@@ -188,35 +201,7 @@ impl EditorApp {
         self.gizmo.hovered = hovered;
         let gizmo_has_mouse = self.gizmo.drag.is_some() || (hovered.is_some() && primary_down);
 
-        let scene = self
-            .viewport_scene(self.playback.frame())
-            .unwrap_or_else(|| duet_render::Scene::new(self.camera));
-        let meshes = self
-            .rig
-            .as_ref()
-            .map(|r| r.meshes.clone())
-            .unwrap_or_else(|| {
-                std::sync::Arc::new(viewport::MeshSet {
-                    generation: 0,
-                    meshes: Vec::new(),
-                })
-            });
-        let quality = self.quality();
-        let mut shown = scene.clone();
-        let response = viewport::show(
-            ui,
-            &mut self.camera,
-            scene,
-            &meshes,
-            self.surface,
-            quality,
-            gizmo_has_mouse,
-        );
-        shown.camera = self.camera;
-        if self.view.last_scene.as_ref() != Some(&shown) {
-            self.view.redraws += 1;
-            self.view.last_scene = Some(shown);
-        }
+        let response = viewport::allocate(ui, &mut self.camera, gizmo_has_mouse);
         self.viewport_rect = Some(response.rect);
         self.gizmo_input(&response, centre, hovered);
         // A click (not a drag) off the handles picks the joint under it on the keypose.
@@ -226,6 +211,32 @@ impl EditorApp {
         {
             self.pick_joint(viewport::local_pixel(rect, p), size);
         }
+        // What this frame changed goes out now, and the frame draws its first chunk if the
+        // worker has it within a moment: an edit and its in-between reach the screen together.
+        self.sync_request();
+        self.await_first_chunk(FIRST_CHUNK_WAIT);
+        let centre = self.gizmo_centre();
+
+        let scene = self
+            .viewport_scene(self.playback.frame())
+            .unwrap_or_else(|| duet_render::Scene::new(self.camera));
+        let meshes = self
+            .rig
+            .as_ref()
+            .map(|r| r.meshes.clone())
+            .unwrap_or_default();
+        if self.view.last_scene.as_ref() != Some(&scene) {
+            self.view.redraws += 1;
+            self.view.last_scene = Some(scene.clone());
+        }
+        viewport::paint(
+            ui,
+            response.rect,
+            scene,
+            &meshes,
+            self.surface,
+            self.quality(),
+        );
         if let Some(c) = centre {
             let color = match self.selection.who {
                 Who::A => rig::egui_color(duet_render::colors::KEY_A),

@@ -15,10 +15,24 @@ pub use target::ViewportGpu;
 
 /// The character meshes the renderer should hold; a new generation replaces them all (a model
 /// for another skeleton needs other mannequins).
-#[derive(Debug)]
+#[derive(Debug, Default)]
 pub struct MeshSet {
     pub generation: u64,
     pub meshes: Vec<SkinnedMesh>,
+    /// The same characters in fewer triangles (same skins), drawn at [`Quality::Light`]; empty
+    /// where there is none, and then `meshes` are drawn.
+    pub light: Vec<SkinnedMesh>,
+}
+
+impl MeshSet {
+    /// The meshes the 3D view draws at `quality`.
+    pub fn at(&self, quality: Quality) -> &[SkinnedMesh] {
+        if quality == Quality::Light && self.light.len() == self.meshes.len() {
+            &self.light
+        } else {
+            &self.meshes
+        }
+    }
 }
 
 /// What the GPU side needs to know about egui's target, read once from the render state.
@@ -76,7 +90,7 @@ impl CallbackTrait for ViewportCallback {
         if let Some(gpu) = resources.get_mut::<ViewportGpu>() {
             if gpu.meshes_generation != self.meshes.generation {
                 gpu.reset_renderer(device);
-                for mesh in &self.meshes.meshes {
+                for mesh in self.meshes.at(self.quality) {
                     gpu.renderer.add_character(device, mesh);
                 }
                 gpu.meshes_generation = self.meshes.generation;
@@ -98,17 +112,12 @@ impl CallbackTrait for ViewportCallback {
     }
 }
 
-/// Allocates the viewport in the remaining space of `ui`, applies the camera's mouse input (unless
-/// the gizmo holds the mouse) and queues the scene's paint callback at `quality`. The scene's
-/// camera is replaced by `camera` after the input is applied. The callback draws the scene only
-/// when it differs from the one it drew last (else it copies the last image again).
-pub fn show(
+/// Allocates the viewport in the remaining space of `ui` and applies the camera's mouse input
+/// (unless the gizmo holds the mouse). The caller applies its own input to the response, then
+/// draws with [`paint`], so that what a drag changed is drawn in the same frame.
+pub fn allocate(
     ui: &mut egui::Ui,
     camera: &mut OrbitCamera,
-    mut scene: Scene,
-    meshes: &Arc<MeshSet>,
-    surface: Option<SurfaceInfo>,
-    quality: Quality,
     gizmo_has_mouse: bool,
 ) -> egui::Response {
     let (rect, response) =
@@ -118,7 +127,19 @@ pub fn show(
     if !gizmo_has_mouse {
         apply_camera_input(ui, &response, camera, rect);
     }
-    scene.camera = *camera;
+    response
+}
+
+/// Queues the scene's paint callback into `rect` at `quality`. The callback draws the scene only
+/// when it differs from the one it drew last (else it copies the last image again).
+pub fn paint(
+    ui: &egui::Ui,
+    rect: egui::Rect,
+    scene: Scene,
+    meshes: &Arc<MeshSet>,
+    surface: Option<SurfaceInfo>,
+    quality: Quality,
+) {
     match surface {
         Some(surface) => {
             let ppp = ui.ctx().pixels_per_point() * quality.render_scale();
@@ -147,7 +168,6 @@ pub fn show(
             );
         }
     }
-    response
 }
 
 fn apply_camera_input(
