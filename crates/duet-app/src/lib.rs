@@ -3,6 +3,7 @@
 
 pub mod commands;
 pub mod editor;
+pub mod interrupt;
 
 use std::path::PathBuf;
 

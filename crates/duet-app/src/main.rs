@@ -55,6 +55,14 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // The editor's window handles its own quitting; a command's outputs are cleaned up here.
+    if cli
+        .command
+        .as_ref()
+        .is_some_and(|c| !matches!(c, Command::Edit(_)))
+    {
+        duet_app::interrupt::install();
+    }
     let result = match cli.command {
         None => editor::run(&editor::Args::default()),
         Some(Command::Edit(args)) => editor::run(&args),

@@ -42,6 +42,20 @@ pub enum DataError {
         b: PathBuf,
         b_frames: usize,
     },
+    #[error(
+        "take {take}: {a} is {a_seconds:.2} s at {a_fps} fps but {b} is {b_seconds:.2} s at \
+         {b_fps} fps (the files' Frame Time); the two characters of a take must cover the same \
+         time: is one Frame Time wrong?"
+    )]
+    SourceRates {
+        take: String,
+        a: PathBuf,
+        a_fps: f32,
+        a_seconds: f32,
+        b: PathBuf,
+        b_fps: f32,
+        b_seconds: f32,
+    },
     #[error("take {take}: {a} runs at {a_fps} fps and {b} at {b_fps} fps; both must be 30 fps")]
     FrameRate {
         take: String,

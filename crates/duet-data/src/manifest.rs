@@ -150,6 +150,18 @@ impl Manifest {
         })?;
         let resolve = |f: &FileEntry| -> PathBuf { dir.join(f.path()) };
         let (pa, pb) = (resolve(&pair.a), resolve(&pair.b));
+        if pa == pb || duet_motion::output::same_file(&pa, &pb) {
+            return Err(DataError::invalid(
+                dir.join(MANIFEST_FILE),
+                format!(
+                    "take '{}': a ({}) and b ({}) are one file; each character of a take \
+                     needs its own",
+                    pair.take,
+                    pair.a.path(),
+                    pair.b.path()
+                ),
+            ));
+        }
         let a = read_clip(&pa, UnitScale::Factor(pair.a.scale()), pair.a.up())?;
         let b = read_clip(&pb, UnitScale::Factor(pair.b.scale()), pair.b.up())?;
         Take::new(pair.take.clone(), a, b, [&pa, &pb])

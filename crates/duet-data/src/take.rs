@@ -11,6 +11,10 @@ use crate::error::DataError;
 /// The frame rate every take is stored at (the paper's and the network's rate).
 pub const TAKE_FPS: f32 = 30.0;
 
+/// The fewest frames a take holds: one frame is a pose, with no motion (no velocity, no foot
+/// sliding, no window) to learn or measure.
+pub const MIN_TAKE_FRAMES: usize = 2;
+
 /// Two characters recorded together. `a` leads (or is person 1), `b` follows.
 #[derive(Clone, Debug)]
 pub struct Take {
@@ -39,6 +43,20 @@ impl Take {
                 a_fps: a.fps,
                 b: pb.to_owned(),
                 b_fps: b.fps,
+            });
+        }
+        if a.frame_count() != b.frame_count() && (a.source.fps - b.source.fps).abs() > 1e-3 {
+            // Resampled from two rates: the frame counts differ because a Frame Time does.
+            let seconds = |clip: &Clip| clip.frame_count() as f32 / TAKE_FPS;
+            let rate = |clip: &Clip| (clip.source.fps * 1000.0).round() / 1000.0;
+            return Err(DataError::SourceRates {
+                take: id,
+                a: pa.to_owned(),
+                a_fps: rate(&a),
+                a_seconds: seconds(&a),
+                b: pb.to_owned(),
+                b_fps: rate(&b),
+                b_seconds: seconds(&b),
             });
         }
         if a.frame_count() != b.frame_count() {
@@ -71,10 +89,19 @@ impl Take {
     }
 }
 
-/// A clip a take can hold: at least one frame, every pose sized to the skeleton and finite.
+/// A clip a take can hold: at least [`MIN_TAKE_FRAMES`], every pose sized to the skeleton and
+/// finite.
 fn check_clip(clip: &Clip, path: &Path) -> Result<(), DataError> {
-    if clip.poses.is_empty() {
-        return Err(DataError::invalid(path, "the clip has no frames"));
+    let frames = clip.poses.len();
+    if frames < MIN_TAKE_FRAMES {
+        return Err(DataError::invalid(
+            path,
+            format!(
+                "the clip has {frames} frame{} at 30 fps; a take needs at least \
+                 {MIN_TAKE_FRAMES} (motion, not a single pose)",
+                if frames == 1 { "" } else { "s" }
+            ),
+        ));
     }
     let joints = clip.skeleton.len();
     for (frame, pose) in clip.poses.iter().enumerate() {

@@ -33,4 +33,4 @@ pub use document::Document;
 pub use scene::{Keypose, RootEdit, SceneDoc, SceneEdit, SceneError, Who};
 pub use storage::{Autosave, StorageError};
 pub use track::Track;
-pub use worker::{Event, ModelSource, Request, Worker};
+pub use worker::{BuiltModel, Event, ModelSource, Request, Worker};

@@ -46,6 +46,45 @@ pub enum ModelSource {
     /// A checkpoint file (also one that training is writing: it is replaced by a rename, so a
     /// read sees one whole version).
     File(PathBuf),
+    /// A model made by code rather than read from a file (a test's network that must fail in a
+    /// way no checkpoint loader lets through).
+    Built(BuiltModel),
+}
+
+/// Makes a model in memory, once at every (re)start of the worker.
+#[derive(Clone)]
+pub struct BuiltModel {
+    label: String,
+    make: Arc<dyn Fn() -> Result<Inbetweener, checkpoint::CheckpointError> + Send + Sync>,
+}
+
+impl BuiltModel {
+    pub fn new(
+        label: impl Into<String>,
+        make: impl Fn() -> Result<Inbetweener, checkpoint::CheckpointError> + Send + Sync + 'static,
+    ) -> Self {
+        Self {
+            label: label.into(),
+            make: Arc::new(make),
+        }
+    }
+}
+
+/// Two built models are the same when they are one maker.
+impl PartialEq for BuiltModel {
+    fn eq(&self, other: &Self) -> bool {
+        Arc::ptr_eq(&self.make, &other.make)
+    }
+}
+
+impl Eq for BuiltModel {}
+
+impl std::fmt::Debug for BuiltModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("BuiltModel")
+            .field("label", &self.label)
+            .finish_non_exhaustive()
+    }
 }
 
 impl ModelSource {
@@ -54,6 +93,7 @@ impl ModelSource {
         match self {
             ModelSource::Embedded => "embedded sparring model".into(),
             ModelSource::File(path) => path.display().to_string(),
+            ModelSource::Built(built) => built.label.clone(),
         }
     }
 
@@ -64,6 +104,7 @@ impl ModelSource {
                 Path::new("<embedded sparring model>"),
             ),
             ModelSource::File(path) => Inbetweener::load(path),
+            ModelSource::Built(built) => (built.make)(),
         }
     }
 }

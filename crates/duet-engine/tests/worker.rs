@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use duet_engine::defaults::{EMBEDDED_MODEL, default_scene};
-use duet_engine::{Event, ModelSource, Request, Track, Worker};
+use duet_engine::{BuiltModel, Event, ModelSource, Request, Track, Worker};
 use duet_nn::infer::{Inbetweener, ReachOptions};
 
 const WAIT: Duration = Duration::from_secs(180);
@@ -284,20 +284,18 @@ fn a_noise_seed_samples_another_interaction() {
 
 #[test]
 fn a_model_that_outputs_nan_falls_back_and_a_good_model_recovers() {
-    // The shipped model with one refiner weight made NaN: it loads, but every chunk is NaN.
-    let dir = temp("nan");
-    let path = dir.join("nan.safetensors");
-    let (model, meta) =
-        duet_nn::checkpoint::load(&repo().join("models/sparring.safetensors")).unwrap();
-    {
-        let data = model.vars[3].data().lock().unwrap();
-        let (_, var) = data.iter().min_by(|a, b| a.0.cmp(b.0)).unwrap();
-        var.set(&var.as_tensor().affine(0.0, f64::NAN).unwrap())
-            .unwrap();
-    }
-    duet_nn::checkpoint::save(&path, &model, &meta).unwrap();
-
-    let mut worker = Worker::spawn(ModelSource::File(path));
+    // The shipped model with one refiner weight made NaN, built here: the checkpoint loader
+    // refuses such a file, so the network is handed to the worker as it is.
+    let make = || {
+        let (model, meta) = duet_nn::checkpoint::load(&repo().join("models/sparring.safetensors"))?;
+        {
+            let data = model.vars[3].data().lock().unwrap();
+            let (_, var) = data.iter().min_by(|a, b| a.0.cmp(b.0)).unwrap();
+            var.set(&var.as_tensor().affine(0.0, f64::NAN)?)?;
+        }
+        Inbetweener::new(model, meta)
+    };
+    let mut worker = Worker::spawn(ModelSource::Built(BuiltModel::new("a NaN network", make)));
     ready(&mut worker);
     let mut r = request(1);
     r.keys.truncate(2);

@@ -3,11 +3,15 @@
 //! full disk leaves the old file (or none), never half of one, and no temporary file behind.
 //! Before anything is written, an output that is one of the command's inputs, or an existing
 //! file of another kind (a checkpoint where a CSV was asked for), is refused.
+//!
+//! A process stopped by a signal runs no destructors: its handler calls [`abandon_all`], which
+//! removes every temporary file still being written and refuses any later one.
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Mutex, MutexGuard};
 
 /// What a command writes, recognised by the first bytes of an existing file.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -166,6 +170,48 @@ pub fn check(out: &Path, kind: Kind, inputs: &[&Path]) -> Result<(), OutputError
 
 static COUNTER: AtomicU64 = AtomicU64::new(0);
 
+/// The temporary files being written now, and whether [`abandon_all`] has run.
+static PENDING: Mutex<Pending> = Mutex::new(Pending {
+    files: Vec::new(),
+    abandoned: false,
+});
+
+#[derive(Debug)]
+struct Pending {
+    /// Each file's temporary path and target.
+    files: Vec<(PathBuf, PathBuf)>,
+    abandoned: bool,
+}
+
+fn pending() -> MutexGuard<'static, Pending> {
+    // A panic while the list was held leaves it whole: every change is one push or retain.
+    PENDING
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+fn abandoned() -> std::io::Error {
+    std::io::Error::new(
+        std::io::ErrorKind::Interrupted,
+        "the command was interrupted",
+    )
+}
+
+/// Removes every temporary file an [`AtomicFile`] is writing now and refuses to create or
+/// commit any from here on: what a process about to exit on a signal (Ctrl-C) calls, so that no
+/// hidden temporary file is left beside the outputs. Targets stay as they were. Returns the
+/// targets whose temporary files were removed.
+pub fn abandon_all() -> Vec<PathBuf> {
+    let mut pending = pending();
+    pending.abandoned = true;
+    let files = std::mem::take(&mut pending.files);
+    files
+        .into_iter()
+        .filter(|(tmp, _)| std::fs::remove_file(tmp).is_ok())
+        .map(|(_, target)| target)
+        .collect()
+}
+
 /// Whether a file name is one of this module's temporary files.
 pub fn is_temp_file(name: &str) -> bool {
     name.starts_with('.') && name.ends_with(".tmp")
@@ -187,12 +233,17 @@ impl AtomicFile {
         let name = target
             .file_name()
             .map_or_else(|| "output".into(), |n| n.to_string_lossy().into_owned());
+        let mut pending = pending();
+        if pending.abandoned {
+            return Err(abandoned());
+        }
         // A name left by a crash of an earlier process with this id is skipped, not reused.
         for _ in 0..1000 {
             let n = COUNTER.fetch_add(1, Ordering::Relaxed);
             let tmp = target.with_file_name(format!(".{name}.{}-{n}.tmp", std::process::id()));
             match OpenOptions::new().write(true).create_new(true).open(&tmp) {
                 Ok(file) => {
+                    pending.files.push((tmp.clone(), target.to_owned()));
                     return Ok(Self {
                         target: target.to_owned(),
                         tmp,
@@ -226,7 +277,15 @@ impl AtomicFile {
             let file = file.into_inner().map_err(|e| e.into_error())?;
             file.sync_all()?;
         }
-        std::fs::rename(&self.tmp, &self.target)?;
+        {
+            // Under the lock: an abandoning handler sees the file either pending or renamed.
+            let mut pending = pending();
+            if pending.abandoned {
+                return Err(abandoned());
+            }
+            std::fs::rename(&self.tmp, &self.target)?;
+            pending.files.retain(|(tmp, _)| *tmp != self.tmp);
+        }
         self.committed = true;
         // Durable once the folder is flushed too, where the platform lets a folder be opened.
         if let Some(dir) = self.target.parent().filter(|d| !d.as_os_str().is_empty())
@@ -258,6 +317,8 @@ impl Drop for AtomicFile {
     fn drop(&mut self) {
         if !self.committed {
             drop(self.file.take());
+            let mut pending = pending();
+            pending.files.retain(|(tmp, _)| *tmp != self.tmp);
             let _ = std::fs::remove_file(&self.tmp);
         }
     }

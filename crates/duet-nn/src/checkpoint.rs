@@ -18,6 +18,11 @@ use crate::normalise::NormalisationStats;
 
 const FORMAT: &str = "duet-checkpoint/1";
 
+/// The largest weight magnitude a checkpoint may hold. Trained weights stay within a few units
+/// (every shipped model's largest is about 2); a weight past this is a corrupt or forged file
+/// (flipped bits, weights set to 1e30), whose motion would be nonsense or overflow.
+pub const MAX_WEIGHT: f32 = 1e6;
+
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
     #[error("cannot write {path}: {source}")]
@@ -33,6 +38,16 @@ pub enum CheckpointError {
     Mismatch { path: PathBuf, message: String },
     #[error("{path} was trained for another skeleton: {message}")]
     Skeleton { path: PathBuf, message: String },
+    #[error(
+        "{path} holds a weight no training makes: tensor '{tensor}' has {value:e} at element \
+         {index}; every weight must be finite and at most {MAX_WEIGHT} either way"
+    )]
+    Weight {
+        path: PathBuf,
+        tensor: String,
+        index: usize,
+        value: f32,
+    },
     #[error("model error: {0}")]
     Candle(#[from] candle_core::Error),
     #[error(transparent)]
@@ -254,6 +269,7 @@ fn build(
                     var.dims()
                 )));
             }
+            check_weights(path, name, &tensor)?;
             var.set(&tensor)?;
         }
     }
@@ -265,6 +281,26 @@ fn build(
     }
     debug_assert!(PARTS.len() == model.vars.len());
     Ok((model, meta))
+}
+
+/// Refuses a tensor holding a weight that is not finite or is past [`MAX_WEIGHT`], naming it.
+fn check_weights(path: &Path, name: &str, tensor: &Tensor) -> Result<(), CheckpointError> {
+    let values = tensor
+        .flatten_all()?
+        .to_dtype(candle_core::DType::F32)?
+        .to_vec1::<f32>()?;
+    match values
+        .iter()
+        .position(|v| !(v.is_finite() && v.abs() <= MAX_WEIGHT))
+    {
+        None => Ok(()),
+        Some(index) => Err(CheckpointError::Weight {
+            path: path.to_owned(),
+            tensor: name.to_owned(),
+            index,
+            value: values[index],
+        }),
+    }
 }
 
 /// Refuses a checkpoint whose joints are not these.

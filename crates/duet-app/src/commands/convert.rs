@@ -52,7 +52,7 @@ fn to_bvh(args: &Args, input: &Path, output: &Path) -> Result<()> {
     }
     output::check(output, Kind::Bvh, &[input])?;
     let clip = load(args, input)?;
-    bvh::write_file(output, &clip).with_context(|| format!("cannot write {}", output.display()))?;
+    bvh::write_file(output, &clip)?;
     println!(
         "wrote {}: {} joints, {} frames at {} fps",
         output.display(),

@@ -266,8 +266,7 @@ fn run_scene(args: &Args, scene_path: &std::path::Path) -> Result<()> {
         let clip = Clip::new(skeleton.clone(), scene.fps, poses);
         let path = args.out.join(format!("{name}.bvh"));
         duet_motion::output::check(&path, duet_motion::output::Kind::Bvh, &[])?;
-        bvh::write_file(&path, &clip)
-            .with_context(|| format!("cannot write {}", path.display()))?;
+        bvh::write_file(&path, &clip)?;
     }
     let h = history[0].len();
     for (keypose, frame, distances) in &reached {

@@ -141,23 +141,31 @@ fn split_path(args: &Args) -> PathBuf {
         .unwrap_or_else(|| args.out.with_extension("split.json"))
 }
 
-/// Trains; a run that fails removes the split it created (a split that was there before, the
-/// user's or an earlier run's, stays).
+/// Where the run's log goes: `--csv`, else beside the checkpoint.
+fn csv_path(args: &Args) -> PathBuf {
+    args.csv
+        .clone()
+        .unwrap_or_else(|| args.out.with_extension("csv"))
+}
+
+/// Trains; a run that fails removes the split and the log it created (a file that was there
+/// before, the user's or an earlier run's, stays).
 pub fn run(args: &Args) -> Result<()> {
-    let split = split_path(args);
-    let existed = split.exists();
+    let created: Vec<PathBuf> = [split_path(args), csv_path(args)]
+        .into_iter()
+        .filter(|p| !p.exists())
+        .collect();
     let result = run_training(args);
-    if result.is_err() && !existed && split.exists() {
-        let _ = std::fs::remove_file(&split);
+    if result.is_err() {
+        for path in &created {
+            let _ = std::fs::remove_file(path);
+        }
     }
     result
 }
 
 fn run_training(args: &Args) -> Result<()> {
-    let csv = args
-        .csv
-        .clone()
-        .unwrap_or_else(|| args.out.with_extension("csv"));
+    let csv = csv_path(args);
     check_outputs(args, &csv)?;
     let dataset = PairDataset::open(&args.data)
         .with_context(|| format!("cannot open the data set {}", args.data.display()))?;

@@ -422,7 +422,7 @@ fn nonsense_is_refused_not_run() {
     // A length past the budget was told "must be a positive, finite number (got 1000000)".
     refused(
         &["synth", "--out", &d.s("never"), "--seconds", "1e6"],
-        "seconds is 1000000 s; it must be more than 0 and at most 33333 s (the budget's 1000000 frames at 30 fps)",
+        "seconds is 1000000 s; it must be from 1 to 33333 s (a bout is at least 1 s; the budget allows 1000000 frames at 30 fps)",
     );
     assert!(!d.path("never").exists());
     let input = bvh_fixture();
@@ -452,6 +452,17 @@ fn each_cause_is_said_once() {
         1,
         "{stderr}"
     );
+    // A BVH that cannot be written was told "cannot write X: cannot read X".
+    let out = d.path("no-such-folder").join("o.bvh");
+    let stderr = refused(
+        &[
+            "convert",
+            bvh_fixture().to_str().unwrap(),
+            out.to_str().unwrap(),
+        ],
+        &format!("cannot write {}: No such file or directory", out.display()),
+    );
+    assert!(!stderr.contains("cannot read"), "{stderr}");
     // A checkpoint that cannot be written is a write failure, said before training starts.
     let out = d.path("no-such-folder").join("m.safetensors");
     let stderr = refused(
@@ -606,4 +617,215 @@ fn absurd_scenes_are_refused_with_the_limit_named() {
         );
     }
     assert!(!d.path("out").exists());
+}
+
+/// Ctrl-C during a render: a real SIGINT to a real `duet render` writing a GIF over an older
+/// one. The process runs no destructors on a signal, so the hidden temporary file the GIF was
+/// being written to stayed beside the old output (602 KB); now the old GIF is all that is left.
+#[test]
+fn ctrl_c_during_a_render_leaves_no_temporary_file() {
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+    let d = Dir::new("ctrl-c");
+    let data = d.path("bouts");
+    // 1800 frames: long enough to be stopped midway on a fast GPU too.
+    synth(&data, 60, 60);
+    let out = d.path("old.gif");
+    let old = b"GIF89a an older render".to_vec();
+    std::fs::write(&out, &old).unwrap();
+    let motion = |name: &str| data.join(name).to_str().unwrap().to_owned();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_duet"))
+        .args([
+            "render",
+            "--motion",
+            &motion("000_a.bvh"),
+            &motion("000_b.bvh"),
+            "--out",
+            out.to_str().unwrap(),
+            "--width",
+            "160",
+            "--height",
+            "120",
+        ])
+        .env("WGPU_BACKEND", "vulkan")
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until the render is writing its temporary file (or has stopped on its own).
+    let temporary = |d: &Dir| {
+        entries(&d.0)
+            .iter()
+            .any(|n| duet_motion::output::is_temp_file(n))
+    };
+    let started = Instant::now();
+    while !temporary(&d) && child.try_wait().unwrap().is_none() {
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "no temporary file"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    if let Some(status) = child.try_wait().unwrap() {
+        let stderr = std::io::read_to_string(child.stderr.take().unwrap()).unwrap();
+        let no_adapter = stderr.contains("no graphics adapter");
+        assert!(no_adapter && !duet_tests::under_ci(), "{status}: {stderr}");
+        eprintln!("SKIPPED: {stderr}");
+        return;
+    }
+    // A few frames into the GIF, then Ctrl-C.
+    std::thread::sleep(Duration::from_millis(200));
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(130), "{stderr}");
+    assert!(
+        stderr.contains("error: interrupted (Int): ") && stderr.contains("old.gif was not written"),
+        "{stderr}"
+    );
+    assert_eq!(entries(&d.0), ["bouts", "old.gif"], "{stderr}");
+    assert_eq!(bytes(&out), old);
+}
+
+/// The shipped sparring checkpoint with its tensor bytes changed by `change` (each weight's four
+/// bytes, in the file's order), written to `path`.
+fn forged_checkpoint(path: &Path, mut change: impl FnMut(&mut [u8])) {
+    let mut bytes = bytes(&duet_tests::repo_root().join("models/sparring.safetensors"));
+    let header = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    change(&mut bytes[8 + header..]);
+    std::fs::write(path, bytes).unwrap();
+}
+
+/// Checkpoints whose weights are finite but absurd, all at 1e30 or with a few thousand bits
+/// flipped, were timed by bench, in-betweened to BVH and scored by eval: the loader refuses
+/// them, naming the tensor and the limit (`checkpoint::MAX_WEIGHT`).
+#[test]
+fn checkpoints_with_absurd_weights_are_refused_naming_the_tensor() {
+    let d = Dir::new("absurd-weights");
+    let huge = d.path("huge.safetensors");
+    forged_checkpoint(&huge, |data| {
+        for w in data.chunks_exact_mut(4) {
+            w.copy_from_slice(&1e30f32.to_le_bytes());
+        }
+    });
+    let flipped = d.path("flipped.safetensors");
+    forged_checkpoint(&flipped, |data| {
+        let mut rng = duet_tests::SplitMix64::new(37);
+        for _ in 0..3000 {
+            let bit = rng.below(data.len() * 8);
+            data[bit / 8] ^= 1 << (bit % 8);
+        }
+    });
+    let limit = "every weight must be finite and at most 1000000 either way";
+    let stderr = refused(
+        &[
+            "bench",
+            "--checkpoint",
+            huge.to_str().unwrap(),
+            "--chunks",
+            "1",
+        ],
+        limit,
+    );
+    assert!(
+        stderr.contains("huge.safetensors holds a weight no training makes: tensor '")
+            && stderr.contains("' has 1e30 at element 0"),
+        "{stderr}"
+    );
+    let scene = d.path("scene.json");
+    std::fs::write(
+        &scene,
+        serde_json::to_string(&duet_engine::defaults::default_scene()).unwrap(),
+    )
+    .unwrap();
+    for model in [&huge, &flipped] {
+        let stderr = refused(
+            &[
+                "inbetween",
+                "--scene",
+                scene.to_str().unwrap(),
+                "--checkpoint",
+                model.to_str().unwrap(),
+                "--out",
+                &d.s("out"),
+            ],
+            limit,
+        );
+        assert!(stderr.contains(model.to_str().unwrap()), "{stderr}");
+    }
+    assert!(!d.path("out").exists(), "inbetween wrote its folder");
+}
+
+/// Data sets that hold no motion were summarised in silence: bouts of one frame (synth made
+/// them), takes cut to one frame, a manifest naming one file for both characters.
+#[test]
+fn data_sets_without_motion_are_refused_naming_the_file() {
+    let d = Dir::new("no-motion");
+    refused(
+        &[
+            "synth",
+            "--out",
+            &d.s("blink"),
+            "--seconds",
+            "2",
+            "--bout-seconds",
+            "0.03",
+        ],
+        "bout length is 0.03 s; it must be from 1 to 33333 s",
+    );
+    assert!(!d.path("blink").exists());
+    let data = d.path("bouts");
+    synth(&data, 4, 2);
+    let stats = |needle: &str| refused(&["data", "stats", data.to_str().unwrap()], needle);
+    // One file for both characters of take 001.
+    let manifest = data.join("manifest.json");
+    let original = std::fs::read_to_string(&manifest).unwrap();
+    std::fs::write(&manifest, original.replace("001_b.bvh", "001_a.bvh")).unwrap();
+    stats(
+        "manifest.json: take '001': a (001_a.bvh) and b (001_a.bvh) are one file; each character of a take needs its own",
+    );
+    std::fs::write(&manifest, &original).unwrap();
+    // A Frame Time that says 60 fps where the take is 30: blamed on the frame counts before.
+    let follow = data.join("001_b.bvh");
+    let text = std::fs::read_to_string(&follow).unwrap();
+    let frame_time = text.lines().find(|l| l.starts_with("Frame Time:")).unwrap();
+    std::fs::write(&follow, text.replace(frame_time, "Frame Time: 0.0166667")).unwrap();
+    stats("is 2.00 s at 30 fps but");
+    stats(
+        "001_b.bvh is 1.00 s at 60 fps (the files' Frame Time); the two characters of a take must cover the same time: is one Frame Time wrong?",
+    );
+    std::fs::write(&follow, text).unwrap();
+    // Take 000 cut to its first frame, both characters.
+    for name in ["000_a.bvh", "000_b.bvh"] {
+        let path = data.join(name);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let (hierarchy, motion) = text.split_once("MOTION\n").unwrap();
+        let mut lines = motion.lines().skip(1);
+        let frame_time = lines.next().unwrap();
+        let first = lines.next().unwrap();
+        std::fs::write(
+            &path,
+            format!("{hierarchy}MOTION\nFrames: 1\n{frame_time}\n{first}\n"),
+        )
+        .unwrap();
+    }
+    stats(
+        "000_a.bvh: the clip has 1 frame at 30 fps; a take needs at least 2 (motion, not a single pose)",
+    );
+    refused(
+        &[
+            "train",
+            "--data",
+            data.to_str().unwrap(),
+            "--out",
+            &d.s("m.safetensors"),
+            "--steps",
+            "1",
+        ],
+        "a take needs at least 2",
+    );
+    assert_eq!(entries(&d.0), ["bouts"], "train wrote something");
 }

@@ -33,6 +33,10 @@ use rig::Rig;
 /// Frames per second of the generated motion.
 pub const FPS: f32 = 30.0;
 
+/// The shortest bout, and set, in seconds: shorter is a pose or two, not a bout (a take of one
+/// frame has no motion to learn or measure). A last bout shorter than this joins the one before.
+pub const MIN_BOUT_SECONDS: f32 = 1.0;
+
 /// What to generate.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SparringConfig {
@@ -65,7 +69,8 @@ pub struct Bout {
 #[derive(Debug, thiserror::Error)]
 pub enum SparringError {
     #[error(
-        "{what} is {value} s; it must be more than 0 and at most {max} s (the budget's {frames} frames at 30 fps)",
+        "{what} is {value} s; it must be from {MIN_BOUT_SECONDS} to {max} s (a bout is at least \
+         {MIN_BOUT_SECONDS} s; the budget allows {frames} frames at 30 fps)",
         max = max_seconds(),
         frames = duet_motion::budget::MAX_FRAMES
     )]
@@ -75,11 +80,8 @@ pub enum SparringError {
         path: PathBuf,
         source: std::io::Error,
     },
-    #[error("cannot write {path}: {source}")]
-    Bvh {
-        path: PathBuf,
-        source: duet_motion::bvh::BvhError,
-    },
+    #[error(transparent)]
+    Bvh(#[from] duet_motion::bvh::BvhError),
     #[error("cannot write the bouts to {path}: {message}")]
     Folder { path: PathBuf, message: String },
     #[error(transparent)]
@@ -98,7 +100,7 @@ pub fn generate(config: &SparringConfig) -> Result<Vec<Bout>, SparringError> {
         ("seconds", config.seconds),
         ("bout length", config.bout_seconds),
     ] {
-        if !(value.is_finite() && value > 0.0 && value <= max_seconds()) {
+        if !(value.is_finite() && (MIN_BOUT_SECONDS..=max_seconds()).contains(&value)) {
             return Err(SparringError::BadLength { what, value });
         }
     }
@@ -114,11 +116,19 @@ pub fn generate(config: &SparringConfig) -> Result<Vec<Bout>, SparringError> {
         duet_motion::budget::MAX_JOINT_FRAMES,
     )?;
     let per_bout = ((config.bout_seconds * FPS).round() as usize).clamp(1, total);
-    let count = total.div_ceil(per_bout);
+    let mut count = total.div_ceil(per_bout);
+    let shortest = (MIN_BOUT_SECONDS * FPS).round() as usize;
+    if count > 1 && total - (count - 1) * per_bout < shortest {
+        count -= 1;
+    }
     let mut rng = SplitMix64::new(config.seed);
     Ok((0..count)
         .map(|i| {
-            let frames = per_bout.min(total - i * per_bout);
+            let frames = if i + 1 == count {
+                total - i * per_bout
+            } else {
+                per_bout
+            };
             let (a, b) = bout(frames, rng.fork());
             Bout {
                 id: format!("{i:03}"),
@@ -145,8 +155,7 @@ pub fn write_bouts(dir: &Path, bouts: &[Bout]) -> Result<(), SparringError> {
         for (side, clip) in [("a", &bout.a), ("b", &bout.b)] {
             let name = format!("{}_{side}.bvh", bout.id);
             let path = dir.join(&name);
-            duet_motion::bvh::write_file(&path, clip)
-                .map_err(|source| SparringError::Bvh { path, source })?;
+            duet_motion::bvh::write_file(&path, clip)?;
             entry.insert(side.into(), name.into());
         }
         pairs.push(serde_json::Value::Object(entry));

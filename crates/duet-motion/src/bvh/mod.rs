@@ -26,6 +26,11 @@ pub enum BvhError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("line {line}: {kind}")]
     Syntax { line: usize, kind: SyntaxError },
     #[error("invalid skeleton: {0}")]

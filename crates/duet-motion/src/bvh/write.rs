@@ -147,7 +147,7 @@ pub fn write(clip: &Clip) -> String {
 /// full disk never leaves half a file under the target name, nor a temporary file beside it.
 pub fn write_file(path: impl AsRef<Path>, clip: &Clip) -> Result<(), BvhError> {
     let path = path.as_ref();
-    crate::output::write_atomic(path, write(clip).as_bytes()).map_err(|source| BvhError::Io {
+    crate::output::write_atomic(path, write(clip).as_bytes()).map_err(|source| BvhError::Write {
         path: path.to_owned(),
         source,
     })
