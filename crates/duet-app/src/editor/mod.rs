@@ -9,6 +9,7 @@
 mod app;
 mod contacts;
 mod dataset;
+mod frame_clock;
 pub mod gizmo;
 pub mod headless;
 mod panels;
@@ -42,6 +43,10 @@ pub struct Args {
     /// A data set folder to take keyposes from (any folder `duet data stats` reads).
     #[arg(long)]
     pub data: Option<PathBuf>,
+    /// Print to stderr, as the window measures them, each request's first chunk on screen (ms
+    /// from the request to the frame after the one that drew it) and the frames per second.
+    #[arg(long)]
+    pub frame_log: bool,
 }
 
 /// What the editor opens with, resolved from the command line before the window exists, so that
@@ -153,6 +158,7 @@ impl Startup {
 /// Opens the editor window and runs until it is closed.
 pub fn run(args: &Args) -> Result<()> {
     let startup = Startup::from_args(args)?;
+    let frame_log = args.frame_log;
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("duet")
@@ -164,7 +170,11 @@ pub fn run(args: &Args) -> Result<()> {
     eframe::run_native(
         "duet",
         options,
-        Box::new(move |cc| Ok(Box::new(EditorApp::new(cc, startup)))),
+        Box::new(move |cc| {
+            let mut app = EditorApp::new(cc, startup);
+            app.set_frame_log(frame_log);
+            Ok(Box::new(app))
+        }),
     )
     .map_err(|e| anyhow::anyhow!("the editor window failed: {e}"))
 }

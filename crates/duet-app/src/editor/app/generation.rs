@@ -173,6 +173,7 @@ impl EditorApp {
         self.requested = Some(wanted);
         self.request_sent_at = Some(Instant::now());
         self.first_chunk_latency = None;
+        self.view.clock.request_sent();
         self.generation_note = None;
     }
 

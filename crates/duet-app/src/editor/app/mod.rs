@@ -20,6 +20,7 @@ mod files;
 mod generation;
 mod view;
 use super::dataset::DatasetSource;
+use super::frame_clock::FrameClock;
 use super::gizmo::{Drag, Handle};
 use super::playback::Playback;
 use super::plots::{self, PlotData};
@@ -142,6 +143,8 @@ pub struct ViewState {
     pub(super) redraws: u64,
     /// The worker wakes the window when it has news, so generating needs no steady repaint.
     pub(super) worker_wakes: bool,
+    /// The window's frame rate and the latest request's time to the screen.
+    pub(super) clock: FrameClock,
 }
 
 /// Threads for the network's maths in the editor: all cores but one, and one on two cores or
@@ -557,7 +560,14 @@ impl EditorApp {
                 };
                 ui.label(generation);
                 if let Some(latency) = self.first_chunk_latency {
-                    ui.label(format!("first chunk {:.1} ms", latency.as_secs_f64() * 1e3));
+                    let mut text = format!("first chunk {:.1} ms", latency.as_secs_f64() * 1e3);
+                    if let Some(shown) = self.view.clock.on_screen() {
+                        text += &format!(", on screen {:.0} ms", shown.as_secs_f64() * 1e3);
+                    }
+                    ui.label(text);
+                }
+                if let Some(fps) = self.view.clock.frames_per_second() {
+                    ui.label(format!("{fps:.0} frames/s"));
                 }
                 if self.doc.is_dirty() {
                     ui.label("unsaved");
@@ -580,6 +590,7 @@ impl eframe::App for EditorApp {
 impl EditorApp {
     /// Once per frame before the UI: the worker's events, playback, autosave, repaints.
     pub fn frame_logic(&mut self, ctx: &egui::Context) {
+        self.view.clock.frame_started(Instant::now());
         let dropped: Vec<PathBuf> = ctx.input(|i| {
             i.raw
                 .dropped_files

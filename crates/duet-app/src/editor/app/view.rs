@@ -46,6 +46,16 @@ impl EditorApp {
         Some(rig::build_scene(rig, self.camera, &content))
     }
 
+    /// Prints each request's time to the screen and the frame rate to stderr.
+    pub fn set_frame_log(&mut self, log: bool) {
+        self.view.clock.log = log;
+    }
+
+    /// The window's frames per second over the last second.
+    pub fn frames_per_second(&self) -> Option<f64> {
+        self.view.clock.frames_per_second()
+    }
+
     /// The quality the 3D view draws at: the user's choice, else the adapter's own.
     pub fn quality(&self) -> Quality {
         match self.view.quality {
@@ -228,6 +238,14 @@ impl EditorApp {
         if self.view.last_scene.as_ref() != Some(&scene) {
             self.view.redraws += 1;
             self.view.last_scene = Some(scene.clone());
+        }
+        // The frame that draws a request's first chunk: the next one, started once this one is
+        // presented, ends the status line's "on screen" measure.
+        if self.first_chunk_latency.is_some()
+            && let Some(sent) = self.request_sent_at
+            && self.view.clock.drawing_first_chunk(sent)
+        {
+            ui.ctx().request_repaint();
         }
         viewport::paint(
             ui,
