@@ -59,6 +59,13 @@ pub enum RenderError {
     NonFinitePose,
     #[error("glTF: {0}")]
     Gltf(String),
+    /// A character file that cannot be used: which file, what is wrong with it, and (in `why`)
+    /// what would be accepted.
+    #[error("cannot load the character {}: {why}", path.display())]
+    BadCharacter {
+        path: std::path::PathBuf,
+        why: String,
+    },
     #[error("cannot read or write {path}: {source}")]
     Io {
         path: std::path::PathBuf,

@@ -32,13 +32,15 @@ impl Gpu {
     }
 
     fn from_descriptor(descriptor: wgpu::InstanceDescriptor) -> Result<Self, RenderError> {
+        let quiet = QuietWaylandProbe::start();
         let instance = wgpu::Instance::new(descriptor);
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
             force_fallback_adapter: false,
             ..Default::default()
-        }))
-        .map_err(|e| {
+        }));
+        drop(quiet);
+        let adapter = adapter.map_err(|e| {
             RenderError::NoAdapter(format!(
                 "{e}; headless rendering needs a Vulkan driver, e.g. the software one \
                  (apt-get install mesa-vulkan-drivers libvulkan1)"
@@ -63,6 +65,61 @@ impl Gpu {
             adapter: adapter.get_info(),
             max_samples,
         })
+    }
+}
+
+/// Stderr sent to `/dev/null` while the Vulkan instance is made and its adapters listed, but only
+/// where no Wayland connection can succeed (no `WAYLAND_SOCKET`, and neither `WAYLAND_DISPLAY` nor
+/// `XDG_RUNTIME_DIR` an absolute path): there Mesa's device-select layer still tries one, and
+/// libwayland prints "error: XDG_RUNTIME_DIR is invalid or not set in the environment." twice
+/// for a render that then succeeds. wgpu enables `VK_KHR_wayland_surface` whenever the driver has
+/// it (no instance flag turns it off), the layer is disabled only through the environment, and
+/// this workspace sets no environment variables (`set_var` is unsafe). A failure to list
+/// adapters is still reported, by our own error; stderr is restored on drop.
+#[derive(Debug)]
+struct QuietWaylandProbe {
+    #[cfg(unix)]
+    saved: Option<std::os::fd::OwnedFd>,
+}
+
+impl QuietWaylandProbe {
+    #[cfg(unix)]
+    fn start() -> Self {
+        let none = Self { saved: None };
+        let absolute = |name: &str| {
+            std::env::var_os(name).is_some_and(|v| std::path::Path::new(&v).is_absolute())
+        };
+        if std::env::var_os("WAYLAND_SOCKET").is_some()
+            || absolute("WAYLAND_DISPLAY")
+            || absolute("XDG_RUNTIME_DIR")
+        {
+            return none;
+        }
+        let Ok(saved) = rustix::io::dup(std::io::stderr()) else {
+            return none;
+        };
+        let Ok(null) = std::fs::OpenOptions::new().write(true).open("/dev/null") else {
+            return none;
+        };
+        if rustix::stdio::dup2_stderr(&null).is_err() {
+            return none;
+        }
+        Self { saved: Some(saved) }
+    }
+
+    #[cfg(not(unix))]
+    fn start() -> Self {
+        Self {}
+    }
+}
+
+impl Drop for QuietWaylandProbe {
+    fn drop(&mut self) {
+        #[cfg(unix)]
+        if let Some(saved) = self.saved.take() {
+            // Nothing to report to if this fails: stderr itself is what failed.
+            let _ = rustix::stdio::dup2_stderr(&saved);
+        }
     }
 }
 

@@ -46,14 +46,21 @@ fn mannequin_glb_at(
 /// A character for motion on `skeleton`: the user's file, or a mannequin. The mannequin goes
 /// through the GLB writer and reader, the path every user character takes.
 pub fn load(skeleton: &Skeleton, user: Option<&Path>, index: usize) -> Result<Character> {
+    // The loader's refusals name the file, what is wrong with it and what is accepted.
     let mesh: SkinnedMesh = match user {
-        Some(path) => gltf_io::load_character(path)
-            .with_context(|| format!("cannot load the character {}", path.display()))?,
+        Some(path) => gltf_io::load_character(path)?,
         None => mannequin_mesh(skeleton, index, Detail::Full)?,
     };
-    let name = mesh.name.clone();
-    Character::new(mesh, skeleton)
-        .with_context(|| format!("the character '{name}' does not fit the motion"))
+    let character = Character::new(mesh, skeleton);
+    match user {
+        Some(path) => character.with_context(|| {
+            format!(
+                "the character {} does not fit the motion's skeleton",
+                path.display()
+            )
+        }),
+        None => character.context("the mannequin does not fit the motion's skeleton"),
+    }
 }
 
 /// The mannequin mesh of character `index` for motion on `skeleton` at `detail`, through the GLB

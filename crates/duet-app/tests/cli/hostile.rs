@@ -829,3 +829,226 @@ fn data_sets_without_motion_are_refused_naming_the_file() {
     );
     assert_eq!(entries(&d.0), ["bouts"], "train wrote something");
 }
+
+/// A binary glTF of `json` and `bin`, each chunk padded to four bytes as the format asks.
+fn glb(json: &serde_json::Value, bin: &[u8]) -> Vec<u8> {
+    let mut json = serde_json::to_vec(json).unwrap();
+    json.resize(json.len().next_multiple_of(4), b' ');
+    let mut bin = bin.to_vec();
+    bin.resize(bin.len().next_multiple_of(4), 0);
+    let total = 12 + 8 + json.len() + 8 + bin.len();
+    let mut out = b"glTF".to_vec();
+    for word in [2, total, json.len()] {
+        out.extend_from_slice(&(word as u32).to_le_bytes());
+    }
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&json);
+    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&bin);
+    out
+}
+
+/// One triangle, a mesh on a node, and no skin.
+fn unskinned_glb() -> Vec<u8> {
+    let positions: Vec<u8> = [0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    let json = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "buffers": [{"byteLength": positions.len()}],
+        "bufferViews": [{"buffer": 0, "byteLength": positions.len()}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+                       "min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 0.0]}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}],
+        "nodes": [{"mesh": 0}],
+        "scenes": [{"nodes": [0]}],
+    });
+    glb(&json, &positions)
+}
+
+/// `--character` files that are no character: each refusal names the file, says what is wrong
+/// with it and what a character is, and no render is written. (They named the mesh, not the
+/// file: "the character 'odd' does not fit the motion", "glTF: not a valid glTF file: could not
+/// completely read the object"; a GLB header declaring fewer than 12 bytes panicked in the
+/// `gltf` crate.)
+#[test]
+fn user_characters_are_refused_naming_the_file() {
+    let d = Dir::new("characters");
+    let data = d.path("bouts");
+    synth(&data, 2, 2);
+    let motion = |name: &str| data.join(name).to_str().unwrap().to_owned();
+    let render = |character: &Path, needle: &str| {
+        let out = d.path("out.gif");
+        let stderr = refused(
+            &[
+                "render",
+                "--motion",
+                &motion("000_a.bvh"),
+                &motion("000_b.bvh"),
+                "--character",
+                character.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--width",
+                "64",
+                "--height",
+                "48",
+            ],
+            needle,
+        );
+        let named = format!("{}", character.display());
+        assert_eq!(stderr.matches(&named).count(), 1, "{stderr}");
+        assert!(!out.exists(), "{stderr}");
+        stderr
+    };
+    let accepted = duet_render::gltf_io::CHARACTER_ACCEPTED;
+    let write = |name: &str, bytes: &[u8]| {
+        let path = d.path(name);
+        std::fs::write(&path, bytes).unwrap();
+        path
+    };
+
+    // A text file renamed .glb, and an empty one.
+    let stderr = render(
+        &write("notes.glb", b"my character, to do\n"),
+        "notes.glb: it is neither binary glTF (which starts with the bytes 'glTF') nor glTF JSON",
+    );
+    assert!(stderr.contains(accepted), "{stderr}");
+    let stderr = render(&write("empty.glb", b""), "empty.glb: the file is empty");
+    assert!(stderr.contains(accepted), "{stderr}");
+
+    // A real character cut short, and a header that declares fewer bytes than itself.
+    let body = d.path("body.glb");
+    let out = duet(&[
+        "mannequin",
+        "--skeleton",
+        &motion("000_a.bvh"),
+        "--out",
+        body.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{out:?}");
+    let whole = bytes(&body);
+    let half = &whole[..whole.len() / 2];
+    let stderr = render(
+        &write("half.glb", half),
+        &format!(
+            "half.glb: its binary glTF header declares {} bytes but the file has {}: it is cut \
+             short",
+            whole.len(),
+            half.len()
+        ),
+    );
+    assert!(stderr.contains(accepted), "{stderr}");
+    let mut short = whole[..20].to_vec();
+    short[8..12].copy_from_slice(&4u32.to_le_bytes());
+    render(
+        &write("short.glb", &short),
+        "short.glb: its binary glTF header declares 4 bytes, too few",
+    );
+
+    // A mesh without a skin.
+    let stderr = render(
+        &write("statue.glb", &unskinned_glb()),
+        "statue.glb: it has no skinned mesh (1 meshes, 0 skins,",
+    );
+    assert!(stderr.contains(accepted), "{stderr}");
+
+    // A skin whose joints are none of the motion's.
+    let bvh = std::fs::read_to_string(bvh_fixture())
+        .unwrap()
+        .replace("Hips", "Alpha")
+        .replace("LeftUpLeg", "Beta")
+        .replace("LeftLeg", "Gamma")
+        .replace("RightUpLeg", "Delta")
+        .replace("RightLeg", "Epsilon");
+    let odd = write("odd.bvh", bvh.as_bytes());
+    let robot = d.path("robot.glb");
+    let out = duet(&[
+        "mannequin",
+        "--skeleton",
+        odd.to_str().unwrap(),
+        "--out",
+        robot.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{out:?}");
+    let stderr = render(
+        &robot,
+        "robot.glb does not fit the motion's skeleton: only 0 of the character's joints match \
+         the skeleton by name, 5 are needed (character joints: Alpha, Beta",
+    );
+    assert!(stderr.contains("skeleton joints: Hips"), "{stderr}");
+
+    // Past the size limit (a sparse file: nothing is written to the disk, nor read).
+    let huge = d.path("huge.glb");
+    let file = std::fs::File::create(&huge).unwrap();
+    file.set_len(duet_motion::budget::MAX_BINARY_BYTES + 1)
+        .unwrap();
+    drop(file);
+    render(
+        &huge,
+        &format!(
+            "huge.glb: it is {} bytes; a character file may be at most {} bytes",
+            duet_motion::budget::MAX_BINARY_BYTES + 1,
+            duet_motion::budget::MAX_BINARY_BYTES
+        ),
+    );
+
+    // Missing: said once, as a read failure (it was "cannot read or write").
+    let stderr = render(
+        &d.path("missing.glb"),
+        "missing.glb: cannot read it: No such file or directory",
+    );
+    assert!(!stderr.contains("write"), "{stderr}");
+}
+
+/// A render that succeeds says nothing on stderr where no Wayland display can be reached: the
+/// Vulkan loader's device-select layer probes Wayland anyway, and libwayland printed "error:
+/// XDG_RUNTIME_DIR is invalid or not set in the environment." twice (unset and relative alike).
+#[test]
+fn a_render_without_xdg_runtime_dir_prints_no_error() {
+    let d = Dir::new("xdg");
+    let data = d.path("bouts");
+    synth(&data, 2, 2);
+    let motion = |name: &str| data.join(name).to_str().unwrap().to_owned();
+    for runtime_dir in [None, Some("relative/dir")] {
+        let out = d.path("out.gif");
+        let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_duet"));
+        command
+            .args([
+                "render",
+                "--motion",
+                &motion("000_a.bvh"),
+                &motion("000_b.bvh"),
+                "--out",
+                out.to_str().unwrap(),
+                "--width",
+                "64",
+                "--height",
+                "48",
+                "--seconds",
+                "0.1",
+            ])
+            .env("WGPU_BACKEND", "vulkan")
+            .env_remove("WAYLAND_DISPLAY")
+            .env_remove("WAYLAND_SOCKET");
+        match runtime_dir {
+            Some(dir) => command.env("XDG_RUNTIME_DIR", dir),
+            None => command.env_remove("XDG_RUNTIME_DIR"),
+        };
+        let output = command.output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        if stderr.contains("no graphics adapter") && !duet_tests::under_ci() {
+            eprintln!("SKIPPED: {stderr}");
+            return;
+        }
+        assert!(output.status.success(), "{runtime_dir:?}: {stderr}");
+        assert!(out.exists(), "{runtime_dir:?}: {stderr}");
+        assert!(
+            !stderr.contains("XDG_RUNTIME_DIR"),
+            "{runtime_dir:?}: {stderr}"
+        );
+        std::fs::remove_file(&out).unwrap();
+    }
+}

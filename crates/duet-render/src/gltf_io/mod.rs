@@ -5,7 +5,7 @@ mod builder;
 mod read;
 mod write;
 
-pub use read::{from_slice, load_character};
+pub use read::{CHARACTER_ACCEPTED, from_slice, load_character};
 pub use write::{ExportCharacter, to_glb};
 
 use std::path::Path;

@@ -14,18 +14,91 @@ fn err(why: impl Into<String>) -> RenderError {
     RenderError::Gltf(why.into())
 }
 
+/// What a character file must be, said with every refusal of one.
+pub const CHARACTER_ACCEPTED: &str = "a character is a glTF 2.0 file (.glb, or .gltf with its \
+     buffers beside it) holding a mesh skinned to named joints, as `duet mannequin` writes";
+
 /// Loads a character from a `.glb` or `.gltf` file (external buffers are looked up beside it).
+/// Every refusal names the file, says what is wrong with it and what would be accepted.
 pub fn load_character(path: &Path) -> Result<SkinnedMesh, RenderError> {
-    let bytes = duet_motion::budget::read_file(path, duet_motion::budget::MAX_BINARY_BYTES)
-        .map_err(|e| RenderError::Io {
-            path: path.to_owned(),
-            source: e.into_io(),
-        })?;
+    use duet_motion::budget::{self, BudgetError};
+    let bad = |why: String| RenderError::BadCharacter {
+        path: path.to_owned(),
+        why,
+    };
+    let bytes = budget::read_file(path, budget::MAX_BINARY_BYTES).map_err(|e| {
+        bad(match e {
+            BudgetError::Exceeded { value, limit, .. } => {
+                format!("it is {value} bytes; a character file may be at most {limit} bytes")
+            }
+            BudgetError::NotAFile { .. } => {
+                format!("it is not a regular file; {CHARACTER_ACCEPTED}")
+            }
+            BudgetError::Io { source, .. } => format!("cannot read it: {source}"),
+        })
+    })?;
     let name = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    from_slice(&bytes, &name, path.parent())
+    from_slice(&bytes, &name, path.parent()).map_err(|e| match e {
+        RenderError::Gltf(why) | RenderError::BadMesh { why, .. } => {
+            bad(format!("{why}; {CHARACTER_ACCEPTED}"))
+        }
+        other => bad(other.to_string()),
+    })
+}
+
+/// Why bytes are not glTF at all, or a binary glTF whose header does not fit the bytes, before
+/// the `gltf` crate sees them (it subtracts from the declared length unchecked).
+fn check_container(bytes: &[u8]) -> Result<(), RenderError> {
+    const HEADER: usize = 12;
+    if bytes.is_empty() {
+        return Err(err("the file is empty"));
+    }
+    if !bytes.starts_with(b"glTF") {
+        let text = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
+        let first = text.iter().find(|b| !b.is_ascii_whitespace());
+        if first != Some(&b'{') {
+            return Err(err(
+                "it is neither binary glTF (which starts with the bytes 'glTF') nor glTF JSON \
+                 (which starts with '{')",
+            ));
+        }
+        return Ok(());
+    }
+    let word = |at: usize| {
+        bytes
+            .get(at..at + 4)
+            .and_then(|b| <[u8; 4]>::try_from(b).ok())
+            .map(u32::from_le_bytes)
+    };
+    let (Some(version), Some(declared)) = (word(4), word(8)) else {
+        return Err(err(format!(
+            "it is cut short: {} bytes, inside the {HEADER}-byte header of a binary glTF",
+            bytes.len()
+        )));
+    };
+    if version != 2 {
+        return Err(err(format!(
+            "it is binary glTF version {version}; only version 2 is read"
+        )));
+    }
+    let declared = declared as usize;
+    if declared < HEADER + 8 {
+        return Err(err(format!(
+            "its binary glTF header declares {declared} bytes, too few for the header and a \
+             JSON chunk: the file is corrupt"
+        )));
+    }
+    if declared > bytes.len() {
+        return Err(err(format!(
+            "its binary glTF header declares {declared} bytes but the file has {}: it is cut \
+             short (an interrupted download or copy?)",
+            bytes.len()
+        )));
+    }
+    Ok(())
 }
 
 /// Loads a character from GLB or glTF bytes.
@@ -34,8 +107,14 @@ pub fn from_slice(
     name: &str,
     base: Option<&Path>,
 ) -> Result<SkinnedMesh, RenderError> {
-    let gltf =
-        gltf::Gltf::from_slice(bytes).map_err(|e| err(format!("not a valid glTF file: {e}")))?;
+    check_container(bytes)?;
+    let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| {
+        err(match e {
+            gltf::Error::Binary(e) => format!("its binary glTF is corrupt: {e}"),
+            gltf::Error::Deserialize(e) => format!("its glTF JSON does not parse: {e}"),
+            e => format!("it is not valid glTF: {e}"),
+        })
+    })?;
     let buffers = gltf::import_buffers(&gltf.document, base, gltf.blob.clone())
         .map_err(|e| err(format!("cannot load its buffers: {e}")))?;
     let doc = &gltf.document;
@@ -44,10 +123,14 @@ pub fn from_slice(
         .nodes()
         .filter(|n| n.mesh().is_some() && n.skin().is_some())
         .collect();
-    let skin = skinned
-        .first()
-        .and_then(gltf::Node::skin)
-        .ok_or_else(|| err("the file has no skinned mesh"))?;
+    let skin = skinned.first().and_then(gltf::Node::skin).ok_or_else(|| {
+        err(format!(
+            "it has no skinned mesh ({} meshes, {} skins, and no node that has both a mesh \
+                 and a skin)",
+            doc.meshes().len(),
+            doc.skins().len()
+        ))
+    })?;
 
     let order = parents_first(doc, &skin)?;
     let joints: Vec<gltf::Node<'_>> = skin.joints().collect();

@@ -142,3 +142,25 @@ fn malformed_files_are_errors_not_panics() {
     let err = from_slice(&glb.to_vec().unwrap(), "short", None).unwrap_err();
     assert!(err.to_string().contains("glTF"), "{err}");
 }
+
+/// A GLB header that declares fewer bytes than the header itself panicked inside the `gltf`
+/// crate ("attempt to subtract with overflow"); a file's refusal names it and says what a
+/// character is.
+#[test]
+fn a_glb_header_shorter_than_itself_is_refused_not_a_panic() {
+    let mut bytes = b"glTF".to_vec();
+    for word in [2u32, 4, 0, 0] {
+        bytes.extend_from_slice(&word.to_le_bytes());
+    }
+    let err = from_slice(&bytes, "short", None).unwrap_err().to_string();
+    assert!(err.contains("declares 4 bytes, too few"), "{err}");
+    let path = std::env::temp_dir().join(format!("duet-short-{}.glb", std::process::id()));
+    std::fs::write(&path, &bytes).unwrap();
+    let err = load_character(&path).unwrap_err().to_string();
+    let _ = std::fs::remove_file(&path);
+    assert!(
+        err.starts_with(&format!("cannot load the character {}: ", path.display())),
+        "{err}"
+    );
+    assert!(err.ends_with(CHARACTER_ACCEPTED), "{err}");
+}
