@@ -27,17 +27,19 @@ enum Command {
     /// Convert a BVH file (resample, rescale, change the up axis), or a pair of BVH files into
     /// one glTF with both characters skinned and animated.
     Convert(commands::convert::Args),
-    /// Two-person datasets: `duet data stats DIR` summarises a dataset folder.
+    /// Two-person data sets: `duet data stats DIRS...` summarises one or more data set folders.
     Data(commands::data::Args),
     /// Generate the embedded two-person sparring data set as BVH pairs.
     Synth(commands::synth::Args),
     /// Train the in-betweening networks on a data set; writes a .safetensors checkpoint.
     Train(commands::train::Args),
-    /// In-between a take of a data set from its context to its keyposes, as BVH.
+    /// In-between a take of a data set from its context to its keyposes, or an editor scene
+    /// (`--scene`), and write the two characters' motion as BVH.
     Inbetween(commands::inbetween::Args),
     /// Make an editor scene from a take of a data set, on its joints (for a model trained on it).
     Scene(commands::scene::Args),
-    /// Score 30-frame in-betweens on the test takes against the baselines.
+    /// Score a model's in-betweens on the test takes (30 to 200 frames), against the baselines
+    /// with `--baselines`.
     Eval(commands::eval::Args),
     /// Whether a model's arms and legs are better drawn onto its own hands and feet, on the
     /// validation takes; `--write` stores the choice in the checkpoint.
@@ -49,7 +51,9 @@ enum Command {
     Mannequin(commands::mannequin::Args),
     /// Render two characters' motion headless to a GIF, an MP4 or PNG frames.
     Render(commands::render::Args),
-    /// Measure performance: the network (ms per 10-frame chunk) or offscreen rendering (fps).
+    /// Measure performance, one thing per run: the network (`--checkpoint`, ms per 10-frame
+    /// chunk), offscreen rendering (`--render`), the editor (`--editor`), training (`--train`)
+    /// or separating the two bodies (`--separation`).
     Bench(commands::bench::Args),
 }
 

@@ -15,8 +15,10 @@ pub struct RenderArgs {
     /// Measure offscreen rendering.
     #[arg(long)]
     pub render: bool,
+    /// Image width in pixels, for --render and --editor.
     #[arg(long, default_value_t = 1280)]
     pub width: u32,
+    /// Image height in pixels, for --render and --editor.
     #[arg(long, default_value_t = 720)]
     pub height: u32,
     /// Frames timed per configuration (after 3 warm-up frames).

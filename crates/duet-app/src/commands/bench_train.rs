@@ -18,6 +18,7 @@ pub struct TrainArgs {
     /// Time training steps on this data set.
     #[arg(long)]
     pub train: bool,
+    /// With --train: the data set folder whose windows the training steps run on.
     #[arg(long, requires = "train")]
     pub data: Option<PathBuf>,
     /// Steps timed per configuration and round (the median step over all rounds is reported).

@@ -15,13 +15,14 @@ use duet_nn::infer::Inbetweener;
 pub struct Args {
     #[command(flatten)]
     trained: super::TrainedArgs,
-    /// The prior's share of every output frame, from 0 to 1 (the network's the rest).
+    /// The prior's share of every output frame, from 0 to 1 (the network's the rest; the shipped
+    /// models use 0.5 for salsa, 0.3 for sparring).
     #[arg(long, default_value_t = 0.5)]
     weight: f32,
-    /// The rank the prior is stored at.
+    /// The rank the prior is stored at (the shipped models use 512 for salsa, 256 for sparring).
     #[arg(long, default_value_t = 64)]
     rank: usize,
-    /// The least ridge penalty the fit may choose.
+    /// The least ridge penalty the fit may choose (the shipped sparring model uses 0.001).
     #[arg(long, default_value_t = 0.1)]
     penalty: f64,
     /// Seeds the fit's held-out blocks and its factoring.

@@ -17,7 +17,8 @@ pub struct Args {
     /// `IN.bvh OUT.bvh`, or `A.bvh B.bvh OUT.glb`.
     #[arg(num_args = 2..=3, required = true, value_names = ["IN", "OUT"])]
     paths: Vec<PathBuf>,
-    /// Resample to this frame rate (translations lerped, rotations slerped).
+    /// Resample to this frame rate (translations lerped, rotations slerped); without it the
+    /// file keeps its own frame rate.
     #[arg(long)]
     fps: Option<f32>,
     #[command(flatten)]

@@ -21,7 +21,7 @@ enum DataCommand {
 
 #[derive(Debug, clap::Args)]
 struct StatsArgs {
-    /// Dataset folders.
+    /// One or more data set folders.
     #[arg(required = true)]
     dirs: Vec<InputPath>,
     /// Print JSON instead of text: one object for one folder, an array for several.

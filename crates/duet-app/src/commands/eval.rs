@@ -19,6 +19,7 @@ use duet_nn::infer::Inbetweener;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
+    /// The data set the checkpoints were trained on; its test takes (by the split) are scored.
     #[arg(long)]
     data: PathBuf,
     /// A checkpoint to evaluate; repeat for several (the full model and its ablations). Each
@@ -66,10 +67,10 @@ pub struct Args {
     /// $DUET_CACHE, else ~/.cache/duet/eval).
     #[arg(long)]
     cache: Option<PathBuf>,
-    /// The Markdown report (printed when absent).
+    /// Write the Markdown report to this file (without it, the report is printed).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Also write the report as JSON.
+    /// Also write the report as JSON to this file.
     #[arg(long)]
     json: Option<PathBuf>,
     /// Write PNG plots into this folder.

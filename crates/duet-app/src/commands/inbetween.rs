@@ -46,6 +46,7 @@ pub struct Args {
     /// With --scene: do not hold the scene's contacts.
     #[arg(long, requires = "scene")]
     no_contacts: bool,
+    /// The data set folder to take the context and keyposes from (without --scene).
     #[arg(long, required_unless_present = "scene")]
     data: Option<PathBuf>,
     /// The take, as the data set names it (e.g. `07` for CMU salsa 60_07/61_07).
@@ -57,6 +58,7 @@ pub struct Args {
     /// Frames whose ground-truth poses are the keyposes, in order.
     #[arg(long, value_delimiter = ',', required_unless_present = "scene")]
     keys: Vec<usize>,
+    /// The folder to write `a.bvh` and `b.bvh` into (new or existing).
     #[arg(long)]
     out: PathBuf,
     /// Mean joint distance (m) at which a keypose counts as reached.

@@ -12,6 +12,7 @@ use duet_engine::scene::MIN_HISTORY;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
+    /// The data set folder the take is in (any folder `duet data stats` reads).
     #[arg(long)]
     data: PathBuf,
     /// The take, as the data set names it (e.g. `04` for CMU salsa 60_04/61_04).
@@ -23,6 +24,7 @@ pub struct Args {
     /// Keyposes, in frames after the last history frame: each is the take's pose there.
     #[arg(long, value_delimiter = ',', default_values_t = [45, 95, 150])]
     keys: Vec<usize>,
+    /// Where to write the scene (.json), to open with `duet edit --scene`.
     #[arg(long)]
     out: PathBuf,
 }

@@ -16,9 +16,13 @@ use serde::Deserialize;
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 pub enum AblationArg {
+    /// The full model.
     None,
+    /// No cross-space transform and no FiLM: each character is in-betweened alone.
     NoInteraction,
+    /// No interaction discriminator (no adversarial loss).
     NoGan,
+    /// No motion refiner.
     NoRefiner,
 }
 
@@ -31,9 +35,12 @@ pub struct Args {
     /// `checkpoint_every` steps beside it, as NAME.last.safetensors.
     #[arg(long)]
     out: PathBuf,
-    /// JSON with optional "model" (ModelConfig) and "train" (TrainConfig) sections.
+    /// A training configuration (JSON) with optional "model" and "train" sections; a field left
+    /// out keeps its default, an unknown one is refused (docs/FORMATS.md lists them).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Train the full model (`none`) or one with a part taken out, for comparison: no
+    /// interaction between the characters, no adversarial loss, or no motion refiner.
     #[arg(long, value_enum, default_value = "none")]
     ablation: AblationArg,
     /// Overrides the config's step count.

@@ -34,13 +34,14 @@ pub use viewport::SurfaceInfo;
 #[derive(Clone, Debug, Default, clap::Args)]
 pub struct Args {
     /// A scene (.json) to open; when the file does not exist yet, the default scene is opened
-    /// and saved there.
+    /// and Save writes it there.
     #[arg(long)]
     pub scene: Option<PathBuf>,
     /// A model checkpoint (.safetensors) instead of the shipped sparring model.
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,
-    /// A data set folder to take keyposes from (any folder `duet data stats` reads).
+    /// A data set folder to take keyposes from and to search with Suggest partner (any folder
+    /// `duet data stats` reads; without it, Suggest partner searches the sparring bouts).
     #[arg(long)]
     pub data: Option<PathBuf>,
     /// Print to stderr, as the window measures them, each request's first chunk on screen (ms

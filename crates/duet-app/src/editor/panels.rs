@@ -29,6 +29,8 @@ impl EditorApp {
         self.file_section(ui);
         ui.separator();
         self.record_section(ui);
+        ui.separator();
+        help_section(ui);
     }
 
     fn keypose_section(&mut self, ui: &mut Ui) {
@@ -59,7 +61,9 @@ impl EditorApp {
             {
                 self.add_from_inbetween();
             }
-            let remove = ui.add_enabled(self.selection.key.is_some(), egui::Button::new("Remove"));
+            let remove = ui
+                .add_enabled(self.selection.key.is_some(), egui::Button::new("Remove"))
+                .on_hover_text("remove the selected keypose (one undo step)");
             if remove.clicked()
                 && let Some(key) = self.selection.key
                 && self.edit(SceneEdit::Remove { key })
@@ -75,7 +79,11 @@ impl EditorApp {
                 let mut frame = current;
                 let response = ui
                     .add(DragValue::new(&mut frame).range(1..=100_000).speed(0.2))
-                    .labelled_by(label.id);
+                    .labelled_by(label.id)
+                    .on_hover_text(
+                        "the frame the selected keypose is reached on (30 frames a second); \
+                         drag or type to retime it",
+                    );
                 self.gesture_for(&response);
                 if frame != current {
                     self.edit(SceneEdit::SetFrame { key, frame });
@@ -108,7 +116,11 @@ impl EditorApp {
             ui.add(egui::Slider::new(&mut source.frame, 0..=last).show_value(false))
                 .labelled_by(label.id);
         });
-        if ui.button("Add from data set").clicked() {
+        if ui
+            .button("Add from data set")
+            .on_hover_text("a keypose of both characters as they stand in this take and frame")
+            .clicked()
+        {
             let at = self.free_frame_near(self.playback.frame().max(1));
             let made = match &self.dataset {
                 Some(source) => source.keypose(self.doc.scene(), at),
@@ -175,7 +187,10 @@ impl EditorApp {
     fn fields_section(&mut self, ui: &mut Ui) {
         ui.strong("Selected keypose");
         ui.horizontal(|ui| {
-            ui.label("Who");
+            ui.label("Who").on_hover_text(
+                "which character the fields and the viewport's gizmo move; choose A or B to pose \
+                 a joint",
+            );
             ui.selectable_value(&mut self.selection.who, Who::A, "A");
             ui.selectable_value(&mut self.selection.who, Who::B, "B");
             ui.selectable_value(&mut self.selection.who, Who::Both, "both");
@@ -257,7 +272,11 @@ impl EditorApp {
                 self.fields.checkpoint = path.display().to_string();
                 self.open_checkpoint(path);
             }
-            if ui.button("Open checkpoint").clicked() {
+            if ui
+                .button("Open checkpoint")
+                .on_hover_text("open the checkpoint whose path is typed above")
+                .clicked()
+            {
                 let path = self.fields.checkpoint.trim().to_owned();
                 if path.is_empty() {
                     self.set_error("type the path of a .safetensors checkpoint first");
@@ -268,26 +287,43 @@ impl EditorApp {
         });
         let mut settings = self.settings;
         ui.horizontal(|ui| {
-            ui.checkbox(&mut settings.use_refiner, "Refiner");
+            ui.checkbox(&mut settings.use_refiner, "Refiner")
+                .on_hover_text(
+                    "run the motion refiner, a second small network that cleans up each \
+                     10-frame chunk the main network makes; untick it to see the main \
+                     network's motion alone",
+                );
             ui.checkbox(&mut settings.separate, "Separate bodies")
                 .on_hover_text(
-                    "take the overlap between the two bodies out of the in-between; keyposes \
-                     are kept as posed",
+                    "push the two bodies apart where the in-between makes them pass through \
+                     each other; keyposes are kept as posed, and the status line names any \
+                     whose characters overlap",
                 );
         });
         if let Some(mut share) = settings.prior_share {
             ui.add(egui::Slider::new(&mut share, 0.0..=1.0).text("Prior share"))
                 .on_hover_text(
-                    "the linear prior's share of every frame: 0 the network alone, 1 the prior \
-                     alone (the model's own when it opens)",
+                    "This model mixes two in-betweens: the network's and a simple linear one \
+                     fitted on the same data. The share is how much of every frame the linear \
+                     one gives: 0 the network alone, 1 the linear one alone. It starts at the \
+                     model's own share.",
                 );
             settings.prior_share = Some(share);
         }
         ui.horizontal(|ui| {
-            ui.checkbox(&mut settings.sample_z, "Sample z");
+            ui.checkbox(&mut settings.sample_z, "Sample z")
+                .on_hover_text(
+                    "Off: the network's single best guess of the motion between the keyposes. On: \
+                 one of many plausible motions, drawn at random (the network's latent z) from \
+                 the seed shown; the keyposes are reached either way.",
+                );
             if ui
                 .add_enabled(settings.sample_z, egui::Button::new("Reseed"))
-                .on_hover_text("another sample of the latent: a different motion to the same keys")
+                .on_hover_text(
+                    "draw another random motion between the same keyposes (the next seed); \
+                     tick Sample z first",
+                )
+                .on_disabled_hover_text("tick Sample z to draw random variations")
                 .clicked()
             {
                 settings.seed = settings.seed.wrapping_add(1);
@@ -307,10 +343,11 @@ impl EditorApp {
             } else {
                 "Play"
             };
-            if ui.button(text).clicked() {
+            if ui.button(text).on_hover_text("Space").clicked() {
                 self.playback.playing = !self.playback.playing;
             }
-            ui.checkbox(&mut self.playback.looping, "Loop");
+            ui.checkbox(&mut self.playback.looping, "Loop")
+                .on_hover_text("start again from the beginning at the end of the motion");
             egui::ComboBox::from_label("Speed")
                 .selected_text(format!("{}x", self.playback.speed))
                 .width(60.0)
@@ -338,9 +375,10 @@ impl EditorApp {
                 .response
                 .on_hover_text(
                     "How much the 3D view draws. Full: 4x antialiasing, a fine shadow and \
-                     every keypose's ghost. Light: no antialiasing, a coarser shadow and the \
-                     selected keypose's ghost only, for software rendering. Auto picks Light \
-                     on a software rasteriser such as llvmpipe.",
+                     every keypose's ghost. Light: fewer mannequin triangles, no \
+                     antialiasing, a coarser shadow and the selected keypose's ghost only, for \
+                     software rendering. Auto picks Light on a software rasteriser such as \
+                     llvmpipe. The motion is the same either way.",
                 );
         });
         let end = self.timeline_end() as f32;
@@ -379,13 +417,25 @@ impl EditorApp {
                 .labelled_by(label.id);
         });
         ui.horizontal(|ui| {
-            if ui.button("Save").clicked() {
+            if ui
+                .button("Save")
+                .on_hover_text("save the scene to its file (or to the path above if it has none)")
+                .clicked()
+            {
                 self.save();
             }
-            if ui.button("Save as").clicked() {
+            if ui
+                .button("Save as")
+                .on_hover_text("save the scene to the path typed above")
+                .clicked()
+            {
                 self.save_to_field();
             }
-            if ui.button("Open").clicked() {
+            if ui
+                .button("Open")
+                .on_hover_text("open the scene whose path is typed above")
+                .clicked()
+            {
                 self.open_from_field();
             }
         });
@@ -518,6 +568,42 @@ impl EditorApp {
             )),
         }
     }
+}
+
+/// The Help entry at the bottom of the side panel: the keyboard shortcuts and what the mouse
+/// does in the viewport, closed until opened.
+fn help_section(ui: &mut Ui) {
+    egui::CollapsingHeader::new("Help: keys and mouse")
+        .default_open(false)
+        .show(ui, |ui| {
+            egui::Grid::new("help keys").num_columns(2).show(ui, |ui| {
+                for (key, what) in [
+                    ("Space", "play or pause"),
+                    ("Ctrl+Z", "undo"),
+                    ("Ctrl+Shift+Z", "redo"),
+                    ("drag", "orbit the view"),
+                    ("right, middle or shift-drag", "pan"),
+                    ("scroll", "zoom"),
+                    (
+                        "drag the floor disc",
+                        "move the selected keypose's character",
+                    ),
+                    ("drag the floor ring", "turn it about the vertical"),
+                    ("click a joint", "pick it to pose (with A or B chosen)"),
+                    ("drag a joint's ring or ball", "turn the joint"),
+                    ("drag a hand, ankle, head or hip square", "reach it there"),
+                    (
+                        "drop a file on the window",
+                        "open a checkpoint, scene or BVH pair",
+                    ),
+                ] {
+                    ui.label(key);
+                    ui.label(what);
+                    ui.end_row();
+                }
+            });
+            ui.weak("Keys do nothing while a text field has focus. Every edit is one undo step.");
+        });
 }
 
 fn quality_name(quality: duet_render::gpu::Quality) -> &'static str {

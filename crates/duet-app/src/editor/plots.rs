@@ -119,7 +119,10 @@ pub fn show(ui: &mut egui::Ui, data: &PlotData, playhead: f32) {
     let width = (ui.available_width() - 2.0 * ui.spacing().item_spacing.x) / 3.0;
     ui.horizontal(|ui| {
         ui.vertical(|ui| {
-            ui.label("distance to the next keypose (m)");
+            ui.label("distance to the next keypose (m)").on_hover_text(
+                "for each character, the mean distance of its joints from the pose of its next \
+                 keypose: it falls to 0 on each keypose's frame",
+            );
             Plot::new("key distance")
                 .width(width)
                 .height(height - 24.0)
@@ -136,7 +139,10 @@ pub fn show(ui: &mut egui::Ui, data: &PlotData, playhead: f32) {
                 });
         });
         ui.vertical(|ui| {
-            ui.label("joint pair distances (m)");
+            ui.label("joint pair distances (m)").on_hover_text(
+                "how close the characters come: A's nearer fist to B's head, B's nearer fist to \
+                 A's head, and the nearest pair of hands",
+            );
             Plot::new("pair distance")
                 .width(width)
                 .height(height - 24.0)
@@ -150,7 +156,10 @@ pub fn show(ui: &mut egui::Ui, data: &PlotData, playhead: f32) {
                 });
         });
         ui.vertical(|ui| {
-            ui.label("overlap between the bodies (cm)");
+            ui.label("overlap between the bodies (cm)").on_hover_text(
+                "how deep the two bodies pass into each other on each frame (0 when apart), \
+                 measured on the capsules Separate bodies uses",
+            );
             Plot::new("overlap")
                 .width(width)
                 .height(height - 24.0)

@@ -284,7 +284,9 @@ impl EditorApp {
         }
         let names = self.doc.scene().joints.clone();
         ui.horizontal(|ui| {
-            let label = ui.label("Joint");
+            let label = ui
+                .label("Joint")
+                .on_hover_text("the joint to turn; or click it on the selected keypose");
             let shown = self
                 .selection
                 .joint
@@ -313,7 +315,11 @@ impl EditorApp {
                                 .suffix("°")
                                 .max_decimals(1),
                         )
-                        .labelled_by(label.id);
+                        .labelled_by(label.id)
+                        .on_hover_text(
+                            "drag or type to turn the joint about its own axis (X red, Y green, \
+                             Z blue); its children turn with it",
+                        );
                     if response.drag_started() {
                         self.doc.begin_gesture();
                     }
@@ -337,7 +343,11 @@ impl EditorApp {
             });
         }
         ui.horizontal_wrapped(|ui| {
-            if ui.button("Mirror").clicked() {
+            if ui
+                .button("Mirror")
+                .on_hover_text("reflect this character's pose left to right across its own body")
+                .clicked()
+            {
                 self.mirror_pose();
             }
             let other = if self.selection.who == Who::A {
@@ -345,10 +355,18 @@ impl EditorApp {
             } else {
                 "Copy to A"
             };
-            if ui.button(other).clicked() {
+            if ui
+                .button(other)
+                .on_hover_text("give the other character this pose, where it stands")
+                .clicked()
+            {
                 self.copy_pose(false);
             }
-            if ui.button("Swap A and B").clicked() {
+            if ui
+                .button("Swap A and B")
+                .on_hover_text("the two characters trade poses, each staying where it stands")
+                .clicked()
+            {
                 self.copy_pose(true);
             }
             if ui
@@ -356,6 +374,7 @@ impl EditorApp {
                     self.selection.joint.is_some(),
                     egui::Button::new("Reset joint"),
                 )
+                .on_hover_text("give the joint back the rotation it had when the keypose was made")
                 .clicked()
             {
                 self.reset_joint();
@@ -368,6 +387,7 @@ impl EditorApp {
                 .is_some_and(|k| k.captured.is_some());
             if ui
                 .add_enabled(posed, egui::Button::new("Reset pose"))
+                .on_hover_text("the whole keypose back as it was made, before any posing")
                 .clicked()
             {
                 self.edit(SceneEdit::ResetPoses { key });
@@ -535,6 +555,11 @@ impl EditorApp {
             let ready = self.partners.is_ready();
             if ui
                 .add_enabled(ready, egui::Button::new("Suggest partner"))
+                .on_hover_text(
+                    "list five frames of the data where one character stands most like this one \
+                     and the other where its partner stands now; the nearest is drawn as a grey \
+                     ghost",
+                )
                 .on_disabled_hover_text("indexing the data...")
                 .clicked()
             {
@@ -552,7 +577,11 @@ impl EditorApp {
         for (i, text) in listed.iter().enumerate() {
             ui.horizontal(|ui| {
                 ui.label(format!("{}. {text}", i + 1));
-                if ui.button(format!("Take {}", i + 1)).clicked() {
+                if ui
+                    .button(format!("Take {}", i + 1))
+                    .on_hover_text("give the partner this frame's pose, in place")
+                    .clicked()
+                {
                     self.take_partner(i);
                 }
             });

@@ -320,7 +320,9 @@ impl EditorApp {
             }
         });
         ui.horizontal(|ui| {
-            let label = ui.label("Width");
+            let label = ui
+                .label("Width")
+                .on_hover_text("the recording's size in pixels, seen from the viewport's camera");
             ui.add(size_field(&mut self.record.width))
                 .labelled_by(label.id);
             let label = ui.label("height");

@@ -160,8 +160,10 @@ pub fn show(
         Sense::click_and_drag(),
     );
     let response = response.on_hover_text(
-        "timeline: click to scrub, drag a keypose marker to retime, drag either end of a \
-         contact's bar to retime the contact",
+        "Timeline: click to scrub, drag a keypose marker to retime it, drag either end of a \
+         contact's bar to retime the contact. The band shows how far the motion has been made \
+         (blue while it streams, green when done, amber for the interpolation fallback); the \
+         thin lines are where each 10-frame chunk from the network begins.",
     );
     let rect = Rect::from_min_size(whole.min, vec2(whole.width(), HEIGHT));
     let bar = Rect::from_min_max(

@@ -6,6 +6,7 @@
 mod basics;
 mod convert_glb;
 mod data_stats;
+mod help;
 mod hostile;
 mod network;
 mod render;
