@@ -1,11 +1,42 @@
 //! Ctrl-C (and, on Unix, SIGTERM and SIGHUP) during a command: a process killed by a signal runs
 //! no destructors, so the temporary file an output was being written to would stay behind, hidden
 //! beside the old output. A watcher thread waits for the signal, removes every temporary file
-//! still being written ([`duet_motion::output::abandon_all`]) and exits as the signal would have
-//! (status 128 + its number). Outputs already there are left as they were.
+//! still being written ([`duet_motion::output::abandon_all`]), and the process ends as the
+//! signal would have ended it (status 128 + its number). Outputs already there are left as they
+//! were.
+//!
+//! The command's own thread leaves first where it can: a render stops at its next frame (its
+//! frame sink refuses frames once the outputs are abandoned) and `main` returns
+//! [`exit_code`]. Only a command that does not come to a stop within [`GRACE`] is ended by the
+//! watcher itself: leaving while the software rasteriser is compiling or drawing ran its LLVM's
+//! exit handlers under it and crashed the process (a segfault instead of status 130).
+
+use std::sync::atomic::{AtomicU8, Ordering};
+use std::time::Duration;
 
 use async_signal::{Signal, Signals};
 use futures_lite::StreamExt;
+
+/// How long the command's own thread has to come to a stop after the signal.
+pub const GRACE: Duration = Duration::from_secs(10);
+
+/// The status the process ends with, once a signal came (0 before).
+static EXIT_CODE: AtomicU8 = AtomicU8::new(0);
+
+/// When a signal interrupted the command, the status to end with (128 + its number), once the
+/// watcher has cleaned up and said so (waiting a moment for it); `None` when no signal came.
+pub fn exit_code() -> Option<u8> {
+    if !duet_motion::output::interrupted() {
+        return None;
+    }
+    for _ in 0..400 {
+        match EXIT_CODE.load(Ordering::SeqCst) {
+            0 => std::thread::sleep(Duration::from_millis(5)),
+            code => return Some(code),
+        }
+    }
+    Some(130)
+}
 
 /// The signals watched.
 #[cfg(unix)]
@@ -43,7 +74,10 @@ pub fn install() {
                 ),
             };
             eprintln!("error: interrupted ({signal:?}){what}");
-            std::process::exit(128 + signal as i32);
+            let code = 128 + signal as i32;
+            EXIT_CODE.store(u8::try_from(code).unwrap_or(u8::MAX), Ordering::SeqCst);
+            std::thread::sleep(GRACE);
+            std::process::exit(code);
         });
     if let Err(e) = watcher {
         eprintln!("warning: Ctrl-C will not clean up unfinished outputs: {e}");

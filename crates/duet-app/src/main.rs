@@ -84,6 +84,10 @@ fn main() -> ExitCode {
         Some(Command::Render(args)) => commands::render::run(&args),
         Some(Command::Bench(args)) => commands::bench::run(&args),
     };
+    if let Some(code) = duet_app::interrupt::exit_code() {
+        // Stopped by a signal: the watcher has said so and removed what was being written.
+        return ExitCode::from(code);
+    }
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {

@@ -24,6 +24,30 @@ pub const DEFAULT_SCENE_JSON: &str = include_str!("../../../assets/scenes/defaul
 /// Where the default scene is stored, relative to the repository root.
 pub const DEFAULT_SCENE_ASSET: &str = "assets/scenes/default.json";
 
+/// A scene for the shipped salsa model (the 21 moving joints of the CMU salsa skeleton): take
+/// 04 of the CMU couples (60_04 leads, 61_04 follows), its 20 frames before frame 100 as
+/// history and its poses 45, 95 and 150 frames later as keyposes, as
+/// `duet scene --data DIR --take 04` makes it. It lets the salsa model be tried without the
+/// data.
+pub const SALSA_SCENE_JSON: &str = include_str!("../../../assets/scenes/salsa.json");
+
+/// Where the salsa scene is stored, relative to the repository root.
+pub const SALSA_SCENE_ASSET: &str = "assets/scenes/salsa.json";
+
+/// The shipped scene made for a model on `joints` (the default sparring scene or the salsa
+/// one), with the asset it comes from; `None` when no shipped scene is on those joints.
+pub fn shipped_scene_for(joints: &[String]) -> Option<(SceneDoc, &'static str)> {
+    [
+        (default_scene(), DEFAULT_SCENE_ASSET),
+        (
+            storage::parse(SALSA_SCENE_JSON, Path::new(SALSA_SCENE_ASSET)).ok()?,
+            SALSA_SCENE_ASSET,
+        ),
+    ]
+    .into_iter()
+    .find(|(scene, _)| scene.joints == joints)
+}
+
 /// The bout the default scene comes from, and its frames.
 const BOUT: SparringConfig = SparringConfig {
     seconds: 20.0,

@@ -212,6 +212,12 @@ pub fn abandon_all() -> Vec<PathBuf> {
         .collect()
 }
 
+/// Whether [`abandon_all`] has run: the command is being interrupted, and long loops (a
+/// render's frames) stop at their next step.
+pub fn interrupted() -> bool {
+    pending().abandoned
+}
+
 /// Whether a file name is one of this module's temporary files.
 pub fn is_temp_file(name: &str) -> bool {
     name.starts_with('.') && name.ends_with(".tmp")

@@ -163,6 +163,11 @@ impl FrameSink {
     }
 
     pub fn push(&mut self, frame: &image::RgbaImage) -> Result<(), RenderError> {
+        // After Ctrl-C the render stops at the next frame, so the process can leave with its
+        // graphics driver idle (leaving while it works can crash its exit handlers).
+        if duet_motion::output::interrupted() {
+            return Err(RenderError::Interrupted);
+        }
         match self {
             Self::Png { dir, next } => {
                 let path = dir.join(format!("frame_{next:05}.png"));

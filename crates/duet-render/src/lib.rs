@@ -57,6 +57,9 @@ pub enum RenderError {
     PoseMismatch { pose: usize, skeleton: usize },
     #[error("the pose is not finite (NaN or infinite values)")]
     NonFinitePose,
+    /// The command was interrupted (Ctrl-C): a frame sink takes no more frames.
+    #[error("interrupted")]
+    Interrupted,
     #[error("glTF: {0}")]
     Gltf(String),
     /// A character file that cannot be used: which file, what is wrong with it, and (in `why`)

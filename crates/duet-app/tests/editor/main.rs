@@ -218,9 +218,11 @@ fn a_bad_checkpoint_shows_an_error_and_keeps_the_scene() {
 /// the status line when the partner index finishes building in the background.
 #[test]
 fn a_start_up_refusal_stays_on_screen_while_the_background_finishes() {
+    // A scene the user named is not replaced by the model's shipped scene: the model is refused.
     let salsa = duet_tests::repo_root().join("models/salsa.safetensors");
     let startup = Startup {
         checkpoint: Some(salsa.clone()),
+        scene_path: Some(scratch("named-scene").join("fight.json")),
         ..Startup::default_scene()
     };
     let Some(mut harness) = editor_with(startup) else {
@@ -649,6 +651,32 @@ fn the_salsa_model_opens_on_a_scene_from_a_salsa_take() {
     assert_eq!(clip.skeleton.len(), a.skeleton.len());
     assert_eq!(clip.frame_count(), 20 + 60);
     let _ = std::fs::remove_dir_all(out);
+}
+
+/// From a fresh clone, without the data: `duet edit --checkpoint models/salsa.safetensors` opens
+/// the shipped salsa scene in place of the untouched default scene, says so, and streams (a
+/// scene the user named is not replaced: `a_start_up_refusal_stays_on_screen_...`).
+#[test]
+fn the_salsa_model_opens_its_shipped_scene_in_place_of_the_untouched_default() {
+    let salsa = duet_tests::repo_root().join("models/salsa.safetensors");
+    let startup = Startup {
+        checkpoint: Some(salsa.clone()),
+        ..Startup::default_scene()
+    };
+    let Some(mut harness) = editor_with(startup) else {
+        return;
+    };
+    step_until(&mut harness, "the salsa in-between", ready_and_complete);
+    let app = harness.state();
+    assert_eq!(app.document().scene().joints.len(), 21);
+    assert!(!app.status().error, "{:?}", app.status());
+    assert!(
+        app.status().text.contains("assets/scenes/salsa.json"),
+        "{:?}",
+        app.status()
+    );
+    assert_eq!(app.track().frames()[0].len(), 150);
+    assert!(!app.document().is_dirty());
 }
 
 /// Exports through the panel to `stem`; the two BVH files and the GLB, each checked to load.

@@ -34,6 +34,22 @@ impl EditorApp {
         }
     }
 
+    /// Opens the shipped scene made for a model on `joints` in place of a scene the user has not
+    /// touched and that is not on them (the default sparring scene when the salsa model is
+    /// opened); the asset it opened, or `None` (nothing changed) when the scene has a file or
+    /// edits, or no shipped scene fits.
+    fn open_shipped_scene_for(&mut self, joints: &[String]) -> Option<&'static str> {
+        if self.scene_path.is_some() || self.doc.is_dirty() {
+            return None;
+        }
+        let (scene, asset) = duet_engine::defaults::shipped_scene_for(joints)?;
+        self.doc.open(scene, true);
+        self.selection.key = (!self.doc.scene().keyposes.is_empty()).then_some(0);
+        self.selection.joint = None;
+        self.camera_fitted = false;
+        Some(asset)
+    }
+
     /// Waits up to `timeout` for one event and handles it (benchmarks and tests).
     pub fn wait_for_event(&mut self, timeout: Duration) -> bool {
         match self.worker.wait_event(timeout) {
@@ -55,6 +71,12 @@ impl EditorApp {
                 prior_share,
             } => {
                 let source = self.pending_source.take();
+                // An untouched scene not on the model's joints gives way to the model's own.
+                let shipped = if joint_map.names != self.doc.scene().joints {
+                    self.open_shipped_scene_for(&joint_map.names)
+                } else {
+                    None
+                };
                 if joint_map.names != self.doc.scene().joints {
                     let still = self.rig.as_ref().map_or("no model".to_owned(), |r| {
                         format!("still using {}", r.label)
@@ -92,7 +114,13 @@ impl EditorApp {
                         }
                         // Each model starts at its own share.
                         self.settings.prior_share = *prior_share;
-                        self.set_note(format!("model: {label}"));
+                        self.set_note(match shipped {
+                            Some(asset) => format!(
+                                "model: {label}, which is for another skeleton than the scene \
+                                 that was open: opened its shipped scene {asset}"
+                            ),
+                            None => format!("model: {label}"),
+                        });
                         // The new model in-betweens the scene again.
                         self.requested = None;
                     }
