@@ -83,3 +83,18 @@ pub fn install() {
         eprintln!("warning: Ctrl-C will not clean up unfinished outputs: {e}");
     }
 }
+
+/// Makes a closed standard output (`duet inspect F | head -3`) end the command quietly, as it
+/// ends `cat` or `grep`: Rust's `println!` panics when the reader has gone ("failed printing to
+/// stdout: Broken pipe"), and a panic message is not what such a pipe deserves. Any other panic
+/// is reported as before. Ends with status 141, the shell's for a process ended by SIGPIPE.
+pub fn quiet_broken_pipe() {
+    let report = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let message = info.payload_as_str().unwrap_or_default();
+        if message.starts_with("failed printing to stdout") && message.contains("Broken pipe") {
+            std::process::exit(141);
+        }
+        report(info);
+    }));
+}

@@ -66,6 +66,7 @@ fn main() -> ExitCode {
         .is_some_and(|c| !matches!(c, Command::Edit(_)))
     {
         duet_app::interrupt::install();
+        duet_app::interrupt::quiet_broken_pipe();
     }
     let result = match cli.command {
         None => editor::run(&editor::Args::default()),

@@ -1052,3 +1052,21 @@ fn a_render_without_xdg_runtime_dir_prints_no_error() {
         std::fs::remove_file(&out).unwrap();
     }
 }
+
+/// `duet inspect F | head -1` once `head` has gone: the command ends quietly (status 141, as
+/// a process ended by SIGPIPE), not with a panic about printing to stdout.
+#[test]
+fn a_closed_stdout_ends_a_command_quietly() {
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let fixture = duet_tests::repo_root().join("assets/fixtures/two_bones.bvh");
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_duet"))
+        .arg("inspect")
+        .arg(&fixture)
+        .stdout(writer)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(141), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
