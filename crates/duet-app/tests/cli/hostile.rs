@@ -33,7 +33,7 @@ impl Drop for Dir {
 
 /// Runs duet and expects a refusal (exit code 1) whose message contains `needle` once.
 fn refused(args: &[&str], needle: &str) -> String {
-    let out = duet(args);
+    let out = capped(args);
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
     assert!(stderr.starts_with("error: "), "{args:?}: {stderr}");
@@ -44,6 +44,38 @@ fn refused(args: &[&str], needle: &str) -> String {
     );
     assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
     stderr
+}
+
+/// The address space a refused command may use (what `tests/hostile_inputs.rs` gives its
+/// properties, with room for the binary's threads): an input that makes duet allocate what it
+/// declares (a 10 GB label, 300 times a take's frames) dies here instead of being refused.
+const ADDRESS_SPACE_CAP: u64 = 3 << 30;
+
+/// `duet args` under [`ADDRESS_SPACE_CAP`] by `prlimit`; the commands that open a graphics
+/// adapter (render, bench, edit: the driver maps more than the cap) and machines without
+/// `prlimit` (outside CI) run uncapped.
+fn capped(args: &[&str]) -> std::process::Output {
+    let graphics = matches!(args.first(), Some(&("render" | "bench" | "edit")));
+    let prlimit = std::process::Command::new("prlimit")
+        .arg("--version")
+        .output()
+        .is_ok();
+    if graphics || !prlimit {
+        assert!(
+            graphics || !duet_tests::under_ci(),
+            "prlimit is required under CI"
+        );
+        return duet(args);
+    }
+    std::process::Command::new("prlimit")
+        .arg(format!("--as={ADDRESS_SPACE_CAP}"))
+        .arg("--")
+        .arg(env!("CARGO_BIN_EXE_duet"))
+        .args(args)
+        .env("MALLOC_ARENA_MAX", "2")
+        .env("RAYON_NUM_THREADS", "1")
+        .output()
+        .expect("prlimit runs duet")
 }
 
 /// Writes a sparring set of `seconds` in bouts of `bout_seconds` into `dir` with `duet synth`.
@@ -619,6 +651,32 @@ fn absurd_scenes_are_refused_with_the_limit_named() {
     assert!(!d.path("out").exists());
 }
 
+/// `duet render` of bout 000 of the bouts in `data` to `out` at `size`, on the Vulkan backend.
+fn render_command(
+    data: &Path,
+    out: &Path,
+    [width, height]: [u32; 2],
+    extra: &[&str],
+) -> std::process::Command {
+    let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_duet"));
+    command
+        .arg("render")
+        .arg("--motion")
+        .arg(data.join("000_a.bvh"))
+        .arg(data.join("000_b.bvh"))
+        .arg("--out")
+        .arg(out)
+        .args([
+            "--width",
+            &width.to_string(),
+            "--height",
+            &height.to_string(),
+        ])
+        .args(extra)
+        .env("WGPU_BACKEND", "vulkan");
+    command
+}
+
 /// Ctrl-C during a render: a real SIGINT to a real `duet render` writing a GIF over an older
 /// one. The process runs no destructors on a signal, so the hidden temporary file the GIF was
 /// being written to stayed beside the old output (602 KB); now the old GIF is all that is left.
@@ -633,21 +691,7 @@ fn ctrl_c_during_a_render_leaves_no_temporary_file() {
     let out = d.path("old.gif");
     let old = b"GIF89a an older render".to_vec();
     std::fs::write(&out, &old).unwrap();
-    let motion = |name: &str| data.join(name).to_str().unwrap().to_owned();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_duet"))
-        .args([
-            "render",
-            "--motion",
-            &motion("000_a.bvh"),
-            &motion("000_b.bvh"),
-            "--out",
-            out.to_str().unwrap(),
-            "--width",
-            "160",
-            "--height",
-            "120",
-        ])
-        .env("WGPU_BACKEND", "vulkan")
+    let mut child = render_command(&data, &out, [160, 120], &[])
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
@@ -1011,26 +1055,10 @@ fn a_render_without_xdg_runtime_dir_prints_no_error() {
     let d = Dir::new("xdg");
     let data = d.path("bouts");
     synth(&data, 2, 2);
-    let motion = |name: &str| data.join(name).to_str().unwrap().to_owned();
     for runtime_dir in [None, Some("relative/dir")] {
         let out = d.path("out.gif");
-        let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_duet"));
+        let mut command = render_command(&data, &out, [64, 48], &["--seconds", "0.1"]);
         command
-            .args([
-                "render",
-                "--motion",
-                &motion("000_a.bvh"),
-                &motion("000_b.bvh"),
-                "--out",
-                out.to_str().unwrap(),
-                "--width",
-                "64",
-                "--height",
-                "48",
-                "--seconds",
-                "0.1",
-            ])
-            .env("WGPU_BACKEND", "vulkan")
             .env_remove("WAYLAND_DISPLAY")
             .env_remove("WAYLAND_SOCKET");
         match runtime_dir {
