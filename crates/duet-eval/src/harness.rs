@@ -17,12 +17,13 @@ use glam::{Quat, Vec3};
 use crate::EvalError;
 use crate::conditions::{self, Condition};
 use crate::methods::{Method, generate, generate_as, truth};
-use crate::motion::{PairMotion, mean_distance, position_stats, positions, rotations};
+use crate::motion::{PairMotion, mean_distance, mpjpe_cm, position_stats, positions, rotations};
 use crate::nets::{InteractionEvaluator, MotionAutoencoder, NetInfo, WINDOW, describe};
+use crate::pair_frame::{PairFrame, PairL2p, pair_stats};
 use crate::penetration::{self, Tally};
 use crate::report::{MethodScores, NetSummary, Report};
 
-/// Short horizons (L2P, L2Q, diversity; foot sliding and keypose error at the second).
+/// Short horizons (L2P, MPJPE, L2Q, diversity; foot sliding and keypose error at the second).
 pub const SHORT: [usize; 2] = [30, 50];
 /// Interaction horizons.
 pub const INTERACTION: [usize; 3] = [40, 60, 80];
@@ -148,6 +149,9 @@ struct Bench<'a> {
     inputs: &'a Inputs<'a>,
     config: &'a EvalConfig,
     stats: PositionStats,
+    /// Each character's statistics in the pair's frame over the training windows of each short
+    /// horizon; `None` where no training take holds a window.
+    pair_stats: [Option<[PositionStats; 2]>; 2],
     /// Planted foot heights per test take and character.
     planted: Vec<[Vec<f32>; 2]>,
     evaluator: InteractionEvaluator,
@@ -176,6 +180,10 @@ impl<'a> Bench<'a> {
             ));
         }
         let stats = position_stats(inputs.train)?;
+        let pair_stats = [
+            pair_stats(inputs.train, config.context, SHORT[0], config.stride)?,
+            pair_stats(inputs.train, config.context, SHORT[1], config.stride)?,
+        ];
         let feet = &inputs.joint_map.parts.feet;
         let planted = inputs
             .test
@@ -235,6 +243,7 @@ impl<'a> Bench<'a> {
             inputs,
             config,
             stats,
+            pair_stats,
             planted,
             evaluator,
             autoencoder,
@@ -315,6 +324,7 @@ impl<'a> Bench<'a> {
             let (mut pred_p, mut true_p, mut pred_q, mut true_q) =
                 (Vec::new(), Vec::new(), Vec::new(), Vec::new());
             let mut foot = Vec::new();
+            let mut pair = PairL2p::default();
             for cond in conds {
                 let motion = &test[cond.take];
                 let generated =
@@ -327,9 +337,18 @@ impl<'a> Bench<'a> {
                         &penetration::overlap_depths(bodies, &t),
                     );
                 }
+                let (gp, tp) = (
+                    generated.each_ref().map(|f| positions(f)),
+                    t.each_ref().map(|f| positions(f)),
+                );
+                pair.add(
+                    &PairFrame::of_condition(motion, cond, context),
+                    [&gp[0], &gp[1]],
+                    [&tp[0], &tp[1]],
+                );
+                pred_p.extend(gp);
+                true_p.extend(tp);
                 for c in 0..2 {
-                    pred_p.push(positions(&generated[c]));
-                    true_p.push(positions(&t[c]));
                     pred_q.push(rotations(&generated[c]));
                     true_q.push(rotations(&t[c]));
                     if h == 1 && !self.inputs.joint_map.parts.feet.is_empty() {
@@ -356,7 +375,12 @@ impl<'a> Bench<'a> {
                 done += 1;
                 tick("short horizons", done, progress);
             }
-            scores.l2p[h] = Some(l2p(&pred_p, &true_p, &self.stats)?);
+            scores.l2p_world[h] = Some(l2p(&pred_p, &true_p, &self.stats)?);
+            scores.l2p_pair[h] = self.pair_stats[h]
+                .as_ref()
+                .map(|stats| pair.score(stats))
+                .transpose()?;
+            scores.mpjpe_cm[h] = Some(mpjpe_cm(&pred_p, &true_p)?);
             scores.l2q[h] = Some(l2q(&pred_q, &true_q)?);
             if h == 1 {
                 scores.foot = mean(&foot);

@@ -14,6 +14,8 @@
 //!   motion autoencoder whose latent space FID is measured in;
 //! - [`penetration`] measures how far the two characters pass into each other, on its own and
 //!   beyond the ground truth's overlap on the same frame;
+//! - [`pair_frame`] moves each window into the pair's frame for L2P as the LaFAN1 benchmark
+//!   normalises it;
 //! - [`harness`] computes the columns, [`report`] writes them as Markdown and JSON, and [`plot`]
 //!   draws error against horizon and the interaction signal of a generated and a true window.
 
@@ -24,6 +26,7 @@ pub mod linear;
 pub mod methods;
 pub mod motion;
 pub mod nets;
+pub mod pair_frame;
 pub mod penetration;
 pub mod plot;
 pub mod report;

@@ -6,7 +6,7 @@ use duet_data::{JointMap, PairDataset, Take};
 use duet_motion::body::BodyModel;
 use duet_motion::features::Frame;
 use duet_motion::features::{features_to_pose_reaching, pose_features};
-use duet_motion::metrics::{MetricError, PositionStats};
+use duet_motion::metrics::{MetricError, PositionStats, mpjpe};
 use duet_motion::reach::Limb;
 use duet_motion::{Skeleton, Transform};
 use glam::{Quat, Vec3};
@@ -79,6 +79,13 @@ pub fn position_stats(motions: &[PairMotion]) -> Result<PositionStats, MetricErr
     PositionStats::from_sequences(&sequences)
 }
 
+/// MPJPE in centimetres: the mean over frames, sequences and joints of the distance between
+/// each generated joint and its truth, positions in metres (the salsa takes are about 0.66 x
+/// metres and are not rescaled, so their centimetres are theirs).
+pub fn mpjpe_cm(pred: &[Vec<Vec<Vec3>>], truth: &[Vec<Vec<Vec3>>]) -> Result<f32, MetricError> {
+    Ok(100.0 * mpjpe(pred, truth)?)
+}
+
 /// Global joint rotations of each frame.
 pub fn rotations(frames: &[Frame]) -> Vec<Vec<Quat>> {
     frames
@@ -101,4 +108,40 @@ pub fn repose(skeleton: &Skeleton, limbs: &[Limb], frames: &[Frame]) -> Vec<Fram
             pose_features(skeleton, &pose, &Transform::IDENTITY)
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mpjpe_is_in_centimetres() {
+        // Every joint of both sequences 2 cm off the truth, in some direction.
+        let truth: Vec<Vec<Vec<Vec3>>> = (0..2)
+            .map(|s| {
+                (0..5)
+                    .map(|t| {
+                        (0..4)
+                            .map(|j| Vec3::new(j as f32, 0.9, (s + t) as f32))
+                            .collect()
+                    })
+                    .collect()
+            })
+            .collect();
+        let pred: Vec<Vec<Vec<Vec3>>> = truth
+            .iter()
+            .map(|seq| {
+                seq.iter()
+                    .enumerate()
+                    .map(|(t, f)| {
+                        let dir = Quat::from_rotation_y(t as f32) * Vec3::new(0.6, 0.8, 0.0);
+                        f.iter().map(|&p| p + 0.02 * dir).collect()
+                    })
+                    .collect()
+            })
+            .collect();
+        let cm = mpjpe_cm(&pred, &truth).unwrap();
+        assert!((cm - 2.0).abs() < 1e-4, "{cm}");
+        assert_eq!(mpjpe_cm(&truth, &truth).unwrap(), 0.0);
+    }
 }

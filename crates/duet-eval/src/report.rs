@@ -23,8 +23,16 @@ pub struct MethodScores {
     pub label: String,
     /// "model", "baseline" or "ground truth".
     pub kind: &'static str,
-    /// L2P at 30 and 50 frames.
-    pub l2p: [Option<f32>; 2],
+    /// L2P at 30 and 50 frames as the LaFAN1 benchmark normalises it: each window in the pair's
+    /// frame, statistics over the training windows in theirs ([`crate::pair_frame`]). `None`
+    /// where no training take holds a window.
+    pub l2p_pair: [Option<f32>; 2],
+    /// L2P at 30 and 50 frames normalised by world statistics of whole training takes, what the
+    /// tables before the pair-frame L2P call "L2P"; `l2p` in the JSON, as it always was.
+    #[serde(rename = "l2p")]
+    pub l2p_world: [Option<f32>; 2],
+    /// Mean joint position error (cm) over the generated frames at 30 and 50 frames.
+    pub mpjpe_cm: [Option<f32>; 2],
     /// L2Q at 30 and 50 frames.
     pub l2q: [Option<f32>; 2],
     /// Foot sliding over the first 50 generated frames (m/s).
@@ -60,7 +68,9 @@ impl MethodScores {
                 Method::Interpolation | Method::ZeroVelocity | Method::Linear(_) => "baseline",
                 Method::GroundTruth => "ground truth",
             },
-            l2p: [None; 2],
+            l2p_pair: [None; 2],
+            l2p_world: [None; 2],
+            mpjpe_cm: [None; 2],
             l2q: [None; 2],
             foot: None,
             interaction: [None; 3],
@@ -101,6 +111,10 @@ pub struct Report {
     pub methods: Vec<MethodScores>,
 }
 
+/// The world-normalised L2P's header (before the pair-frame L2P, the tables' "L2P").
+const L2P_WORLD: &str = "L2P world";
+/// The joint error's header.
+const MPJPE: &str = "MPJPE";
 /// The penetration columns' headers.
 const PEN_MEAN: &str = "Pen. (cm)";
 const PEN_OVER: &str = "Pen. >3cm (%)";
@@ -145,7 +159,11 @@ impl Report {
         );
         let _ = writeln!(
             md,
-            "| | L2P {} | L2P {} | L2Q {} | L2Q {} | Foot {} | Inter. {} | Inter. {} | Inter. {} | Div. {} | Div. {} | FID {} | FID {} | FID {} | 100xNPSS {} | 100xNPSS {} | 100xNPSS {} | Key err. (m) | Key worst (m) | Key frames | {PEN_MEAN} | {PEN_OVER} | {PEN_BEYOND} | {PEN_BEYOND_OVER} |",
+            "| | L2P {} | L2P {} | {L2P_WORLD} {} | {L2P_WORLD} {} | {MPJPE} {} (cm) | {MPJPE} {} (cm) | L2Q {} | L2Q {} | Foot {} | Inter. {} | Inter. {} | Inter. {} | Div. {} | Div. {} | FID {} | FID {} | FID {} | 100xNPSS {} | 100xNPSS {} | 100xNPSS {} | Key err. (m) | Key worst (m) | Key frames | {PEN_MEAN} | {PEN_OVER} | {PEN_BEYOND} | {PEN_BEYOND_OVER} |",
+            SHORT[0],
+            SHORT[1],
+            SHORT[0],
+            SHORT[1],
             SHORT[0],
             SHORT[1],
             SHORT[0],
@@ -163,12 +181,16 @@ impl Report {
             LONG[1],
             LONG[2]
         );
-        let _ = writeln!(md, "|---{}|", "|---:".repeat(23));
+        let _ = writeln!(md, "|---{}|", "|---:".repeat(27));
         for m in &self.methods {
             let mut row = format!("| {} ", m.label);
             let cells = [
-                cell(m.l2p[0], 3),
-                cell(m.l2p[1], 3),
+                cell(m.l2p_pair[0], 3),
+                cell(m.l2p_pair[1], 3),
+                cell(m.l2p_world[0], 3),
+                cell(m.l2p_world[1], 3),
+                cell(m.mpjpe_cm[0], 2),
+                cell(m.mpjpe_cm[1], 2),
                 cell(m.l2q[0], 3),
                 cell(m.l2q[1], 3),
                 cell(m.foot, 3),
@@ -197,14 +219,19 @@ impl Report {
             let _ = writeln!(md, "{row}|");
         }
         md.push('\n');
-        if let Some(interp) = self.method("interpolation").and_then(|m| m.l2p[0]) {
+        if let Some(interp) = self.method("interpolation") {
             for m in self.methods.iter().filter(|m| m.kind == "model") {
-                if let Some(v) = m.l2p[0] {
+                let against = |v: Option<f32>, i: Option<f32>| {
+                    v.zip(i)
+                        .map(|(v, i)| format!("{:+.1} %", 100.0 * (v / i - 1.0)))
+                };
+                let pair = against(m.l2p_pair[0], interp.l2p_pair[0]);
+                if let Some(world) = against(m.l2p_world[0], interp.l2p_world[0]) {
                     let _ = writeln!(
                         md,
-                        "- {}: L2P@30 {:+.1} % against interpolation (goal: -30 % or better).",
+                        "- {}: {L2P_WORLD}@30 {world} against interpolation (goal: -30 % or better){}.",
                         m.label,
-                        100.0 * (v / interp - 1.0)
+                        pair.map(|p| format!("; L2P@30 {p}")).unwrap_or_default()
                     );
                 }
             }
@@ -234,11 +261,11 @@ impl Report {
             let beyond = |m: &MethodScores| cell(m.penetration.map(|p| p.beyond_truth_over_pct), 2);
             let _ = writeln!(
                 md,
-                "- {} against {}: L2P@{} {}, Foot@{} {} against {}, frames over {:.0} cm beyond the ground truth {} % against {} %.",
+                "- {} against {}: {L2P_WORLD}@{} {}, Foot@{} {} against {}, frames over {:.0} cm beyond the ground truth {} % against {} %.",
                 m.label,
                 raw.label,
                 SHORT[0],
-                change(m.l2p[0], raw.l2p[0]),
+                change(m.l2p_world[0], raw.l2p_world[0]),
                 SHORT[1],
                 cell(m.foot, 3),
                 cell(raw.foot, 3),
@@ -325,7 +352,7 @@ mod tests {
     fn every_row_shows_its_penetration_columns() {
         let mut model = MethodScores::new("model", Method::GroundTruth);
         model.kind = "model";
-        model.l2p = [Some(2.0), Some(3.0)];
+        model.l2p_world = [Some(2.0), Some(3.0)];
         model.penetration = Some(Penetration {
             mean_cm: 1.25,
             over_pct: 4.5,
@@ -335,7 +362,7 @@ mod tests {
         });
         let mut raw = MethodScores::new(&unseparated_label("model"), Method::GroundTruth);
         raw.kind = "model";
-        raw.l2p = [Some(2.02), Some(3.0)];
+        raw.l2p_world = [Some(2.02), Some(3.0)];
         raw.penetration = Some(Penetration {
             mean_cm: 3.0,
             over_pct: 20.0,
@@ -366,7 +393,7 @@ mod tests {
         assert_eq!(get("ground truth", PEN_BEYOND), "0.00", "{md}");
         // The separated row is set against its row without separation in the notes.
         assert!(
-            md.contains("- model against model, no separation: L2P@30 -0.99 %"),
+            md.contains("- model against model, no separation: L2P world@30 -0.99 %"),
             "{md}"
         );
         assert!(md.contains("0.50 % against 12.00 %"), "{md}");
@@ -386,6 +413,49 @@ mod tests {
             json["methods"][0]["penetration"]["beyond_truth_over_pct"],
             4.0
         );
+    }
+
+    #[test]
+    fn every_row_shows_both_l2ps_and_the_joint_error() {
+        let mut model = MethodScores::new("model", Method::GroundTruth);
+        model.kind = "model";
+        model.l2p_pair = [Some(0.5), Some(0.75)];
+        model.l2p_world = [Some(2.0), Some(3.0)];
+        model.mpjpe_cm = [Some(4.125), Some(6.5)];
+        let mut interp = MethodScores::new("interpolation", Method::Interpolation);
+        interp.l2p_pair = [Some(1.0), Some(1.5)];
+        interp.l2p_world = [Some(4.0), Some(6.0)];
+        interp.mpjpe_cm = [Some(8.0), Some(12.0)];
+        let mut truth = MethodScores::new("ground truth", Method::GroundTruth);
+        truth.l2p_pair = [Some(0.0); 2];
+        truth.l2p_world = [Some(0.0); 2];
+        truth.mpjpe_cm = [Some(0.0); 2];
+        let md = report(vec![model, interp, truth]).to_markdown();
+        let get = |label: &str, name: &str| column(&md, label, name).unwrap_or_default();
+        assert_eq!(get("model", "L2P 30"), "0.500", "{md}");
+        assert_eq!(get("model", "L2P 50"), "0.750", "{md}");
+        assert_eq!(get("model", "L2P world 30"), "2.000", "{md}");
+        assert_eq!(get("model", "L2P world 50"), "3.000", "{md}");
+        assert_eq!(get("model", "MPJPE 30 (cm)"), "4.12", "{md}");
+        assert_eq!(get("interpolation", "MPJPE 50 (cm)"), "12.00", "{md}");
+        assert_eq!(get("ground truth", "MPJPE 30 (cm)"), "0.00", "{md}");
+        assert_eq!(get("ground truth", "L2P 30"), "0.000", "{md}");
+        assert!(
+            md.contains("- model: L2P world@30 -50.0 % against interpolation (goal: -30 % or better); L2P@30 -50.0 %."),
+            "{md}"
+        );
+        // The JSON keeps `l2p` for the world figure, as earlier reports wrote it.
+        let json = serde_json::to_value(report(vec![MethodScores {
+            l2p_pair: [Some(1.0), Some(2.0)],
+            l2p_world: [Some(3.0), Some(4.0)],
+            mpjpe_cm: [Some(5.0), Some(6.0)],
+            ..MethodScores::new("x", Method::GroundTruth)
+        }]))
+        .unwrap();
+        let row = &json["methods"][0];
+        assert_eq!(row["l2p"][0], 3.0);
+        assert_eq!(row["l2p_pair"][1], 2.0);
+        assert_eq!(row["mpjpe_cm"][1], 6.0);
     }
 
     #[test]

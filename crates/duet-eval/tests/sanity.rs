@@ -93,8 +93,16 @@ fn ground_truth_is_zero_against_itself_and_the_evaluator_prefers_it() {
     let truth = report.method("ground truth").unwrap();
     // The truth is re-posed through the skeleton like every other row: what is left is the
     // round-off of forward kinematics, so a re-posing that bends a bone shows here.
-    for v in truth.l2p.iter().chain(&truth.l2q) {
+    for v in truth
+        .l2p_world
+        .iter()
+        .chain(&truth.l2p_pair)
+        .chain(&truth.l2q)
+    {
         assert!(v.unwrap().abs() < 1e-3, "{truth:?}");
+    }
+    for v in &truth.mpjpe_cm {
+        assert!(v.unwrap().abs() < 0.1, "{truth:?}");
     }
     // NPSS sums cumulative spectra: identical inputs leave round-off only.
     for v in &truth.npss {
@@ -116,7 +124,7 @@ fn ground_truth_is_zero_against_itself_and_the_evaluator_prefers_it() {
     let interp = report.method("interpolation").unwrap();
     let zero = report.method("zero velocity").unwrap();
     for h in 0..2 {
-        let (i, z) = (interp.l2p[h].unwrap(), zero.l2p[h].unwrap());
+        let (i, z) = (interp.l2p_world[h].unwrap(), zero.l2p_world[h].unwrap());
         assert!(
             0.1 < i && i < 0.8 * z,
             "L2P[{h}] interpolation {i} vs zero velocity {z}"
@@ -127,7 +135,9 @@ fn ground_truth_is_zero_against_itself_and_the_evaluator_prefers_it() {
             "L2Q[{h}] interpolation {i} vs zero velocity {z}"
         );
     }
-    assert!(interp.l2p[0] < interp.l2p[1], "{interp:?}");
+    assert!(interp.l2p_world[0] < interp.l2p_world[1], "{interp:?}");
+    assert!(interp.l2p_pair[0] < interp.l2p_pair[1], "{interp:?}");
+    assert!(interp.mpjpe_cm[0] < zero.mpjpe_cm[0], "{interp:?}");
     // Held out (the test bout): real windows look more real than interpolated ones, by a margin.
     let [real, fake] = report.evaluator.held_out.map(Option::unwrap);
     println!("evaluator held out: truth {real:.3}, interpolation {fake:.3}");

@@ -20,7 +20,7 @@ pub use eigen::{SymmetricEigen, symmetric_eigen};
 pub use foot_sliding::{FOOT_CONTACT_HEIGHT, foot_contact_weight, foot_sliding};
 pub use frechet::frechet_distance;
 pub use npss::{npss, quaternion_features};
-pub use reconstruction::{PositionStats, STD_FLOOR, l2p, l2q};
+pub use reconstruction::{PositionStats, STD_FLOOR, l2p, l2q, mpjpe};
 
 /// Why a metric could not be computed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

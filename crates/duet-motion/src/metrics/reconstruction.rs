@@ -137,6 +137,23 @@ pub fn l2p(
     Ok((total / frames as f64) as f32)
 }
 
+/// MPJPE: mean per-joint position error, the Euclidean distance between each predicted joint
+/// and its ground truth, averaged over every joint of every frame of every sequence, in the
+/// positions' own units (no normalisation, no alignment).
+pub fn mpjpe(pred: &[Vec<Vec<Vec3>>], truth: &[Vec<Vec<Vec3>>]) -> Result<f32, MetricError> {
+    check_batch(pred, truth)?;
+    let (mut total, mut count) = (0.0f64, 0usize);
+    for (pf, tf) in pred.iter().flatten().zip(truth.iter().flatten()) {
+        for (&p, &t) in pf.iter().zip(tf) {
+            finite_vec3("pred positions", p)?;
+            finite_vec3("truth positions", t)?;
+            total += (p.as_dvec3() - t.as_dvec3()).length();
+            count += 1;
+        }
+    }
+    Ok((total / count as f64) as f32)
+}
+
 /// L2Q: global quaternion error, as in Harvey et al. 2020, "Robust Motion In-betweening"
 /// (LaFAN1 benchmark, `np.mean(np.sqrt(np.sum((pred_quats - gt_quats) ** 2.0, axis=(2, 3))))`).
 ///
@@ -220,6 +237,16 @@ mod tests {
         assert!(close(s.mean[0].x, 2.0) && close(s.mean[0].y, 1.0) && close(s.mean[0].z, 1.0));
         assert!(close(s.std[0].x, 2.0) && close(s.std[0].z, 1.0));
         assert_eq!(s.std[0].y, STD_FLOOR);
+    }
+
+    #[test]
+    fn mpjpe_is_the_mean_joint_distance() {
+        // Two joints: one off by (3, 4, 0) = 5, one exact, on every frame: mean 2.5.
+        let truth = vec![vec![vec![Vec3::ZERO, Vec3::ONE]; 3]];
+        let pred = vec![vec![vec![Vec3::new(3.0, 4.0, 0.0), Vec3::ONE]; 3]];
+        assert!(close(mpjpe(&pred, &truth).unwrap(), 2.5));
+        assert_eq!(mpjpe(&truth, &truth).unwrap(), 0.0);
+        assert!(mpjpe(&pred, &[]).is_err());
     }
 
     #[test]
