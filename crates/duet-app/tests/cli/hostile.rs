@@ -677,20 +677,35 @@ fn render_command(
     command
 }
 
-/// Ctrl-C during a render: a real SIGINT to a real `duet render` writing a GIF over an older
-/// one. The process runs no destructors on a signal, so the hidden temporary file the GIF was
-/// being written to stayed beside the old output (602 KB); now the old GIF is all that is left.
+/// Ctrl-C during a render: a real SIGINT to a real `duet render` writing a GIF, and an MP4
+/// through ffmpeg, over an older one. The process runs no destructors on a signal, so the hidden
+/// temporary file the video was being written to stayed beside the old output (602 KB for a
+/// GIF; for an MP4 only the temporary file); now the old file is all that is left, unchanged.
 #[test]
 fn ctrl_c_during_a_render_leaves_no_temporary_file() {
+    // An older output of each kind, as the output check recognises them.
+    ctrl_c_during_a_render("old.gif", b"GIF89a an older render");
+    let ffmpeg = std::process::Command::new("ffmpeg")
+        .arg("-version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if ffmpeg {
+        ctrl_c_during_a_render("old.mp4", b"\0\0\0\x18ftypisom an older render");
+    } else {
+        assert!(!duet_tests::under_ci(), "ffmpeg is required under CI");
+        eprintln!("SKIPPED: the MP4 case needs ffmpeg");
+    }
+}
+
+fn ctrl_c_during_a_render(name: &str, old: &[u8]) {
     use std::process::{Command, Stdio};
     use std::time::{Duration, Instant};
     let d = Dir::new("ctrl-c");
     let data = d.path("bouts");
     // 1800 frames: long enough to be stopped midway on a fast GPU too.
     synth(&data, 60, 60);
-    let out = d.path("old.gif");
-    let old = b"GIF89a an older render".to_vec();
-    std::fs::write(&out, &old).unwrap();
+    let out = d.path(name);
+    std::fs::write(&out, old).unwrap();
     let mut child = render_command(&data, &out, [160, 120], &[])
         .stderr(Stdio::piped())
         .spawn()
@@ -716,7 +731,7 @@ fn ctrl_c_during_a_render_leaves_no_temporary_file() {
         eprintln!("SKIPPED: {stderr}");
         return;
     }
-    // A few frames into the GIF, then Ctrl-C.
+    // A few frames into the video, then Ctrl-C.
     std::thread::sleep(Duration::from_millis(200));
     let kill = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
@@ -725,13 +740,14 @@ fn ctrl_c_during_a_render_leaves_no_temporary_file() {
     assert!(kill.success());
     let output = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(130), "{stderr}");
+    assert_eq!(output.status.code(), Some(130), "{name}: {stderr}");
     assert!(
-        stderr.contains("error: interrupted (Int): ") && stderr.contains("old.gif was not written"),
+        stderr.contains("error: interrupted (Int): ")
+            && stderr.contains(&format!("{name} was not written")),
         "{stderr}"
     );
-    assert_eq!(entries(&d.0), ["bouts", "old.gif"], "{stderr}");
-    assert_eq!(bytes(&out), old);
+    assert_eq!(entries(&d.0), ["bouts", name], "{stderr}");
+    assert_eq!(bytes(&out), old, "{name}");
 }
 
 /// The shipped sparring checkpoint with its tensor bytes changed by `change` (each weight's four
