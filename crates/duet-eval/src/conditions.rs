@@ -33,6 +33,12 @@ impl Condition {
     pub fn take_frame(&self, index: usize) -> usize {
         self.start + index
     }
+
+    /// The take frames of the whole window: `context` frames before the generated ones, the
+    /// generated frames and the keypose after them.
+    pub fn window(&self, context: usize) -> std::ops::RangeInclusive<usize> {
+        self.start - context..=self.start + self.horizon
+    }
 }
 
 /// One keypose right after `horizon` generated frames, a condition every `stride` frames.

@@ -53,7 +53,7 @@ impl PairFrame {
     /// keypose after them, from the ground truth (what the benchmark moves before a method sees
     /// it).
     pub fn of_condition(motion: &PairMotion, cond: &Condition, context: usize) -> Self {
-        let window = cond.start - context..=cond.start + cond.horizon;
+        let window = cond.window(context);
         let roots = |c: usize| -> Vec<Vec3> {
             motion.frames[c][window.clone()]
                 .iter()
@@ -99,7 +99,7 @@ pub fn pair_stats(
     for cond in &windows {
         let motion = &train[cond.take];
         let frame = PairFrame::of_condition(motion, cond, context);
-        let window = cond.start - context..=cond.start + cond.horizon;
+        let window = cond.window(context);
         for (c, seqs) in sequences.iter_mut().enumerate() {
             seqs.push(frame.positions(&motion.frames[c][window.clone()]));
         }
