@@ -34,6 +34,11 @@ impl Condition {
         self.start + index
     }
 
+    /// The take frames of the `context` frames before the generated ones.
+    pub fn history(&self, context: usize) -> std::ops::Range<usize> {
+        self.start - context..self.start
+    }
+
     /// The take frames of the whole window: `context` frames before the generated ones, the
     /// generated frames and the keypose after them.
     pub fn window(&self, context: usize) -> std::ops::RangeInclusive<usize> {

@@ -451,8 +451,7 @@ impl<'a> Bench<'a> {
         let (mut distance, mut frames, mut worst) = (Vec::new(), Vec::new(), None::<f32>);
         for cond in &self.short[1] {
             let motion = &self.inputs.test[cond.take];
-            let history =
-                [0, 1].map(|c| motion.frames[c][cond.start - context..cond.start].to_vec());
+            let history = [0, 1].map(|c| motion.frames[c][cond.history(context)].to_vec());
             let key_frame = cond.take_frame(cond.horizon);
             let key = [0, 1].map(|c| motion.frames[c][key_frame].clone());
             let generated = model.inbetween(history, &[(key.clone(), cond.horizon + 1)], reach)?;

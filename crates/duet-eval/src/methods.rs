@@ -78,10 +78,8 @@ pub fn generate_as(
     // Every method, the ground truth too: its row then checks the re-posing itself. A model is
     // drawn as its checkpoint chose on the validation takes; the baselines with reaching limbs,
     // which scores them better on both data sets: the floor a model is held to is their best.
-    let limbs = match method {
-        Method::Model(model) | Method::Unseparated(model) if !model.meta().config.reach_limbs => {
-            &[]
-        }
+    let limbs = match method.inbetweener() {
+        Some(model) if !model.meta().config.reach_limbs => &[],
         _ => &motion.limbs[..],
     };
     Ok(match &motion.skeleton {
@@ -157,8 +155,7 @@ pub fn generate(
             out
         })),
         Method::Model(model) | Method::Unseparated(model) => {
-            let history =
-                [0, 1].map(|c| motion.frames[c][cond.start - context..cond.start].to_vec());
+            let history = [0, 1].map(|c| motion.frames[c][cond.history(context)].to_vec());
             // Streamed as the editor streams a scene: each keypose with its frames after the one
             // before, up to the first that ends the horizon; no chunks past a keypose's frame
             // (a model lands on its keypose there).
